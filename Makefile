@@ -1,0 +1,32 @@
+# sh60_rotor developer entry points. `make test` creates .venv on first use.
+PYTHON ?= python3
+VENV   := .venv
+BIN    := $(VENV)/bin
+
+export MPLBACKEND = Agg
+
+.PHONY: venv demo test bench colcon-check clean
+
+venv: $(VENV)/.stamp
+
+$(VENV)/.stamp: requirements.txt setup.py
+	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/pip install -q -r requirements.txt
+	$(BIN)/pip install -q -e .
+	touch $@
+
+demo: $(VENV)/.stamp
+	$(BIN)/rotor_demo
+
+test: $(VENV)/.stamp
+	$(BIN)/python -m pytest -q
+
+bench: $(VENV)/.stamp
+	$(BIN)/rotor_benchmark
+
+colcon-check:
+	PYTHON=$(PYTHON) bash tools/colcon_check.sh
+
+clean:
+	rm -rf $(VENV) .venv-colcon build install log *.egg-info .pytest_cache
+	find . -name __pycache__ -type d -prune -exec rm -rf {} +

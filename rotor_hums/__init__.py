@@ -1,0 +1,1 @@
+"""Rotor health monitoring: harmonics, thresholds, fault isolation (ROS-free core)."""

@@ -1,0 +1,1 @@
+"""SH-60 main-rotor aeroelastic analysis (numpy/scipy only, no ROS imports)."""

@@ -1,0 +1,117 @@
+"""One call from a rotor and a flight condition to a trimmed, loaded solution.
+
+>>> from rotor_sim.api import solve_rotor
+>>> sol = solve_rotor()                       # SH-60 baseline, mu = 0.3, CT/sigma = 0.0726
+>>> sol.trim_deg["theta0"], sol.harmonics("hub_fz")[0][4]
+
+Everything inside is SI; :meth:`RotorSolution.in_paper_units` gives in/deg/lb/lb-in.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import units
+from .baseline import Aircraft, RotorDefinition, baseline_aircraft, baseline_rotor
+from .harmonics import MAX_HARMONIC, harmonics
+from .loads import ForceSummation, RotorLoads, steady_vibratory
+from .response import time_march_periodic
+from .rotor_model import ModelOptions, RotorModel
+from .trim import TRIM_NAMES, FlightCondition, Trim, TrimResult, density_for
+
+#: channel name -> physical kind (for units and thresholds)
+CHANNEL_KIND = {
+    "tip_flap": "length", "tip_lag": "length", "tip_twist": "angle",
+    "hub_fx": "force", "hub_fy": "force", "hub_fz": "force",
+    "hub_mx": "moment", "hub_my": "moment", "hub_mz": "moment",
+    "pitch_link": "force", "lag_damper": "force", "flap_moment_15": "moment",
+}
+BLADE_CHANNELS = ("tip_flap", "tip_lag", "tip_twist", "pitch_link", "lag_damper", "flap_moment_15")
+HUB_CHANNELS = ("hub_fx", "hub_fy", "hub_fz", "hub_mx", "hub_my", "hub_mz")
+
+
+@dataclass
+class RotorSolution:
+    """Trimmed periodic solution of a (possibly dissimilar) rotor."""
+
+    rotor: RotorDefinition
+    flight: FlightCondition
+    options: ModelOptions
+    density_kg_m3: float
+    trim: TrimResult
+    loads: RotorLoads
+    psi: np.ndarray
+    frequencies_per_rev: np.ndarray     # (Nb, n_modes)
+    mode_kinds: tuple
+    method: str
+    solve_time_s: float
+    model: RotorModel = field(repr=False, default=None)
+
+    # -- trim ---------------------------------------------------------------------------
+    @property
+    def trim_deg(self) -> dict:
+        """Controls and attitude in degrees, inflow ratios as they are."""
+        out = {}
+        for name, val in zip(TRIM_NAMES, self.trim.x):
+            out[name] = float(np.rad2deg(val)) if not name.startswith("lambda") else float(val)
+        return out
+
+    @property
+    def converged(self) -> bool:
+        return self.trim.converged
+
+    # -- channels -----------------------------------------------------------------------
+    def channel(self, name: str) -> np.ndarray:
+        """Time history over one revolution: (Nb, N) for blade channels, (N,) for the hub."""
+        L = self.loads
+        table = {
+            "tip_flap": L.tip_flap_m, "tip_lag": L.tip_lag_m, "tip_twist": L.tip_twist_rad,
+            "hub_fx": L.hub_force_n[:, 0], "hub_fy": L.hub_force_n[:, 1],
+            "hub_fz": L.hub_force_n[:, 2], "hub_mx": L.hub_moment_n_m[:, 0],
+            "hub_my": L.hub_moment_n_m[:, 1], "hub_mz": L.hub_moment_n_m[:, 2],
+            "pitch_link": L.pitch_link_n, "lag_damper": L.lag_damper_n,
+            "flap_moment_15": L.flap_moment_15_n_m,
+        }
+        if name not in table:
+            raise KeyError(f"unknown channel {name!r}; valid: {', '.join(table)}")
+        return table[name]
+
+    def harmonics(self, name: str, n_max: int = MAX_HARMONIC):
+        """(magnitude, phase) of harmonics 0..n_max, SI units, phase in rad."""
+        return harmonics(self.channel(name), n_max)
+
+    def steady_vibratory(self, name: str):
+        """Paper Eqs. (7)-(8) for a channel."""
+        return steady_vibratory(self.channel(name))
+
+    def in_paper_units(self, name: str, values):
+        return np.asarray(values) * units.TO_PAPER[CHANNEL_KIND[name]]
+
+
+def solve_rotor(rotor: RotorDefinition | None = None, flight: FlightCondition = FlightCondition(),
+                options: ModelOptions = ModelOptions(), aircraft: Aircraft | None = None,
+                method: str = "harmonic_balance", x0=None) -> RotorSolution:
+    """Trim ``rotor`` (default: SH-60 baseline) at ``flight`` and compute all outputs.
+
+    ``method='time_marching'`` re-solves the periodic response at the trimmed controls by
+    RK4 shooting (the second, independent method) and computes the loads from it.
+    """
+    if method not in ("harmonic_balance", "time_marching"):
+        raise ValueError(f"method must be 'harmonic_balance' or 'time_marching', not {method!r}")
+    t0 = time.perf_counter()
+    rotor = rotor or baseline_rotor()
+    aircraft = aircraft or baseline_aircraft()
+    rho = density_for(flight, aircraft, rotor.solidity, rotor.tip_speed_m_s, rotor.radius_m)
+    model = RotorModel(rotor, options, density_kg_m3=rho)
+    tr = Trim(model, aircraft, flight).solve(x0=x0)
+    loads = tr.loads
+    if method == "time_marching":
+        resp = time_march_periodic(model, tr.op)
+        loads = ForceSummation(model)(resp, tr.op)
+    return RotorSolution(
+        rotor=rotor, flight=flight, options=options, density_kg_m3=rho, trim=tr, loads=loads,
+        psi=tr.response.psi, frequencies_per_rev=model.freq / model.omega,
+        mode_kinds=model.kinds, method=method, solve_time_s=time.perf_counter() - t0,
+        model=model)

@@ -1,0 +1,38 @@
+"""``rotor_demo``: trim the SH-60 baseline and print what the analysis produces."""
+from __future__ import annotations
+
+import argparse
+
+from ..api import solve_rotor
+from ..report import component_report, fig5_summary, frequency_report, harmonic_table, trim_report
+from ..rotor_model import ModelOptions
+from ..trim import FlightCondition
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--mu", type=float, default=0.3, help="advance ratio (0..0.4)")
+    ap.add_argument("--ct-sigma", type=float, default=0.0726, help="weight C_T/sigma")
+    ap.add_argument("--inflow", default="drees", choices=("uniform", "drees", "pitt_peters"))
+    ap.add_argument("--aero", default="quasi_steady", choices=("quasi_steady", "leishman_beddoes"))
+    ap.add_argument("--si", action="store_true", help="harmonic table in SI instead of paper units")
+    a = ap.parse_args(argv)
+    try:
+        sol = solve_rotor(flight=FlightCondition(a.mu, a.ct_sigma),
+                          options=ModelOptions(inflow=a.inflow, aero=a.aero))
+    except ValueError as exc:
+        ap.error(str(exc))
+    print("SH-60 baseline rotor, coupled propulsive trim")
+    print(trim_report(sol))
+    print(frequency_report(sol))
+    print(component_report(sol))
+    print(fig5_summary(sol))
+    print("Harmonics 0-8/rev (blade 1 tip response and component loads; hub loads in the "
+          "non-rotating hub frame; phase referenced to blade 1 at psi = 0):")
+    print(harmonic_table(sol, paper_units=not a.si))
+    print(f"solved in {sol.solve_time_s:.2f} s")
+    return 0 if sol.converged else 1
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,326 @@
+"""Blade finite elements in space, rotating natural frequencies and normal modes.
+
+Each blade is a straight beam from the flap/lag hinge to the tip, discretised into
+beam elements with five degrees of freedom per node ``[w, w', v, v', phi]``: cubic
+Hermite interpolation for flap ``w`` and lag ``v`` bending, linear for elastic twist
+``phi``. The axial degree of freedom is replaced by the centrifugal tension it carries.
+
+Energy terms (linear about the undeformed blade, rotating at ``Omega``):
+
+* bending with the principal axes rotated by pretwist + reference pitch (flap-lag
+  structural coupling), torsion ``GJ phi'^2``;
+* centrifugal tension ``T(x) (w'^2 + v'^2)``, lag centrifugal softening ``-m Omega^2 v^2``,
+  propeller moment ``Omega^2 (I3 - I2) cos(2 theta) phi^2``;
+* chordwise centre-of-mass offset ``x_I``: inertial flap/lag-torsion coupling and the
+  centrifugal couplings ``m Omega^2 x x_I phi (cos(theta) w' - sin(theta) v')`` and
+  ``m Omega^2 x_I sin(theta) v phi``;
+* concentrated masses (with chordwise offsets) as lumped stations;
+* articulated root: ``w = v = 0`` at the hinge, hinge slopes free, root twist restrained
+  by the pitch-link spring; the lag damper acts on the lag-hinge rate ``v'(e)``.
+
+A ``root='cantilever'`` option clamps all root freedoms (for the rotating-beam benchmark).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg
+
+from .blade import BladeDefinition
+
+NODE_DOF = 5
+W, W1, V, V1, PHI = range(NODE_DOF)
+MODE_KINDS = ("flap", "lag", "torsion")
+
+
+def build_mesh(blade: BladeDefinition, n_elements: int = 20) -> np.ndarray:
+    """Node radii (m) from hinge to tip: uniform, plus forced nodes, graded around short segments."""
+    e, R = blade.hinge_offset_m, blade.radius_m
+    nodes = list(np.linspace(e, R, n_elements + 1))
+    forced = [x for x in blade.forced_nodes_m() if e < x < R]
+    protect = []
+    for centre, length in blade.refine_lengths_m():
+        # geometric grading away from a short (crack) segment so element sizes change gently
+        for k in (1.0, 2.0, 4.0, 8.0, 16.0):
+            for side in (-1.0, 1.0):
+                x = centre + side * length * (0.5 + k)
+                if e < x < R:
+                    forced.append(x)
+        protect.append(length)
+    nodes = np.array(sorted(set(nodes)))
+    forced = np.array(sorted(set(forced)))
+    if forced.size:
+        min_len = 0.3 * min([(R - e) / n_elements] + protect)
+        keep = [x for x in nodes
+                if x in (e, R) or np.min(np.abs(forced - x)) > min_len]
+        nodes = np.array(sorted(set(keep) | set(forced.tolist())))
+    # merge nodes closer than a tiny tolerance
+    out = [nodes[0]]
+    for x in nodes[1:]:
+        if x - out[-1] > 1e-9 * R:
+            out.append(x)
+    return np.array(out)
+
+
+def _shape_rows(nodes: np.ndarray, x: np.ndarray):
+    """Global shape-function rows at points ``x``.
+
+    Returns dict of arrays (n_points, n_dof) for w, w', w'', v, v', v'', phi, phi'.
+    """
+    n_nodes = nodes.size
+    n_dof = NODE_DOF * n_nodes
+    el = np.clip(np.searchsorted(nodes, x, side="right") - 1, 0, n_nodes - 2)
+    h = nodes[el + 1] - nodes[el]
+    xi = (x - nodes[el]) / h
+    H = np.stack([1 - 3 * xi**2 + 2 * xi**3, h * (xi - 2 * xi**2 + xi**3),
+                  3 * xi**2 - 2 * xi**3, h * (-xi**2 + xi**3)], axis=1)
+    H1 = np.stack([(-6 * xi + 6 * xi**2) / h, 1 - 4 * xi + 3 * xi**2,
+                   (6 * xi - 6 * xi**2) / h, -2 * xi + 3 * xi**2], axis=1)
+    H2 = np.stack([(-6 + 12 * xi) / h**2, (-4 + 6 * xi) / h,
+                   (6 - 12 * xi) / h**2, (-2 + 6 * xi) / h], axis=1)
+    L = np.stack([1 - xi, xi], axis=1)
+    L1 = np.stack([-1 / h, 1 / h], axis=1)
+    rows = {k: np.zeros((x.size, n_dof)) for k in ("w", "w1", "w2", "v", "v1", "v2", "p", "p1")}
+    p = np.arange(x.size)
+    b0, b1 = NODE_DOF * el, NODE_DOF * (el + 1)
+    for arr_w, arr_v, S in (("w", "v", H), ("w1", "v1", H1), ("w2", "v2", H2)):
+        for k, (base, off) in enumerate(((b0, 0), (b0, 1), (b1, 0), (b1, 1))):
+            rows[arr_w][p, base + W + off] = S[:, k]
+            rows[arr_v][p, base + V + off] = S[:, k]
+    for k, base in enumerate((b0, b1)):
+        rows["p"][p, base + PHI] = L[:, k]
+        rows["p1"][p, base + PHI] = L1[:, k]
+    return rows
+
+
+@dataclass
+class Stations:
+    """Spanwise integration stations: element Gauss points, then concentrated masses.
+
+    All arrays have shape ``(n_stations,)``. Per-length properties are multiplied by
+    the quadrature weight, so sums over stations are integrals over the span.
+    """
+
+    radius_m: np.ndarray
+    length_weight_m: np.ndarray      # quadrature weight (0 for concentrated masses)
+    mass_kg: np.ndarray              # m * weight, or the lumped mass
+    i_polar_kg_m2: np.ndarray
+    i_prop_kg_m2: np.ndarray
+    cg_offset_m: np.ndarray
+    ei_flap: np.ndarray              # EI * weight (0 for lumps)
+    ei_lag: np.ndarray
+    gj: np.ndarray
+    twist_rad: np.ndarray
+    tension_n_per_omega2: np.ndarray  # centrifugal tension / Omega^2 at the station
+    is_lump: np.ndarray
+
+
+def build_stations(blade: BladeDefinition, nodes: np.ndarray, n_gauss: int = 4) -> Stations:
+    gx, gw = np.polynomial.legendre.leggauss(n_gauss)
+    a, b = nodes[:-1], nodes[1:]
+    x = (0.5 * (b - a)[:, None] * (gx[None, :] + 1) + a[:, None]).ravel()
+    wt = (0.5 * (b - a)[:, None] * gw[None, :]).ravel()
+    prop = blade.sections.at(x)
+    ff, fl, ft = blade.stiffness_factors(x)
+    lumps = blade.point_masses
+    n_l = len(lumps)
+    xl = np.array([p.radius_m for p in lumps], dtype=float)
+    ml = np.array([p.mass_kg for p in lumps], dtype=float)
+    ol = np.array([p.chord_offset_m for p in lumps], dtype=float)
+
+    # centrifugal tension per Omega^2: int_x^R m s ds + sum of lumps outboard
+    fine = np.linspace(blade.hinge_offset_m, blade.radius_m, 4001)
+    ms = blade.sections.at(fine)["mass_kg_m"] * fine
+    cum = np.concatenate([[0.0], np.cumsum(0.5 * (ms[1:] + ms[:-1]) * np.diff(fine))])
+    outboard = cum[-1] - cum
+
+    def tension(r):
+        t = np.interp(r, fine, outboard)
+        for xp, mp in zip(xl, ml):
+            t = t + np.where(r <= xp + 1e-12, mp * xp, 0.0)
+        return t
+
+    cat = np.concatenate
+    return Stations(
+        radius_m=cat([x, xl]),
+        length_weight_m=cat([wt, np.zeros(n_l)]),
+        mass_kg=cat([prop["mass_kg_m"] * wt, ml]),
+        i_polar_kg_m2=cat([prop["i_polar_kg_m"] * wt, ml * ol**2]),
+        i_prop_kg_m2=cat([prop["i_prop_kg_m"] * wt, ml * ol**2]),
+        cg_offset_m=cat([prop["cg_offset_m"], ol]),
+        ei_flap=cat([prop["ei_flap_n_m2"] * ff * wt, np.zeros(n_l)]),
+        ei_lag=cat([prop["ei_lag_n_m2"] * fl * wt, np.zeros(n_l)]),
+        gj=cat([prop["gj_n_m2"] * ft * wt, np.zeros(n_l)]),
+        twist_rad=cat([blade.twist_rad(x), blade.twist_rad(xl)]),
+        tension_n_per_omega2=cat([tension(x), tension(xl)]),
+        is_lump=cat([np.zeros(x.size, bool), np.ones(n_l, bool)]),
+    )
+
+
+def _quad(rows_a, coef, rows_b):
+    """sum_s coef_s * a_s^T b_s  for shape rows (S, n) -> (n, n)."""
+    return (rows_a.T * coef) @ rows_b
+
+
+def _sym(a):
+    return a + a.T
+
+
+@dataclass
+class ModalBasis:
+    """Normal modes of one blade at one rotor speed (mass-normalised)."""
+
+    rotor_speed_rad_s: float
+    frequencies_rad_s: np.ndarray     # (n_modes,)
+    kinds: tuple                      # 'flap' | 'lag' | 'torsion' per mode
+    damping: np.ndarray               # (n_modes, n_modes) modal damping matrix
+    stations: Stations
+    #: mode shapes at stations, each (n_stations, n_modes)
+    w: np.ndarray
+    w1: np.ndarray
+    v: np.ndarray
+    v1: np.ndarray
+    phi: np.ndarray
+    #: hinge flap slope, hinge lag slope, root twist, each (n_modes,)
+    root_flap_slope: np.ndarray
+    root_lag_slope: np.ndarray
+    root_twist: np.ndarray
+    #: tip values (n_modes,)
+    tip_w: np.ndarray
+    tip_v: np.ndarray
+    tip_phi: np.ndarray
+    #: the FE eigenvectors (n_free_dof, n_modes) and the structure they belong to
+    fe_vectors: np.ndarray = None
+    structure: "BladeStructure" = None
+
+    def shape_at(self, radius_m) -> dict:
+        """Mode shapes (w, w1, v, v1, p) at arbitrary radii, each (n_points, n_modes)."""
+        st = self.structure
+        rows = _shape_rows(st.nodes, np.atleast_1d(np.asarray(radius_m, dtype=float)))
+        return {k: rows[k][:, st.free] @ self.fe_vectors for k in ("w", "w1", "v", "v1", "p")}
+
+    @property
+    def frequencies_per_rev(self) -> np.ndarray:
+        return self.frequencies_rad_s / self.rotor_speed_rad_s
+
+
+class BladeStructure:
+    """Finite-element model of one blade rotating at ``rotor_speed_rad_s``."""
+
+    def __init__(self, blade: BladeDefinition, rotor_speed_rad_s: float,
+                 n_elements: int = 20, n_gauss: int = 4, root: str = "articulated"):
+        if root not in ("articulated", "cantilever"):
+            raise ValueError(f"root must be 'articulated' or 'cantilever', not {root!r}")
+        self.blade = blade
+        self.omega = float(rotor_speed_rad_s)
+        self.nodes = build_mesh(blade, n_elements)
+        self.stations = build_stations(blade, self.nodes, n_gauss)
+        st = self.stations
+        rows = _shape_rows(self.nodes, st.radius_m)
+        n_dof = NODE_DOF * self.nodes.size
+        if root == "articulated":
+            fixed = [W, V]
+        else:
+            fixed = [W, W1, V, V1, PHI]
+        self.free = np.array([i for i in range(n_dof) if i not in fixed])
+        self.rows = {k: r[:, self.free] for k, r in rows.items()}
+        root_rows = _shape_rows(self.nodes, np.array([blade.hinge_offset_m, blade.radius_m]))
+        self.root_rows = {k: r[0, self.free] for k, r in root_rows.items()}
+        self.tip_rows = {k: r[1, self.free] for k, r in root_rows.items()}
+        self.root = root
+        self.M, self.K, self.C = self._assemble()
+
+    def _assemble(self):
+        st, r, O2 = self.stations, self.rows, self.omega ** 2
+        th = st.twist_rad + self.blade.reference_pitch_rad
+        c, s = np.cos(th), np.sin(th)
+        ei_ww = st.ei_flap * c**2 + st.ei_lag * s**2
+        ei_vv = st.ei_flap * s**2 + st.ei_lag * c**2
+        ei_vw = (st.ei_lag - st.ei_flap) * s * c
+        tension = O2 * st.tension_n_per_omega2 * st.length_weight_m
+        m, xi = st.mass_kg, st.cg_offset_m
+        K = (_quad(r["w2"], ei_ww, r["w2"]) + _quad(r["v2"], ei_vv, r["v2"])
+             + _sym(_quad(r["w2"], ei_vw, r["v2"])) + _quad(r["p1"], st.gj, r["p1"])
+             + _quad(r["w1"], tension, r["w1"]) + _quad(r["v1"], tension, r["v1"])
+             - O2 * _quad(r["v"], m, r["v"])
+             + O2 * _quad(r["p"], st.i_prop_kg_m2 * np.cos(2 * th), r["p"])
+             + _sym(_quad(r["p"], O2 * m * st.radius_m * xi * c, r["w1"]))
+             - _sym(_quad(r["p"], O2 * m * st.radius_m * xi * s, r["v1"]))
+             + _sym(_quad(r["v"], O2 * m * xi * s, r["p"])))
+        M = (_quad(r["w"], m, r["w"]) + _quad(r["v"], m, r["v"])
+             + _quad(r["p"], st.i_polar_kg_m2, r["p"])
+             + _sym(_quad(r["w"], m * xi * c, r["p"]))
+             - _sym(_quad(r["v"], m * xi * s, r["p"])))
+        C = np.zeros_like(K)
+        if self.root == "articulated":
+            rp, rv = self.root_rows["p"], self.root_rows["v1"]
+            K = K + self.blade.pitch_link_stiffness_n_m_rad * np.outer(rp, rp)
+            C = C + self.blade.lag_damper_n_m_s_rad * np.outer(rv, rv)
+        return 0.5 * (M + M.T), 0.5 * (K + K.T), C
+
+    # ------------------------------------------------------------------------------
+    def eigen(self):
+        """All natural frequencies (rad/s, ascending) and mass-normalised FE mode vectors."""
+        w2, vec = scipy.linalg.eigh(self.K, self.M)
+        return np.sqrt(np.maximum(w2, 0.0)) * np.sign(w2), vec
+
+    def classify(self, vec: np.ndarray):
+        """Dominant kind of each mode from its kinetic-energy split (flap, lag, torsion)."""
+        dofs = self.free % NODE_DOF
+        energy = []
+        for group in ((W, W1), (V, V1), (PHI,)):
+            mask = np.isin(dofs, group)
+            Mg = np.zeros_like(self.M)
+            Mg[np.ix_(mask, mask)] = self.M[np.ix_(mask, mask)]
+            energy.append(np.einsum("im,ij,jm->m", vec, Mg, vec))
+        energy = np.array(energy)
+        return [MODE_KINDS[i] for i in np.argmax(energy, axis=0)], energy / energy.sum(axis=0)
+
+    def modal_basis(self, n_flap: int = 4, n_lag: int = 2, n_torsion: int = 1) -> ModalBasis:
+        freq, vec = self.eigen()
+        kinds, _ = self.classify(vec)
+        want = {"flap": n_flap, "lag": n_lag, "torsion": n_torsion}
+        pick = []
+        for i, k in enumerate(kinds):
+            if want[k] > 0:
+                pick.append(i)
+                want[k] -= 1
+        if any(v > 0 for v in want.values()):
+            raise ValueError(f"not enough modes of each kind in the FE model: missing {want}")
+        pick = np.array(pick)
+        Phi = vec[:, pick]
+        r = self.rows
+        zeta = self.blade.structural_damping_ratio
+        damping = Phi.T @ self.C @ Phi + np.diag(2 * zeta * freq[pick])
+        return ModalBasis(
+            rotor_speed_rad_s=self.omega, frequencies_rad_s=freq[pick],
+            kinds=tuple(kinds[i] for i in pick), damping=damping, stations=self.stations,
+            w=r["w"] @ Phi, w1=r["w1"] @ Phi, v=r["v"] @ Phi, v1=r["v1"] @ Phi,
+            phi=r["p"] @ Phi,
+            root_flap_slope=self.root_rows["w1"] @ Phi,
+            root_lag_slope=self.root_rows["v1"] @ Phi,
+            root_twist=self.root_rows["p"] @ Phi,
+            tip_w=self.tip_rows["w"] @ Phi, tip_v=self.tip_rows["v"] @ Phi,
+            tip_phi=self.tip_rows["p"] @ Phi,
+            fe_vectors=Phi, structure=self,
+        )
+
+
+def fan_plot(blade: BladeDefinition, nominal_speed_rad_s: float, speed_fractions,
+             n_elements: int = 20, n_flap: int = 4, n_lag: int = 2, n_torsion: int = 1):
+    """Rotating natural frequencies (Hz) of the selected modes against rotor speed.
+
+    Returns ``(fractions (n,), frequencies_hz (n, n_modes), kinds)``; the mode order is
+    the order at the nominal speed (kinds sorted by frequency there).
+    """
+    fr = np.asarray(speed_fractions, dtype=float)
+    out, kinds = [], None
+    for f in fr:
+        mb = BladeStructure(blade, f * nominal_speed_rad_s, n_elements).modal_basis(
+            n_flap, n_lag, n_torsion)
+        order = np.argsort(mb.frequencies_rad_s)
+        out.append(mb.frequencies_rad_s[order] / (2 * np.pi))
+        k = tuple(mb.kinds[i] for i in order)
+        kinds = kinds or k
+    return fr, np.array(out), kinds

@@ -1,0 +1,35 @@
+from glob import glob
+
+from setuptools import setup
+
+package_name = 'sh60_rotor'
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    # Explicit on purpose: auto-discovery trips over config/, resource/, msg/ ...
+    # Every new subpackage (a directory with __init__.py) MUST be added here,
+    # or it will be missing from colcon/pip installs (test_package_layout checks).
+    packages=['rotor_sim', 'rotor_sim.cli', 'rotor_hums'],
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+        ('share/' + package_name + '/config', glob('config/*.yaml') + glob('config/*.json') + glob('config/*.csv')),
+        ('share/' + package_name + '/msg', glob('msg/*.msg')),
+    ],
+    install_requires=['numpy', 'scipy', 'matplotlib', 'PyYAML'],
+    extras_require={'test': ['pytest']},
+    zip_safe=True,
+    maintainer='sh60_rotor team',
+    maintainer_email='team@example.com',
+    description='Emulated instrumented SH-60 main rotor (aeroelastic analysis, faults) '
+                'and a HUMS node',
+    license='Apache-2.0',
+    entry_points={
+        'console_scripts': [
+            'rotor_demo = rotor_sim.cli.demo:main',
+            'rotor_benchmark = rotor_sim.cli.benchmark:main',
+            'rotor_fanplot = rotor_sim.cli.fanplot:main',
+        ],
+    },
+)

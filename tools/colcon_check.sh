@@ -1,0 +1,103 @@
+#!/usr/bin/env bash
+# Prove the ROS-install path: `colcon build` the package in a scratch workspace and
+# check what `ros2 run sh60_rotor <exe>` would need (executables in lib/<pkg>/, the
+# ament index marker, share/<pkg>/package.xml).
+#
+# Env: COLCON_VENV (default .venv-colcon, reused while newer than the requirement
+# files), PYTHON (default python3), KEEP_WS=1 to keep the scratch workspace,
+# COLCON_ARGS for extra `colcon build` arguments (e.g. --merge-install, --symlink-install).
+set -euo pipefail
+
+PKG=sh60_rotor
+ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+VENV="${COLCON_VENV:-$ROOT/.venv-colcon}"
+PYTHON="${PYTHON:-python3}"
+
+fail() { echo "colcon-check: FAIL: $*"; exit 1; }
+
+# 1. Tool venv: runtime wheels + colcon + ament_package + setuptools<80.
+stamp="$VENV/.stamp"
+if [[ ! -f "$stamp" || "$ROOT/requirements.txt" -nt "$stamp" || "$ROOT/requirements-colcon.txt" -nt "$stamp" ]]; then
+    echo "colcon-check: preparing $VENV"
+    [[ -x "$VENV/bin/python" ]] || "$PYTHON" -m venv "$VENV"
+    "$VENV/bin/pip" install -q -r "$ROOT/requirements.txt" -r "$ROOT/requirements-colcon.txt"
+    touch "$stamp"
+fi
+export VIRTUAL_ENV="$VENV"
+export PATH="$VENV/bin:$PATH"
+# The ament index of the ROS wheels lives in the venv prefix (PLATFORM-NOTES).
+export AMENT_PREFIX_PATH="$VENV${AMENT_PREFIX_PATH:+:$AMENT_PREFIX_PATH}"
+
+# 2. Scratch workspace with a copy of the package's files (tracked or not ignored;
+#    deleted-but-tracked files skipped).
+WS="$(mktemp -d "${TMPDIR:-/tmp}/sh60_colcon.XXXXXX")"
+if [[ "${KEEP_WS:-0}" == 1 ]]; then echo "colcon-check: workspace kept at $WS"
+else trap 'rm -rf "$WS"' EXIT; fi
+mkdir -p "$WS/src/$PKG"
+(cd "$ROOT" && git ls-files -z --cached --others --exclude-standard \
+    | while IFS= read -r -d '' f; do if [[ -f "$f" ]]; then printf '%s\0' "$f"; fi; done \
+    | tar --null -T - -cf -) | tar -xf - -C "$WS/src/$PKG"
+
+# 3. Build.
+cd "$WS"
+if ! colcon build --base-paths src ${COLCON_ARGS:-} --event-handlers console_direct- > "$WS/build.log" 2>&1; then
+    tail -n 40 "$WS/build.log"
+    fail "colcon build failed"
+fi
+# Show build warnings, minus two known-harmless ones (the venv prefix has no
+# local_setup.* files; colcon disables byte-compiling).
+grep -i 'warning' "$WS/build.log" | grep -vE "doesn't contain any 'local_setup|byte-compiling is disabled" \
+    | sort -u | sed 's/^/colcon-check: build /' || true
+
+# colcon-ros silently installs a missing marker / package.xml itself ("fallback will be
+# removed"): on a real ROS install setup.py must do it, so treat that as a failure.
+if grep -q "doesn't explicitly install" "$WS/build.log"; then
+    fail "setup.py data_files do not install the ament marker or package.xml (colcon fallback used)"
+fi
+
+# 4. Install layout: isolated (install/<pkg>/...) is colcon's default, merged with --merge-install.
+layout="$(cat install/.colcon_install_layout 2>/dev/null || echo isolated)"
+case "$layout" in
+    isolated) PREFIX="$WS/install/$PKG" ;;
+    merged)   PREFIX="$WS/install" ;;
+    *)        fail "unknown colcon install layout '$layout'" ;;
+esac
+echo "colcon-check: layout=$layout prefix=${PREFIX#"$WS"/}"
+
+# 5. Checks. Console scripts are read from setup.py (setuptools.setup intercepted).
+mapfile -t scripts < <(cd "src/$PKG" && python - <<'EOF'
+import setuptools
+captured = {}
+setuptools.setup = lambda **kw: captured.update(kw)
+exec(compile(open('setup.py').read(), 'setup.py', 'exec'), {'__name__': '__main__'})
+for spec in captured.get('entry_points', {}).get('console_scripts', []):
+    print(spec.split('=')[0].strip())
+EOF
+)
+(( ${#scripts[@]} > 0 )) || fail "no console_scripts found in setup.py"
+
+missing=()
+for exe in "${scripts[@]}"; do
+    [[ -x "$PREFIX/lib/$PKG/$exe" ]] || missing+=("lib/$PKG/$exe")
+done
+[[ -f "$PREFIX/share/ament_index/resource_index/packages/$PKG" ]] \
+    || missing+=("share/ament_index/resource_index/packages/$PKG")
+[[ -f "$PREFIX/share/$PKG/package.xml" ]] || missing+=("share/$PKG/package.xml")
+(( ${#missing[@]} == 0 )) || fail "missing under ${PREFIX#"$WS"/}: ${missing[*]}"
+
+# 6. After sourcing the workspace: the packages import from the install prefix, and
+#    the executables are found the way `ros2 run` looks them up.
+set +u; source "$WS/install/local_setup.bash"; set -u
+found="$(cd / && python -c "
+import os, rotor_sim, rotor_hums
+from ament_index_python.packages import get_package_prefix
+prefix = get_package_prefix('$PKG')
+for m in (rotor_sim, rotor_hums):  # from the workspace (build/ with --symlink-install)
+    assert m.__file__.startswith('$WS/'), f'{m.__name__} imported from {m.__file__}'
+print(' '.join(sorted(os.listdir(os.path.join(prefix, 'lib', '$PKG')))))")" \
+    || fail "ament index lookup of $PKG, or import from the install prefix, failed"
+for exe in "${scripts[@]}"; do
+    [[ " $found " == *" $exe "* ]] || fail "ament lookup does not find $exe (found: $found)"
+done
+
+echo "colcon-check: PASS ($layout layout; executables: ${scripts[*]})"
