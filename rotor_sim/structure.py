@@ -308,19 +308,19 @@ class BladeStructure:
 
 
 def fan_plot(blade: BladeDefinition, nominal_speed_rad_s: float, speed_fractions,
-             n_elements: int = 20, n_flap: int = 4, n_lag: int = 2, n_torsion: int = 1):
-    """Rotating natural frequencies (Hz) of the selected modes against rotor speed.
+             n_elements: int = 20, n_modes: int = 8):
+    """Rotating natural frequencies (Hz) of the lowest ``n_modes`` modes against rotor speed.
 
-    Returns ``(fractions (n,), frequencies_hz (n, n_modes), kinds)``; the mode order is
-    the order at the nominal speed (kinds sorted by frequency there).
+    Returns ``(fractions (n,), frequencies_hz (n, n_modes), kinds (n, n_modes))``: modes in
+    ascending frequency at every speed (the usual fan plot; coupled flap-lag modes veer
+    rather than cross), each with its dominant kind ('flap' | 'lag' | 'torsion').
     """
     fr = np.asarray(speed_fractions, dtype=float)
-    out, kinds = [], None
+    freqs, kinds = [], []
     for f in fr:
-        mb = BladeStructure(blade, f * nominal_speed_rad_s, n_elements).modal_basis(
-            n_flap, n_lag, n_torsion)
-        order = np.argsort(mb.frequencies_rad_s)
-        out.append(mb.frequencies_rad_s[order] / (2 * np.pi))
-        k = tuple(mb.kinds[i] for i in order)
-        kinds = kinds or k
-    return fr, np.array(out), kinds
+        st = BladeStructure(blade, f * nominal_speed_rad_s, n_elements)
+        w, vec = st.eigen()
+        k, _ = st.classify(vec[:, :n_modes])
+        freqs.append(w[:n_modes] / (2 * np.pi))
+        kinds.append(k)
+    return fr, np.array(freqs), np.array(kinds)

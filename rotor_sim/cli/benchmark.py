@@ -1,8 +1,57 @@
-"""Placeholder: to be replaced by the physics engineer."""
+"""``rotor_benchmark``: speed figures of the rotor analysis (prints, never asserts)."""
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+from ..api import solve_rotor
+from ..baseline import baseline_aircraft, baseline_rotor
+from ..report import fig5_summary
+from ..response import HarmonicBalance, time_march_periodic
+from ..rotor_model import ModelOptions, RotorModel
+from ..trim import FlightCondition, Trim, density_for
+
+
+def _best(fn, repeat):
+    times = []
+    out = None
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        out = fn()
+        times.append(time.perf_counter() - t0)
+    return min(times), float(np.median(times)), out
 
 
 def main(argv=None):
-    print("placeholder")
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--repeat", type=int, default=5)
+    ap.add_argument("--skip-time-marching", action="store_true")
+    a = ap.parse_args(argv)
+    rotor, aircraft, flight = baseline_rotor(), baseline_aircraft(), FlightCondition()
+    rho = density_for(flight, aircraft, rotor.solidity, rotor.tip_speed_m_s, rotor.radius_m)
+    options = ModelOptions()
+    t_model, _, model = _best(lambda: RotorModel(rotor, options, density_kg_m3=rho), a.repeat)
+    sol = solve_rotor(rotor, flight, options)
+    op = sol.trim.op
+    hb = HarmonicBalance(model)
+    t_cold, _, cold = _best(lambda: hb.solve(op), a.repeat)
+    t_warm, _, _ = _best(lambda: hb.solve(op, q0=cold.q, reuse_jacobian=True), a.repeat)
+    t_trim, t_trim_med, tr = _best(lambda: Trim(model, aircraft, flight).solve(), a.repeat)
+    t_api, _, _ = _best(lambda: solve_rotor(rotor, flight, options), a.repeat)
+    print("rotor_sim benchmark (SH-60 baseline, mu = 0.3, CT/sigma = 0.0726, "
+          f"{model.n_modes} modes x {options.n_time} azimuths x {model.nb} blades)")
+    print(f"  model assembly (FE + modes, 4 blades)     {t_model * 1e3:8.1f} ms")
+    print(f"  periodic solve, cold start ({cold.iterations} Newton it.) {t_cold * 1e3:8.1f} ms")
+    print(f"  periodic solve, warm + reused Jacobian    {t_warm * 1e3:8.1f} ms")
+    print(f"  full baseline trim (best / median)        {t_trim * 1e3:8.1f} / {t_trim_med * 1e3:.1f} ms")
+    print(f"  rotor solves per trim                     {tr.rotor_solves:8d}")
+    print(f"  solve_rotor() end to end (model + trim)   {t_api * 1e3:8.1f} ms")
+    if not a.skip_time_marching:
+        t_tm, _, tm = _best(lambda: time_march_periodic(model, op), 1)
+        print(f"  time-marching periodic solve (RK4 shooting, {tm.iterations} it.) {t_tm:6.2f} s")
+    print(fig5_summary(sol))
     return 0
 
 
