@@ -1,0 +1,147 @@
+"""Fault catalogue: the twelve rotor faults of the paper's Table 1 as blade edits.
+
+A :class:`FaultSpec` names a fault kind, the blade(s) it sits on (1-based, as a
+maintainer counts them), its magnitude in the kind's natural unit (the paper's value by
+default) and, where it applies, a location ``x/R``. :func:`apply_faults` returns a new
+:class:`~rotor_sim.baseline.RotorDefinition` whose blades carry the faults; the rotor is
+then re-trimmed by the caller (the pilot flies the damaged aircraft).
+
+This module is groundwork for the fault issue: the definitions are complete; the
+friction-unit choice and the lag-damper freeplay reference velocity are stated below.
+"""
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import units
+from .baseline import RotorDefinition
+from .blade import BladeDefinition, PointMass, RootNonlinearity, StiffnessChange
+
+
+@dataclass(frozen=True)
+class FaultKind:
+    name: str
+    description: str
+    unit: str
+    default_magnitude: float
+    magnitude_range: tuple
+    default_blades: tuple = (1,)
+    default_location: float | None = None   # x/R
+
+
+FAULT_KINDS = {k.name: k for k in (
+    FaultKind("chordwise_imbalance", "aft 1-lb tip balance weight moved to the forward position",
+              "lb moved", 1.0, (0.0, 1.0)),
+    FaultKind("track_split", "pitch setting of two opposite blades raised", "deg", 0.635,
+              (-3.0, 3.0), (1, 3)),
+    FaultKind("torsion_crack", "GJ reduced over 1 % of the radius", "fraction of GJ lost",
+              0.25, (0.0, 0.99), default_location=0.5),
+    FaultKind("bending_crack", "EI_lag reduced over 1 % of the radius", "fraction of EI_lag lost",
+              0.50, (0.0, 0.99), default_location=0.5),
+    FaultKind("compound_crack", "EI_flap, EI_lag and GJ reduced over 1 % of the radius",
+              "fraction lost", 0.25, (0.0, 0.99), default_location=0.5),
+    FaultKind("stiffness_defect", "all stiffnesses reduced over 7.7 % of the radius",
+              "fraction lost", 0.25, (0.0, 0.99), default_location=0.5),
+    FaultKind("manufacturing_defect", "all stiffnesses reduced over the whole span",
+              "fraction lost", 0.03, (0.0, 0.5)),
+    FaultKind("freeplay_pitch_control", "pitch-link dead band (symmetric)", "deg", 0.15,
+              (0.0, 2.0)),
+    FaultKind("freeplay_lag_damper", "lag-damper dead band on the lag-hinge rate",
+              "fraction of the baseline 1/rev lag-hinge rate", 0.5, (0.0, 2.0)),
+    FaultKind("friction_lag_hinge", "Coulomb friction moment at the lag hinge", "N m", 300.0,
+              (0.0, 5000.0)),
+    FaultKind("friction_flap_hinge", "Coulomb friction moment at the flap hinge", "N m", 300.0,
+              (0.0, 5000.0)),
+    FaultKind("friction_pitch_control", "Coulomb friction moment at the pitch bearing", "N m",
+              300.0, (0.0, 5000.0)),
+)}
+
+CRACK_LENGTH_OVER_R = 0.01
+DEFECT_LENGTH_OVER_R = 0.077
+#: regularisation of sign(qdot) for Coulomb friction and of the freeplay corners
+FRICTION_SMOOTHING_RAD_S = 0.005
+FREEPLAY_SMOOTHING_FRACTION = 0.05
+
+
+@dataclass(frozen=True)
+class FaultSpec:
+    kind: str
+    blades: tuple = ()
+    magnitude: float | None = None
+    location: float | None = None
+
+    def resolved(self) -> "FaultSpec":
+        """Defaults filled in and every value checked (ValueError naming the valid choices)."""
+        if self.kind not in FAULT_KINDS:
+            raise ValueError(f"unknown fault kind {self.kind!r}; valid kinds: "
+                             + ", ".join(FAULT_KINDS))
+        k = FAULT_KINDS[self.kind]
+        mag = k.default_magnitude if self.magnitude is None else float(self.magnitude)
+        lo, hi = k.magnitude_range
+        if not np.isfinite(mag) or not lo <= mag <= hi:
+            raise ValueError(f"{self.kind}.magnitude must be within [{lo}, {hi}] ({k.unit}), got {mag}")
+        blades = tuple(self.blades) or k.default_blades
+        loc = k.default_location if self.location is None else float(self.location)
+        if k.default_location is not None and not (np.isfinite(loc) and 0.1 <= loc <= 0.95):
+            raise ValueError(f"{self.kind}.location must be x/R within [0.1, 0.95], got {loc}")
+        return FaultSpec(self.kind, blades, mag, loc)
+
+
+def _segment(blade, centre_over_r, length_over_r):
+    R = blade.radius_m
+    lo = max(blade.hinge_offset_m, (centre_over_r - 0.5 * length_over_r) * R)
+    return lo, min(R, lo + length_over_r * R)
+
+
+def apply_to_blade(blade: BladeDefinition, spec: FaultSpec, baseline_lag_rate_1p: float = 0.0):
+    """The blade with one (resolved) fault applied."""
+    k, mag = spec.kind, spec.magnitude
+    rep = dataclasses.replace
+    if mag == 0.0:
+        return blade          # a fault of zero size is no fault (and no mesh change)
+    if k == "chordwise_imbalance":
+        moved = mag * units.LB_KG
+        fwd = max(blade.point_masses, key=lambda p: p.chord_offset_m)
+        aft = min(blade.point_masses, key=lambda p: p.chord_offset_m)
+        others = [p for p in blade.point_masses if p is not fwd and p is not aft]
+        pm = others + [rep(fwd, mass_kg=fwd.mass_kg + moved), rep(aft, mass_kg=aft.mass_kg - moved)]
+        return rep(blade, point_masses=tuple(p for p in pm if p.mass_kg > 0))
+    if k == "track_split":
+        return rep(blade, pitch_offset_rad=blade.pitch_offset_rad + np.deg2rad(mag))
+    if k in ("torsion_crack", "bending_crack", "compound_crack", "stiffness_defect",
+             "manufacturing_defect"):
+        if k == "manufacturing_defect":
+            lo, hi = blade.hinge_offset_m, blade.radius_m
+        else:
+            length = DEFECT_LENGTH_OVER_R if k == "stiffness_defect" else CRACK_LENGTH_OVER_R
+            lo, hi = _segment(blade, spec.location, length)
+        f = 1.0 - mag
+        factors = {"torsion_crack": (1, 1, f), "bending_crack": (1, f, 1)}.get(k, (f, f, f))
+        ch = StiffnessChange(lo, hi, *factors, label=k)
+        return rep(blade, stiffness_changes=blade.stiffness_changes + (ch,))
+    if k == "freeplay_pitch_control":
+        band = np.deg2rad(mag)
+        nl = RootNonlinearity("pitch", "freeplay_spring", band, FREEPLAY_SMOOTHING_FRACTION * band, k)
+    elif k == "freeplay_lag_damper":
+        band = mag * baseline_lag_rate_1p
+        nl = RootNonlinearity("lag", "freeplay_damper", band, FREEPLAY_SMOOTHING_FRACTION * band, k)
+    else:
+        dof = {"friction_lag_hinge": "lag", "friction_flap_hinge": "flap",
+               "friction_pitch_control": "pitch"}[k]
+        nl = RootNonlinearity(dof, "coulomb", mag, FRICTION_SMOOTHING_RAD_S, k)
+    return rep(blade, root_nonlinearities=blade.root_nonlinearities + (nl,))
+
+
+def apply_faults(rotor: RotorDefinition, specs, baseline_lag_rate_1p: float = 0.0) -> RotorDefinition:
+    """A rotor with every fault of ``specs`` applied to its blades."""
+    blades = list(rotor.blades)
+    for spec in specs:
+        s = spec.resolved()
+        for b in s.blades:
+            if not 1 <= b <= len(blades):
+                raise ValueError(f"{s.kind}: blade {b} outside 1..{len(blades)}")
+            blades[b - 1] = apply_to_blade(blades[b - 1], s, baseline_lag_rate_1p)
+    return rotor.with_blades(blades)
