@@ -100,4 +100,9 @@ for exe in "${scripts[@]}"; do
     [[ " $found " == *" $exe "* ]] || fail "ament lookup does not find $exe (found: $found)"
 done
 
+# 7. An installed executable runs and finds its installed config (share/sh60_rotor/config).
+(cd / && SH60_ROTOR_CONFIG= "$PREFIX/lib/$PKG/rotor_fanplot" --out "$WS/fanplot" >/dev/null) \
+    || fail "installed rotor_fanplot did not run from the install prefix"
+[[ -f "$WS/fanplot/fanplot.csv" ]] || fail "installed rotor_fanplot wrote no fanplot.csv"
+
 echo "colcon-check: PASS ($layout layout; executables: ${scripts[*]})"
