@@ -1,0 +1,87 @@
+"""Shared, expensive physics objects for the verification suite.
+
+Every trimmed solution and every time-marching solve is built once per test session and
+shared between the test modules (a baseline trim takes ~0.7 s, a time-marching shooting
+solve ~6-9 s). Fixtures return the library's own result objects; the tests compare them
+with independent results (analytic, published, a second numerical method, symmetry).
+"""
+from __future__ import annotations
+
+import dataclasses
+import functools
+
+import numpy as np
+import pytest
+
+from rotor_sim import api, baseline
+from rotor_sim.blade import StiffnessChange
+from rotor_sim.response import HarmonicBalance, time_march_periodic
+from rotor_sim.rotor_model import ModelOptions, RotorModel
+from rotor_sim.trim import FlightCondition
+
+
+
+@functools.lru_cache(maxsize=None)
+def _solve_cached(mu: float, options: ModelOptions):
+    return api.solve_rotor(flight=FlightCondition(mu), options=options)
+
+
+def _solve(mu: float = 0.3, options: ModelOptions = ModelOptions()):
+    """Trimmed baseline solution, cached per (advance ratio, options)."""
+    return _solve_cached(float(mu), options)
+
+
+@pytest.fixture(scope="session")
+def solve_baseline():
+    """Factory ``solve_baseline(mu=0.3, options=ModelOptions())`` -> cached RotorSolution."""
+    return _solve
+
+
+@pytest.fixture(scope="session")
+def baseline_solution():
+    """The default trimmed baseline: SH-60, mu = 0.3, CT/sigma = 0.0726, Drees inflow."""
+    return _solve(0.3, ModelOptions())
+
+
+@pytest.fixture(scope="session")
+def baseline_time_march(baseline_solution):
+    """RK4 shooting solution at the trimmed baseline operating point (second method)."""
+    sol = baseline_solution
+    return time_march_periodic(sol.model, sol.trim.op)
+
+
+@pytest.fixture(scope="session")
+def baseline_harmonic_balance(baseline_solution):
+    """A fresh harmonic-balance solve (cold start) at the trimmed baseline operating point."""
+    sol = baseline_solution
+    return HarmonicBalance(sol.model).solve(sol.trim.op)
+
+
+@pytest.fixture(scope="session")
+def structurally_dissimilar(baseline_solution):
+    """Blade 1 with a 40 % stiffness loss over 0.30-0.40 R (own, graded mesh).
+
+    Returns ``(model, op, harmonic-balance response, time-marching response)`` at the
+    baseline trimmed controls and inflow.
+    """
+    sol = baseline_solution
+    rotor = baseline.baseline_rotor()
+    R = rotor.radius_m
+    blades = list(rotor.blades)
+    blades[0] = dataclasses.replace(
+        blades[0], stiffness_changes=(StiffnessChange(0.30 * R, 0.40 * R, 0.6, 0.6, 0.6,
+                                                      "test damage"),))
+    model = RotorModel(rotor.with_blades(blades), sol.options, density_kg_m3=sol.density_kg_m3)
+    op = sol.trim.op
+    hb = HarmonicBalance(model).solve(op)
+    tm = time_march_periodic(model, op)
+    return model, op, hb, tm
+
+
+@pytest.fixture(scope="session")
+def pitch_offset_solution():
+    """Trimmed rotor with blade 1 pitched +0.5 deg (out of track)."""
+    rotor = baseline.baseline_rotor()
+    blades = list(rotor.blades)
+    blades[0] = dataclasses.replace(blades[0], pitch_offset_rad=np.deg2rad(0.5))
+    return api.solve_rotor(rotor=rotor.with_blades(blades))

@@ -1,0 +1,115 @@
+"""Coupled propulsive trim: equilibrium, convergence across speed, momentum theory in
+hover, the physics trends with speed, and the paper's Fig. 5 harmonic content."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from rotor_sim import api, baseline
+from rotor_sim.aerodynamics import angle_of_attack
+from rotor_sim.rotor_model import ModelOptions
+from rotor_sim.trim import FlightCondition
+
+LBF_N = 4.4482216152605
+WEIGHT_N = 16500.0 * LBF_N       # paper's gross weight, typed independently
+
+
+def test_default_trim_converged_and_balanced(baseline_solution):
+    sol = baseline_solution
+    tr = sol.trim
+    assert sol.converged and tr.converged
+    W, R = baseline.baseline_aircraft().weight_n, sol.model.radius
+    assert W == pytest.approx(WEIGHT_N, rel=1e-9)
+    assert np.all(np.abs(tr.balance_n[:3]) < 1e-3 * W), tr.balance_n
+    assert np.all(np.abs(tr.balance_n[3:]) < 1e-3 * W * R), tr.balance_n
+
+
+def _independent_force_balance(sol):
+    """Longitudinal and vertical force balance in the body (hub) frame, written here:
+    hub force + weight + fuselage drag (along the flight path) = 0."""
+    ac = baseline.baseline_aircraft()
+    m = sol.model
+    pitch, roll = sol.trim.value("pitch"), sol.trim.value("roll")   # nose down, right down
+    F = sol.loads.hub_force_n.mean(axis=0)
+    V = sol.flight.advance_ratio * m.omega * m.radius
+    D = 0.5 * sol.density_kg_m3 * V ** 2 * ac.fuselage_drag_area_m2
+    # body x forward tilted nose-down by `pitch`: gravity has +x component W sin(pitch)
+    fx = F[0] + WEIGHT_N * np.sin(pitch) * np.cos(roll) - D * np.cos(pitch)
+    fz = F[2] - WEIGHT_N * np.cos(pitch) * np.cos(roll) - D * np.sin(pitch)
+    return fx, fz, D
+
+
+@pytest.mark.parametrize("mu", [0.0, 0.1, 0.2, 0.3, 0.4])
+def test_trims_converge_across_speed(solve_baseline, mu):
+    sol = solve_baseline(mu)
+    assert sol.converged, sol.trim.history
+    fx, fz, D = _independent_force_balance(sol)
+    assert abs(fx) < 1e-3 * WEIGHT_N and abs(fz) < 1e-3 * WEIGHT_N, (fx, fz)
+    # the rotor lifts the weight: thrust within the drag/attitude correction of W
+    assert sol.loads.hub_force_n[:, 2].mean() == pytest.approx(WEIGHT_N, rel=0.03)
+
+
+def test_hover_uniform_inflow_is_momentum_theory(solve_baseline):
+    sol = solve_baseline(0.0, ModelOptions(inflow="uniform"))
+    assert sol.converged
+    m = sol.model
+    vt = m.omega * m.radius
+    T = sol.loads.hub_force_n[:, 2].mean()                  # force summation over the blades
+    ct = T / (sol.density_kg_m3 * np.pi * m.radius ** 2 * vt ** 2)
+    lam0 = sol.trim.value("lambda0")
+    assert sol.trim.op.mu_z == pytest.approx(0.0, abs=1e-12)
+    assert lam0 == pytest.approx(np.sqrt(ct / 2), rel=0.01)
+    assert sol.trim.value("lambda_c") == 0.0 and sol.trim.value("lambda_s") == 0.0
+    # energy: shaft power = induced power T v_i (uniform inflow) + profile power, where
+    # sigma cd0/8 rho A V^3 <= profile <= the same with cd0 + cd2 alpha_max^2
+    P = sol.loads.torque_n_m * m.omega
+    Pi = T * lam0 * vt
+    af = m.airfoil
+    p0 = m.rotor.solidity * af.cd0 / 8 * sol.density_kg_m3 * np.pi * m.radius ** 2 * vt ** 3
+    resp, op = sol.trim.response, sol.trim.op
+    kin = m.kinematics_and_loads(resp.q, resp.qd, op, resp.psi)
+    alpha = angle_of_attack(kin["u_t"], kin["u_p"], kin["theta"], kin["theta_dot"],
+                            m.chord[:, None, None])
+    a_max = np.abs(np.where(m.aero_w[:, None, :] > 0, alpha, 0.0)).max()
+    cut = m.rotor.blades[0].root_cutout_m / m.radius
+    assert P > Pi
+    assert P - Pi > p0 * (1 - cut ** 4) * 0.99
+    assert P - Pi < p0 * (1 + af.cd2_per_rad2 / af.cd0 * a_max ** 2) * 1.02
+
+
+def test_shaft_tilts_forward_more_with_speed(solve_baseline):
+    pitch = [solve_baseline(mu).trim.value("pitch") for mu in (0.1, 0.3, 0.4)]
+    assert pitch[0] < pitch[1] < pitch[2], np.rad2deg(pitch)
+    assert pitch[1] > 0                              # nose down in cruise
+
+
+def test_power_bucket(solve_baseline):
+    """Induced power falls with speed: less torque at mu = 0.1 than in hover; at mu = 0.4
+    parasite power brings it back above the minimum."""
+    q = {mu: solve_baseline(mu).loads.torque_n_m for mu in (0.0, 0.1, 0.2, 0.4)}
+    assert all(v > 0 for v in q.values())
+    assert q[0.1] < q[0.0], q
+    assert q[0.4] > min(q.values()), q
+
+
+def test_baseline_fig5_harmonic_content(baseline_solution):
+    sol = baseline_solution
+    lag, _ = sol.harmonics("tip_lag")
+    flap, _ = sol.harmonics("tip_flap")
+    tw, _ = sol.harmonics("tip_twist")
+    lag, flap, tw = lag[0], flap[0], tw[0]          # blade 1
+    assert lag[0] > 5 * lag[1]
+    assert flap[1] > flap[2]
+    assert tw[1] > tw[4] and tw[2] > tw[4]
+    # steady lag is backwards (drag and torque), steady flap up (coning)
+    assert sol.loads.tip_lag_m[0].mean() < 0
+    assert sol.loads.tip_flap_m[0].mean() > 0
+
+
+def test_advance_ratio_outside_range_is_rejected():
+    with pytest.raises(ValueError, match=r"\[0(\.0)?, 0\.4\]"):
+        FlightCondition(0.5).validate()
+    with pytest.raises(ValueError, match=r"0\.4"):
+        api.solve_rotor(flight=FlightCondition(0.5))
+    with pytest.raises(ValueError, match=r"0\.4"):
+        api.solve_rotor(flight=FlightCondition(-0.1))
