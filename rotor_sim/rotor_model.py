@@ -107,10 +107,9 @@ class RotorModel:
         self.chord = np.array([b.chord_m for b in blades])                  # (Nb,)
         self.theta_ref = self.twist + np.array([b.reference_pitch_rad for b in blades])[:, None]
         self.pitch_offset = np.array([b.pitch_offset_rad for b in blades])
-        self.airfoils = [b.airfoil for b in blades]
-        if len(set(self.airfoils)) != 1:
+        if len({b.airfoil for b in blades}) != 1:
             raise ValueError("all blades must share one airfoil (section coefficients)")
-        self.airfoil = self.airfoils[0]
+        self.airfoil = blades[0].airfoil
         self.phi_w = _pad([b.w for b in bases])                             # (Nb, S, nm)
         self.phi_w1 = _pad([b.w1 for b in bases])
         self.phi_v = _pad([b.v for b in bases])
@@ -132,7 +131,6 @@ class RotorModel:
         self.root_slope_lag = np.stack([b.root_lag_slope for b in bases])
         self.root_twist = np.stack([b.root_twist for b in bases])
         self.coriolis = self._coriolis_tensor() if self.options.coriolis else None
-        self.cf_static = None
 
     def _coriolis_tensor(self):
         """G[b,i,j,k]: Coriolis generalised force Q_i = sum_jk G_ijk q_j qdot_k.

@@ -136,9 +136,10 @@ class Trim:
         for _ in range(50):
             lam = ct / (2 * np.sqrt(mu ** 2 + lam ** 2))
         sigma_a = m.rotor.solidity * m.airfoil.lift_slope_per_rad
-        th75 = 6 * ct / sigma_a + 1.5 * (lam + 0.02) + 0.0
-        return np.array([th75 * (1 + 1.5 * self.mu ** 2) / (1 + 1.5 * self.mu ** 2),
-                         0.02 * self.mu / 0.3, -0.2 * self.mu, 0.05 * self.mu / 0.3, 0.0,
+        # rigid-blade momentum estimates: theta_75 = 6 C_T/(sigma a) + 3/2 lambda (+ margin for
+        # the profile drag and the elastic twist), cyclic and shaft tilt growing with speed
+        th75 = 6 * ct / sigma_a + 1.5 * (lam + 0.02)
+        return np.array([th75, 0.02 * self.mu / 0.3, -0.2 * self.mu, 0.05 * self.mu / 0.3, 0.0,
                          lam, 0.0, 0.0])
 
     def solve(self, x0=None, tol=1e-6, max_iter=30, fd_step=1e-4) -> TrimResult:
