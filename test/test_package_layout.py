@@ -137,7 +137,7 @@ def test_installed_console_scripts_match_setup_py():
     try:
         dist = importlib.metadata.distribution(PKG)
     except importlib.metadata.PackageNotFoundError:
-        pytest.skip(f'{PKG} is not pip-installed in this environment')
+        pytest.fail(f'{PKG} is not pip-installed in this environment: run the tests with `make test`')
     installed = {ep.name: ep.value for ep in dist.entry_points if ep.group == 'console_scripts'}
     assert installed == CONSOLE_SCRIPTS, 'stale install: re-run `pip install -e .`'
     bindir = Path(sys.executable).parent
