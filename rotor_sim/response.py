@@ -102,6 +102,19 @@ class HarmonicBalance:
         J[:, idx, :, idx, :] += A0.transpose(1, 0, 2, 3)
         return R, J.reshape(nb, n * nm, n * nm)
 
+    def _backtrack(self, q, dq, R, op, alpha_lag, max_halvings=8):
+        """Damped Newton step for non-smooth root elements (freeplay, friction): halve the
+        step, per blade, until the residual norm no longer grows."""
+        r0 = np.sqrt(np.sum(R ** 2, axis=(1, 2)))
+        fac = np.ones(q.shape[0])
+        for _ in range(max_halvings):
+            R1, _ = self.residual(q + fac[:, None, None] * dq, op, alpha_lag=alpha_lag)
+            worse = np.sqrt(np.sum(R1 ** 2, axis=(1, 2))) > r0
+            if not worse.any():
+                break
+            fac = np.where(worse, 0.5 * fac, fac)
+        return fac[:, None, None] * dq
+
     def solve(self, op: OperatingPoint, q0=None, tol=1e-10, max_iter=40, reuse_jacobian=False):
         """Periodic response at ``op``; ``q0`` warm start; ``reuse_jacobian`` for chord Newton."""
         m = self.model
@@ -121,6 +134,8 @@ class HarmonicBalance:
                 self._lu = [scipy.linalg.lu_factor(J[b]) for b in range(nb)]
             dq = np.stack([scipy.linalg.lu_solve(self._lu[b], -R[b].ravel()) for b in range(nb)])
             dq = dq.reshape(nb, n, nm)
+            if not m.root.is_linear:
+                dq = self._backtrack(q, dq, R, op, alpha_lag)
             q = q + dq
             if scale is None:
                 scale = max(np.max(np.abs(q)), 1e-12)

@@ -90,3 +90,18 @@ def test_track_split_on_opposite_blades_has_no_odd_harmonics():
         ref = max(mag[2], mag[4])
         assert np.all(mag[[1, 3, 5, 7]] < 1e-6 * ref), ch
     assert max(sol.harmonics(ch)[0][2] for ch in ("hub_fz", "hub_mx", "hub_my")) > 0
+
+
+def test_friction_fault_harmonic_balance_agrees_with_time_marching():
+    """The nonlinear (regularised Coulomb) pitch friction: both periodic methods agree."""
+    from rotor_sim.harmonics import harmonics
+    from rotor_sim.response import time_march_periodic
+    sol = solve_rotor(apply_faults(baseline_rotor(), [FaultSpec("friction_pitch_control")]))
+    assert sol.converged
+    model, op = sol.model, sol.trim.op
+    tm = time_march_periodic(model, op)
+    for key in ("w", "phi"):
+        a = np.einsum("bnm,bm->bn", sol.trim.response.q, model.tip[key])[0]
+        b = np.einsum("bnm,bm->bn", tm.q, model.tip[key])[0]
+        ha, hb = harmonics(a, 4)[0], harmonics(b, 4)[0]
+        assert np.max(np.abs(ha - hb)) < 0.01 * np.max(ha), key
