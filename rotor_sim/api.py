@@ -89,14 +89,49 @@ class RotorSolution:
     def in_paper_units(self, name: str, values):
         return np.asarray(values) * units.TO_PAPER[CHANNEL_KIND[name]]
 
+    def root_coordinates(self) -> dict:
+        """Hinge angles/rates and root twist/rate of every blade, ``(Nb, N)`` each (rad, rad/s)."""
+        r = self.trim.response
+        return self.model.root.coordinates(r.q, r.qd)
+
+    @property
+    def lag_rate_1p_rad_s(self) -> float:
+        """1/rev amplitude of blade 1's lag-hinge rate: the reference of the damper freeplay."""
+        return float(harmonics(self.root_coordinates()["lag_rate"][0], 1)[0][1])
+
+
+def solve_with_faults(specs=(), flight: FlightCondition = FlightCondition(),
+                      options: ModelOptions = ModelOptions(), baseline: RotorSolution | None = None,
+                      rotor: RotorDefinition | None = None, method: str = "harmonic_balance",
+                      aircraft: Aircraft | None = None) -> RotorSolution:
+    """Apply ``specs`` (:class:`~rotor_sim.faults.FaultSpec`) to the rotor and re-trim it.
+
+    The pilot flies the damaged aircraft: the same flight condition is trimmed again, so
+    the fault shows as the dissimilar-blade response. ``baseline`` (the undamaged solution
+    at the same condition; solved here when omitted) supplies the lag-damper freeplay
+    reference velocity and a warm start (its trim state, modal response and trim Jacobian).
+    """
+    from .faults import apply_faults    # faults imports baseline; keep api import-light
+    rotor = rotor or baseline_rotor()
+    if baseline is None:
+        baseline = solve_rotor(rotor, flight, options, aircraft)
+    specs = list(specs)
+    if not specs and method == baseline.method:
+        return baseline
+    damaged = apply_faults(rotor, specs, baseline.lag_rate_1p_rad_s)
+    return solve_rotor(damaged, flight, options, aircraft, method, x0=baseline.trim.x,
+                       jacobian=baseline.trim.jacobian, q0=baseline.trim.response.q)
+
 
 def solve_rotor(rotor: RotorDefinition | None = None, flight: FlightCondition = FlightCondition(),
                 options: ModelOptions = ModelOptions(), aircraft: Aircraft | None = None,
-                method: str = "harmonic_balance", x0=None) -> RotorSolution:
+                method: str = "harmonic_balance", x0=None, jacobian=None,
+                q0=None) -> RotorSolution:
     """Trim ``rotor`` (default: SH-60 baseline) at ``flight`` and compute all outputs.
 
     ``method='time_marching'`` re-solves the periodic response at the trimmed controls by
     RK4 shooting (the second, independent method) and computes the loads from it.
+    ``x0``, ``jacobian``, ``q0``: warm start of the trim (see :meth:`Trim.solve`).
     """
     if method not in ("harmonic_balance", "time_marching"):
         raise ValueError(f"method must be 'harmonic_balance' or 'time_marching', not {method!r}")
@@ -105,7 +140,7 @@ def solve_rotor(rotor: RotorDefinition | None = None, flight: FlightCondition = 
     aircraft = aircraft or baseline_aircraft()
     rho = density_for(flight, aircraft, rotor.solidity, rotor.tip_speed_m_s, rotor.radius_m)
     model = RotorModel(rotor, options, density_kg_m3=rho)
-    tr = Trim(model, aircraft, flight).solve(x0=x0)
+    tr = Trim(model, aircraft, flight).solve(x0=x0, jacobian=jacobian, q0=q0)
     loads = tr.loads
     if method == "time_marching":
         resp = time_march_periodic(model, tr.op)

@@ -56,6 +56,7 @@ class TrimResult:
     fuselage_drag_n: float
     converged: bool
     history: list = field(default_factory=list)
+    jacobian: np.ndarray | None = None   # final Broyden estimate d residual / d x (warm starts)
 
     def value(self, name):
         return float(self.x[TRIM_NAMES.index(name)])
@@ -142,18 +143,30 @@ class Trim:
         return np.array([th75, 0.02 * self.mu / 0.3, -0.2 * self.mu, 0.05 * self.mu / 0.3, 0.0,
                          lam, 0.0, 0.0])
 
-    def solve(self, x0=None, tol=1e-6, max_iter=30, fd_step=1e-4) -> TrimResult:
-        """Newton-Broyden iteration on the trim unknowns. ``tol`` on the normalised residual."""
+    def solve(self, x0=None, tol=1e-6, max_iter=30, fd_step=1e-4, jacobian=None,
+              q0=None) -> TrimResult:
+        """Newton-Broyden iteration on the trim unknowns. ``tol`` on the normalised residual.
+
+        ``jacobian``: a starting estimate of d residual / d x (e.g. the baseline's final
+        one, :attr:`TrimResult.jacobian`) that skips the finite-difference Jacobian; a fault
+        re-trim from the baseline state then costs a few rotor solves instead of ~13.
+        ``q0``: modal response ``(Nb, N, nm)`` to start the first periodic solve from.
+        """
+        if q0 is not None:
+            self._q = np.array(q0, dtype=float)
         x = self.initial_guess() if x0 is None else np.array(x0, dtype=float)
         op, resp, loads = self.rotor(x, reuse=False)
         r, bal, t_y, drag = self.residual(x, loads)
         n = x.size
-        J = np.zeros((n, n))
-        for j in range(n):
-            xp = x.copy()
-            xp[j] += fd_step
-            _, _, lp = self.rotor(xp)
-            J[:, j] = (self.residual(xp, lp)[0] - r) / fd_step
+        if jacobian is not None:
+            J = np.array(jacobian, dtype=float)
+        else:
+            J = np.zeros((n, n))
+            for j in range(n):
+                xp = x.copy()
+                xp[j] += fd_step
+                _, _, lp = self.rotor(xp)
+                J[:, j] = (self.residual(xp, lp)[0] - r) / fd_step
         self._q = resp.q
         history = [float(np.max(np.abs(r)))]
         it = 0
@@ -179,4 +192,5 @@ class Trim:
             converged = bool(np.max(np.abs(r)) < 10 * tol)
         return TrimResult(x=x, residual=r, balance_n=bal, response=resp, loads=loads, op=op,
                           iterations=it, rotor_solves=self.rotor_solves, tail_rotor_force_n=t_y,
-                          fuselage_drag_n=drag, converged=converged, history=history)
+                          fuselage_drag_n=drag, converged=converged, history=history,
+                          jacobian=J)
