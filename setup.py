@@ -30,6 +30,7 @@ setup(
             'rotor_demo = rotor_sim.cli.demo:main',
             'rotor_benchmark = rotor_sim.cli.benchmark:main',
             'rotor_fanplot = rotor_sim.cli.fanplot:main',
+            'rotor_tables = rotor_sim.cli.tables:main',
         ],
     },
 )

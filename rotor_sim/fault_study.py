@@ -1,0 +1,104 @@
+"""The rotor-system diagnostic study: baseline and every fault, re-trimmed, compared.
+
+:func:`run_fault_study` solves the undamaged rotor and each fault of a list at one flight
+condition (each fault re-trimmed: the pilot flies the damaged aircraft) and returns a
+:class:`FaultStudy` holding, per fault, the :class:`~rotor_sim.diagnostics.HarmonicChange`
+of the damaged blade's tip response, the hub forces and moments and the damaged blade's
+component loads. :mod:`rotor_sim.tables` turns it into the paper's Tables 3-5.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+from .api import BLADE_CHANNELS, HUB_CHANNELS, RotorSolution, solve_rotor, solve_with_faults
+from .diagnostics import HarmonicChange, harmonic_change
+from .faults import FAULT_KINDS, FaultSpec
+from .rotor_model import ModelOptions
+from .trim import FlightCondition
+
+TIP_CHANNELS = ("tip_lag", "tip_flap", "tip_twist")     # the paper's v, w, phi order
+NONLINEAR_KINDS = ("freeplay_pitch_control", "freeplay_lag_damper", "friction_lag_hinge",
+                   "friction_flap_hinge", "friction_pitch_control")
+
+
+@dataclass
+class FaultCase:
+    """One fault's solution and its changes against the baseline."""
+
+    spec: FaultSpec                  # resolved (defaults filled in)
+    solution: RotorSolution
+    changes: dict                    # channel -> HarmonicChange (damaged blade / hub)
+    solve_time_s: float
+
+    @property
+    def damaged_blade(self) -> int:
+        return self.spec.blades[0]
+
+    @property
+    def label(self) -> str:
+        return self.spec.kind
+
+
+@dataclass
+class FaultStudy:
+    flight: FlightCondition
+    options: ModelOptions
+    baseline: RotorSolution
+    cases: list = field(default_factory=list)
+    total_time_s: float = 0.0
+    methods: dict = field(default_factory=dict)      # kind -> periodic-solution method
+
+
+def changes_for(baseline: RotorSolution, damaged: RotorSolution, blade: int) -> dict:
+    """:class:`HarmonicChange` of every channel: blade channels of ``blade``, hub channels."""
+    out = {ch: harmonic_change(baseline, damaged, ch, blade) for ch in BLADE_CHANNELS}
+    out.update({ch: harmonic_change(baseline, damaged, ch) for ch in HUB_CHANNELS})
+    return out
+
+
+def run_fault_study(specs=None, flight: FlightCondition = FlightCondition(),
+                    options: ModelOptions = ModelOptions(), nonlinear_method="harmonic_balance",
+                    progress=None) -> FaultStudy:
+    """Solve the baseline and each fault of ``specs`` (default: all twelve at paper values).
+
+    ``nonlinear_method``: periodic-solution method for the freeplay and friction kinds
+    (``'harmonic_balance'``, verified against time marching in the tests, or
+    ``'time_marching'``, ~6 s each). ``progress(i, n, text)`` is called before each solve.
+    """
+    t0 = time.perf_counter()
+    specs = [FaultSpec(k) for k in FAULT_KINDS] if specs is None else list(specs)
+    n = len(specs) + 1
+    if progress:
+        progress(0, n, "baseline")
+    base = solve_rotor(flight=flight, options=options)
+    if not base.converged:
+        raise RuntimeError(f"baseline trim did not converge at {flight}")
+    study = FaultStudy(flight, options, base)
+    for i, spec in enumerate(specs, start=1):
+        spec = spec.resolved()
+        method = nonlinear_method if spec.kind in NONLINEAR_KINDS else "harmonic_balance"
+        if progress:
+            progress(i, n, spec.kind)
+        t1 = time.perf_counter()
+        sol = solve_with_faults([spec], flight, options, baseline=base, method=method)
+        if not sol.converged:
+            raise RuntimeError(f"{spec.kind}: re-trim did not converge")
+        study.cases.append(FaultCase(spec, sol, changes_for(base, sol, spec.blades[0]),
+                                     time.perf_counter() - t1))
+        study.methods[spec.kind] = method
+    study.total_time_s = time.perf_counter() - t0
+    return study
+
+
+def change_norm(changes: dict, channels=TIP_CHANNELS + HUB_CHANNELS) -> float:
+    """Size of a change: RMS over channels and harmonics 0-8 of the phasor differences,
+    each normalised by its Table 2 'moderate' threshold (dimensionless)."""
+    import numpy as np
+    from .diagnostics import thresholds_si
+    vals = [changes[ch].delta_complex_mag / thresholds_si(changes[ch].kind)[0] for ch in channels]
+    return float(np.sqrt(np.mean(np.square(np.concatenate(vals)))))
+
+
+__all__ = ["FaultCase", "FaultStudy", "HarmonicChange", "NONLINEAR_KINDS", "TIP_CHANNELS",
+           "change_norm", "changes_for", "run_fault_study"]
