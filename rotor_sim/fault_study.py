@@ -102,3 +102,45 @@ def change_norm(changes: dict, channels=TIP_CHANNELS + HUB_CHANNELS) -> float:
 
 __all__ = ["FaultCase", "FaultStudy", "HarmonicChange", "NONLINEAR_KINDS", "TIP_CHANNELS",
            "change_norm", "changes_for", "run_fault_study"]
+
+
+def crack_frequency_trend(damages, location_over_r: float = 0.3, n_elements: int = 20,
+                          root: str = "cantilever", blade=None):
+    """The paper's Fig. 2: non-rotating first flap, lag and torsion frequencies of a blade
+    with a 1 %-long crack (EI_flap, EI_lag and GJ each reduced by the damage ``D``) at
+    ``location_over_r``, normalised by the undamaged blade's.
+
+    ``root='cantilever'`` (default) clamps the root as in a non-rotating shake test of the
+    spar; ``'articulated'`` keeps the hinges (then the rigid flap/lag modes are skipped).
+    Returns ``(damages (n,), ratios (n, 3))`` in the order flap, lag, torsion.
+    """
+    import dataclasses
+    import numpy as np
+    from .baseline import baseline_blade
+    from .blade import StiffnessChange
+    from .faults import CRACK_LENGTH_OVER_R
+    from .structure import BladeStructure
+    blade = blade or baseline_blade()
+    R = blade.radius_m
+    lo = (location_over_r - 0.5 * CRACK_LENGTH_OVER_R) * R
+    hi = lo + CRACK_LENGTH_OVER_R * R
+
+    def first_three(b):
+        st = BladeStructure(b, 0.0, n_elements, root=root)
+        w, vec = st.eigen()
+        kinds, _ = st.classify(vec)
+        out = {}
+        for wi, k in zip(w, kinds):
+            if wi > 1e-3 * (2 * np.pi) and k not in out:     # skip rigid (0 Hz) modes
+                out[k] = wi
+        return np.array([out["flap"], out["lag"], out["torsion"]])
+
+    # the undamaged reference uses the same (refined) mesh: factor-1 segment
+    ref = first_three(dataclasses.replace(
+        blade, stiffness_changes=(StiffnessChange(lo, hi, 1.0, 1.0, 1.0),)))
+    ratios = []
+    for d in np.asarray(damages, dtype=float):
+        f = 1.0 - d
+        b = dataclasses.replace(blade, stiffness_changes=(StiffnessChange(lo, hi, f, f, f, "crack"),))
+        ratios.append(first_three(b) / ref)
+    return np.asarray(damages, dtype=float), np.array(ratios)

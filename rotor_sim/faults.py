@@ -62,7 +62,7 @@ FAULT_KINDS = {k.name: k for k in (
 CRACK_LENGTH_OVER_R = 0.01
 DEFECT_LENGTH_OVER_R = 0.077
 #: regularisation of sign(qdot) for Coulomb friction and of the freeplay corners
-FRICTION_SMOOTHING_RAD_S = 0.005
+FRICTION_SMOOTHING_RAD_S = 0.0025
 FREEPLAY_SMOOTHING_FRACTION = 0.05
 
 

@@ -78,3 +78,25 @@ def fault_figure(study: FaultStudy, case: FaultCase, path: Path, dpi: int = 80) 
     fig.savefig(path, dpi=dpi)
     plt.close(fig)
     return path
+
+
+def crack_figure(damages, ratios, path: Path, location_over_r: float = 0.3, dpi: int = 90) -> Path:
+    """The paper's Fig. 2 trend: normalised non-rotating frequencies against crack damage."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(6, 4.2))
+    for j, (name, style) in enumerate((("flap", "b-o"), ("lag", "r-s"), ("torsion", "g-^"))):
+        ax.plot(damages, ratios[:, j], style, ms=3, lw=1.2, label=f"first {name}")
+    ax.set_xlabel("crack damage D (fraction of stiffness lost over 1 % of R)")
+    ax.set_ylabel("non-rotating frequency / undamaged")
+    ax.set_title(f"Crack at x = {location_over_r} (cantilevered blade, EI_flap, EI_lag, GJ reduced)",
+                 fontsize=9)
+    ax.set_xlim(0, 1)
+    ax.set_ylim(0, 1.05)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=dpi)
+    plt.close(fig)
+    return path

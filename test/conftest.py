@@ -85,3 +85,10 @@ def pitch_offset_solution():
     blades = list(rotor.blades)
     blades[0] = dataclasses.replace(blades[0], pitch_offset_rad=np.deg2rad(0.5))
     return api.solve_rotor(rotor=rotor.with_blades(blades))
+
+
+@pytest.fixture(scope="session")
+def fault_study():
+    """Baseline and all twelve faults at their paper magnitudes, re-trimmed (mu = 0.3)."""
+    from rotor_sim.fault_study import run_fault_study
+    return run_fault_study()

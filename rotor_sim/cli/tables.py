@@ -74,12 +74,22 @@ def main(argv=None):
             fault_figure(study, case, out / "plots" / f"{case.label}.png")
         if not a.quiet:
             sys.stderr.write("\r" + " " * 60 + "\r")
+        import numpy as np
+        from ..fault_study import crack_frequency_trend
+        from ..plots import crack_figure
+        d, ratios = crack_frequency_trend(np.r_[np.linspace(0, 0.9, 10), 0.95, 0.98, 0.99, 0.995])
+        crack_figure(d, ratios, out / "plots" / "crack_frequencies.png")
+        with open(out / "crack_frequencies.csv", "w") as f:
+            f.write("damage_D,flap_ratio,lag_ratio,torsion_ratio\n")
+            for di, r in zip(d, ratios):
+                f.write(f"{di:.3f},{r[0]:.5f},{r[1]:.5f},{r[2]:.5f}\n")
     for title, channels, symbols in TABLES:
         print(f"\n{title}\n")
         print(markdown_table(study, channels, symbols))
     total = time.perf_counter() - t0
     print(f"\nwrote {out}/diagnostic_tables.md, .csv, .json"
-          + ("" if a.no_plots else f", plots/*.png ({len(study.cases)})"))
+          + ("" if a.no_plots else f", plots/*.png ({len(study.cases)} faults + crack "
+                                   "frequencies), crack_frequencies.csv"))
     print(f"total time {total:.1f} s ({t_solve:.1f} s for {len(kinds) + 1} trimmed solutions)")
     return 0
 

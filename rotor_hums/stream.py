@@ -1,0 +1,280 @@
+"""From three message streams to complete revolutions: buffering, joining, segmentation.
+
+The sim publishes one instant as three messages with one ``header.stamp``: the tach plus
+tip state (``/rotor/blade_tip_state``), the component loads and the hub wrench. Messages
+can arrive late, twice, out of order, not at all, or carry NaN. This module:
+
+1. :class:`SampleBuffer` — a preallocated append-only table per stream; the node's
+   callbacks only copy a stamp and a row into it (a few microseconds).
+2. :class:`StreamJoiner` — drains the three buffers, keeps rows newer than the *cutoff*
+   (the oldest "newest stamp" of the streams still active) for the next call, sorts by
+   stamp, drops duplicates and rows older than what was already processed (late), and
+   joins on the stamp. The tach is the master: a stamp that has loads/hub but lost its tach
+   message gets its azimuth by interpolating the unwrapped tach azimuth in time.
+3. :class:`RevolutionSegmenter` — unwraps the tach azimuth (wrapped to [0, 2 pi) every
+   revolution) using the rotor speed over long gaps, cuts revolutions at the wrap and
+   returns the complete ones; the current revolution waits for the next call.
+
+Shapes: ``M`` rows, ``C`` HUMS channels (:class:`rotor_hums.channels.ChannelLayout`).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+TWO_PI = 2.0 * np.pi
+
+
+class SampleBuffer:
+    """Preallocated ``(stamp_ns, row)`` table filled by message callbacks.
+
+    ``append`` writes one row; when full, rows are dropped and counted (``overflow``)
+    until the consumer :meth:`drain`\\ s it.
+    """
+
+    def __init__(self, n_cols: int, capacity: int = 1 << 16):
+        self.stamp = np.empty(capacity, dtype=np.int64)
+        self.rows = np.empty((capacity, n_cols))
+        self.n = 0
+        self.total = 0
+        self.overflow = 0
+
+    def append(self, stamp_ns: int, row) -> None:
+        n = self.n
+        if n >= self.stamp.size:
+            self.overflow += 1
+            return
+        self.stamp[n] = stamp_ns
+        self.rows[n] = row
+        self.n = n + 1
+        self.total += 1
+
+    def drain(self):
+        """``(stamp_ns (m,), rows (m, n_cols))`` copies of everything appended since the last drain."""
+        n = self.n
+        out = self.stamp[:n].copy(), self.rows[:n].copy()
+        self.n = 0
+        return out
+
+
+@dataclass
+class JoinStats:
+    """Counters of what the joiner did with the rows it saw."""
+
+    rows_in: int = 0          # rows drained from the three buffers
+    duplicates: int = 0       # same stamp seen twice on one stream
+    late: int = 0             # older than the processed front: their revolution is gone
+    unsynchronised: int = 0   # loads/hub rows whose azimuth could not be interpolated
+    interpolated: int = 0     # rows whose azimuth was interpolated (tach message lost)
+    nan_values: int = 0       # NaN values in channel data (each left out of its fit)
+    nan_rows: int = 0         # rows with at least one NaN value
+    bad_tach: int = 0         # tach rows with a non-finite azimuth
+
+
+def _sort_unique(stamp, rows):
+    """Sort by stamp (stable) and drop repeated stamps (keep the first arrival)."""
+    order = np.argsort(stamp, kind="stable")
+    stamp, rows = stamp[order], rows[order]
+    keep = np.ones(stamp.size, dtype=bool)
+    keep[1:] = stamp[1:] != stamp[:-1]
+    return stamp[keep], rows[keep], int((~keep).sum())
+
+
+class StreamJoiner:
+    """Joins the tach/tip, loads and hub streams on ``header.stamp``.
+
+    ``columns``: for each stream (tach, loads, hub) the HUMS columns its rows carry, in
+    order. Row layouts: tach ``[azimuth, omega, *values]``, loads and hub ``[*values]``.
+    Each call of :meth:`join` consumes the rows with stamp <= cutoff and returns them as
+    one table ``(stamp_ns (M,), unwrapped azimuth (M,), values (M, C))``, NaN where a
+    stream's message for that stamp was lost (or carried NaN).
+    """
+
+    def __init__(self, n_channels: int, columns, max_interp_gap_rad: float = 0.5):
+        self.C = n_channels
+        self.columns = tuple(np.asarray(c, dtype=np.intp) for c in columns)
+        self.max_interp_gap_rad = max_interp_gap_rad
+        widths = (self.columns[0].size + 2, self.columns[1].size, self.columns[2].size)
+        self._pending = [np.empty(0, np.int64) for _ in range(3)]
+        self._pending_rows = [np.empty((0, w)) for w in widths]
+        self.front_ns: int | None = None     # newest stamp already processed
+        self.stats = JoinStats()
+        self._last_t: int | None = None      # last tach sample: stamp, unwrapped azimuth
+        self._last_u: float = 0.0
+        self.omega_rad_s: float = float("nan")
+
+    def restart(self):
+        """Forget the unwrapping state and the processed front (after a stream outage)."""
+        self._last_t = None
+        self.front_ns = None
+
+    @property
+    def pending(self) -> int:
+        return int(sum(p.size for p in self._pending))
+
+    # -- unwrapping ---------------------------------------------------------------------
+    def _unwrap(self, t, psi, omega):
+        """Continuous azimuth of time-sorted tach samples, continuing the previous call.
+
+        Between two samples the azimuth advances by the wrapped difference plus the whole
+        turns that the rotor speed (tach velocity) predicts for the time step, so a long
+        outage does not lose count; without a speed the smallest step is taken.
+        """
+        good_w = omega[np.isfinite(omega) & (omega > 0)]
+        if good_w.size:
+            self.omega_rad_s = float(np.median(good_w))
+        w = self.omega_rad_s
+        first = self._last_t is None
+        t_prev = np.concatenate(([t[0] if first else self._last_t], t[:-1]))
+        p_prev = np.concatenate(([psi[0] if first else np.mod(self._last_u, TWO_PI)], psi[:-1]))
+        d = psi - p_prev
+        if np.isfinite(w):
+            m = np.round((w * (t - t_prev) * 1e-9 - d) / TWO_PI)
+        else:
+            m = np.round(-d / TWO_PI)
+        step = d + TWO_PI * m
+        base = psi[0] if first else self._last_u
+        if first:
+            step[0] = 0.0
+        u = base + np.cumsum(step)
+        self._last_t, self._last_u = int(t[-1]), float(u[-1])
+        return u
+
+    # -- join ---------------------------------------------------------------------------
+    def join(self, tach, loads, hub, active=(True, True, True), final: bool = False):
+        """Join newly drained rows of the three streams.
+
+        ``tach``, ``loads``, ``hub``: ``(stamp_ns (m,), rows)`` from
+        :meth:`SampleBuffer.drain`. ``active``: streams that count for the cutoff (one
+        that stopped must not hold the others back). ``final``: consume everything (end of
+        a recording).
+        """
+        st = self.stats
+        for i, (s, r) in enumerate((tach, loads, hub)):
+            st.rows_in += s.size
+            if s.size:
+                self._pending[i] = np.concatenate((self._pending[i], s))
+                self._pending_rows[i] = np.concatenate((self._pending_rows[i], r))
+        if final:
+            cutoff = max((int(p.max()) for p in self._pending if p.size), default=None)
+        elif any(a and not p.size for p, a in zip(self._pending, active)) or not any(active):
+            cutoff = None              # an active stream has not caught up yet: wait
+        else:
+            cutoff = min(int(p.max()) for p, a in zip(self._pending, active) if a)
+        if cutoff is None:
+            return self._empty()
+        parts = []
+        for i in range(3):
+            s, r = self._pending[i], self._pending_rows[i]
+            take = s <= cutoff
+            s, r, dup = _sort_unique(s[take], r[take])
+            self._pending[i], self._pending_rows[i] = self._pending[i][~take], \
+                self._pending_rows[i][~take]
+            st.duplicates += dup
+            if self.front_ns is not None:
+                late = s <= self.front_ns
+                st.late += int(late.sum())
+                s, r = s[~late], r[~late]
+            blk = r[:, 2:] if i == 0 else r
+            bad = ~np.isfinite(blk)
+            st.nan_values += int(bad.sum())
+            st.nan_rows += int(bad.any(axis=1).sum())
+            parts.append((s, r))
+        (tt, tr), (lt, lr), (ht, hr) = parts
+        ok = np.isfinite(tr[:, 0])
+        st.bad_tach += int((~ok).sum())
+        tt, tr = tt[ok], tr[ok]
+        stamps = np.union1d(np.union1d(tt, lt), ht)
+        if stamps.size == 0:
+            return self._empty()
+        prev_t, prev_u = self._last_t, self._last_u
+        values = np.full((stamps.size, self.C), np.nan)
+        az = np.full(stamps.size, np.nan)
+        if tt.size:
+            u = self._unwrap(tt, tr[:, 0], tr[:, 1])
+            i = np.searchsorted(stamps, tt)
+            az[i] = u
+            values[np.ix_(i, self.columns[0])] = tr[:, 2:]
+            known_t, known_u = tt, u
+            if prev_t is not None:
+                known_t, known_u = np.r_[prev_t, tt], np.r_[prev_u, u]
+        else:
+            known_t = np.array([prev_t] if prev_t is not None else [], dtype=np.int64)
+            known_u = np.array([prev_u] if prev_t is not None else [])
+        for s, r, cols in ((lt, lr, self.columns[1]), (ht, hr, self.columns[2])):
+            if s.size:
+                values[np.ix_(np.searchsorted(stamps, s), cols)] = r
+        miss = np.isnan(az)
+        if miss.any():
+            if known_t.size >= 2:
+                tm = stamps[miss]
+                j = np.clip(np.searchsorted(known_t, tm), 1, known_t.size - 1)
+                inside = (tm > known_t[j - 1]) & (tm < known_t[j]) & \
+                    (known_u[j] - known_u[j - 1] <= self.max_interp_gap_rad)
+                interp = np.interp(tm.astype(float), known_t.astype(float), known_u)
+                az[miss] = np.where(inside, interp, np.nan)
+                st.interpolated += int(inside.sum())
+            drop = np.isnan(az)
+            st.unsynchronised += int(drop.sum())
+            stamps, az, values = stamps[~drop], az[~drop], values[~drop]
+        if stamps.size:
+            top = int(stamps[-1])
+            self.front_ns = top if self.front_ns is None else max(self.front_ns, top)
+        return stamps, az, values
+
+    def _empty(self):
+        return np.empty(0, np.int64), np.empty(0), np.empty((0, self.C))
+
+
+class RevolutionSegmenter:
+    """Cuts a continuous azimuth stream into revolutions at the wrap of ``psi``.
+
+    :meth:`push` takes joined rows (stamp-sorted, unwrapped azimuth) and returns the
+    revolutions completed so far as ``(psi_in_rev (M,), values (M, C), offsets (R+1,),
+    rev (R,), stamp_ns (M,))``; the revolution in progress is kept. The first revolution
+    after a (re)start is dropped as ``leading_partial`` when it starts past ``max_gap``.
+    """
+
+    def __init__(self, n_channels: int, max_gap_rad: float):
+        self.C = n_channels
+        self.max_gap_rad = max_gap_rad
+        self._t = np.empty(0, np.int64)
+        self._u = np.empty(0)
+        self._v = np.empty((0, n_channels))
+        self._first_rev: int | None = None
+        self.leading_partial = 0
+
+    def push(self, stamp_ns, azimuth_unwrapped, values, final: bool = False):
+        t = np.concatenate((self._t, stamp_ns))
+        u = np.concatenate((self._u, azimuth_unwrapped))
+        v = np.concatenate((self._v, values))
+        if t.size == 0:
+            return self._none()
+        rev = np.floor(u / TWO_PI).astype(np.int64)
+        last = rev[-1] + (1 if final else 0)
+        done = rev < last
+        self._t, self._u, self._v = t[~done], u[~done], v[~done]
+        t, u, v, rev = t[done], u[done], v[done], rev[done]
+        if t.size == 0:
+            return self._none()
+        if self._first_rev is None:
+            self._first_rev = int(rev[0])
+            psi0 = u[0] - TWO_PI * rev[0]
+            if psi0 > self.max_gap_rad:          # joined mid-revolution: not a skip
+                keep = rev != rev[0]
+                self.leading_partial += 1
+                t, u, v, rev = t[keep], u[keep], v[keep], rev[keep]
+                if t.size == 0:
+                    return self._none()
+        psi = u - TWO_PI * rev
+        if np.any(np.diff(u) < 0):                   # keep azimuth increasing in a rev
+            o = np.lexsort((psi, rev))
+            psi, v, rev, t = psi[o], v[o], rev[o], t[o]
+        starts = np.flatnonzero(np.r_[True, rev[1:] != rev[:-1]])
+        offsets = np.r_[starts, rev.size]
+        return psi, v, offsets, rev[starts], t
+
+    def _none(self):
+        return (np.empty(0), np.empty((0, self.C)), np.zeros(1, np.intp),
+                np.empty(0, np.int64), np.empty(0, np.int64))

@@ -1,0 +1,163 @@
+"""Fault parameters of ``rotor_sim_node``: schema and validation (no ROS imports).
+
+For every kind of :data:`rotor_sim.faults.FAULT_KINDS` the node declares namespaced
+settings with the paper's values as defaults:
+
+* ``<kind>.blade`` (integer 1..4, default 1) -- except ``track_split.blades`` (integer
+  array, default ``[1, 3]``: the kind raises the pitch of *two opposite* blades, so the
+  value must be ``[1, 3]`` or ``[2, 4]``);
+* ``<kind>.magnitude`` (double, the kind's default, range and unit from :class:`FaultKind`);
+* ``<kind>.location`` (x/R within [0.1, 0.95]; only the kinds with a location: cracks and
+  the local stiffness defect);
+* ``faults``: the active kinds (string array, default empty = healthy rotor; each kind at
+  most once).
+
+:func:`validate_fault_parameters` turns a (possibly partial) parameter dict into the list of
+:class:`~rotor_sim.faults.FaultSpec` of the active faults, or raises ``ValueError`` with a
+reason that names the valid choices. Settings of inactive kinds are validated too (a bad
+value is refused whether or not its kind is active).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, Mapping
+
+from .faults import FAULT_KINDS, FaultSpec
+
+N_BLADES = 4
+#: x/R band of the located faults (as :meth:`FaultSpec.resolved` checks it)
+LOCATION_RANGE = (0.1, 0.95)
+TRACK_SPLIT_PAIRS = ((1, 3), (2, 4))
+
+
+@dataclass(frozen=True)
+class ParamSpec:
+    """One node parameter: the data a ROS ParameterDescriptor and the README table need.
+
+    ``type``: ``bool``, ``integer``, ``double``, ``string``, ``integer_array``,
+    ``string_array``. ``range``: inclusive ``(lo, hi)`` of a number (of each element for
+    integer arrays). ``runtime``: how a change while running takes effect.
+    """
+
+    name: str
+    type: str
+    default: Any
+    description: str
+    unit: str = ""
+    range: tuple | None = None
+    read_only: bool = False
+    runtime: str = ""
+    choices: tuple = ()
+
+
+def fault_parameter_specs(n_blades: int = N_BLADES) -> list[ParamSpec]:
+    """``faults`` and every ``<kind>.<setting>`` parameter."""
+    specs = [ParamSpec(
+        "faults", "string_array", [],
+        "active fault kinds, each at most once; valid kinds: " + ", ".join(FAULT_KINDS),
+        runtime="re-solved in the background, switched in at a revolution boundary",
+        choices=tuple(FAULT_KINDS))]
+    for name, k in FAULT_KINDS.items():
+        if name == "track_split":
+            specs.append(ParamSpec(
+                f"{name}.blades", "integer_array", list(k.default_blades),
+                f"{name}: the two opposite blades whose pitch is raised: "
+                + " or ".join(str(list(p)) for p in TRACK_SPLIT_PAIRS),
+                range=(1, n_blades), runtime="re-solved when active"))
+        else:
+            specs.append(ParamSpec(
+                f"{name}.blade", "integer", int(k.default_blades[0]),
+                f"{name}: blade carrying the fault (1..{n_blades})", range=(1, n_blades),
+                runtime="re-solved when active"))
+        lo, hi = k.magnitude_range
+        specs.append(ParamSpec(
+            f"{name}.magnitude", "double", float(k.default_magnitude),
+            f"{name} ({k.description}): magnitude in {k.unit}, within [{lo:g}, {hi:g}]",
+            unit=k.unit, range=(float(lo), float(hi)), runtime="re-solved when active"))
+        if k.default_location is not None:
+            specs.append(ParamSpec(
+                f"{name}.location", "double", float(k.default_location),
+                f"{name}: centre of the damaged segment, x/R within "
+                f"[{LOCATION_RANGE[0]}, {LOCATION_RANGE[1]}]",
+                unit="x/R", range=LOCATION_RANGE, runtime="re-solved when active"))
+    return specs
+
+
+def fault_parameter_defaults(n_blades: int = N_BLADES) -> dict:
+    return {p.name: p.default for p in fault_parameter_specs(n_blades)}
+
+
+def _is_int(v):
+    return isinstance(v, int) and not isinstance(v, bool)
+
+
+def _check_blade(name, v, n_blades):
+    if not _is_int(v):
+        raise ValueError(f"{name} must be an integer blade number 1..{n_blades}, got {v!r}")
+    if not 1 <= v <= n_blades:
+        raise ValueError(f"{name} must be a blade 1..{n_blades}, got {v}")
+    return v
+
+
+def _check_double(name, v, lo, hi, unit):
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        raise ValueError(f"{name} must be a number ({unit}) within [{lo:g}, {hi:g}], got {v!r}")
+    v = float(v)
+    if not math.isfinite(v) or not lo <= v <= hi:
+        raise ValueError(f"{name} must be within [{lo:g}, {hi:g}] ({unit}), got {v}")
+    return v
+
+
+def validate_fault_parameters(params: Mapping[str, Any], n_blades: int = N_BLADES) -> list[FaultSpec]:
+    """Active faults of a parameter dict (missing keys take their defaults).
+
+    Raises ``ValueError`` naming the valid choices for: an unknown kind or a duplicate in
+    ``faults``; a blade outside 1..n_blades (or not an integer); ``track_split.blades``
+    other than two opposite blades; a magnitude or location outside its range or not finite.
+    """
+    p = fault_parameter_defaults(n_blades)
+    p.update({k: v for k, v in params.items() if k in p})
+    faults = p["faults"]
+    if isinstance(faults, str) or not all(isinstance(f, str) for f in faults):
+        raise ValueError(f"faults must be a list of fault kinds, got {faults!r}; valid kinds: "
+                         + ", ".join(FAULT_KINDS))
+    for f in faults:
+        if f not in FAULT_KINDS:
+            raise ValueError(f"unknown fault kind {f!r} in faults; valid kinds: "
+                             + ", ".join(FAULT_KINDS))
+    dup = sorted({f for f in faults if list(faults).count(f) > 1})
+    if dup:
+        raise ValueError(f"fault kind(s) {', '.join(dup)} listed more than once in faults; "
+                         "one entry per kind (set its blade(s) with <kind>.blade)")
+    settings = {}
+    for name, k in FAULT_KINDS.items():
+        if name == "track_split":
+            key = f"{name}.blades"
+            raw = p[key]
+            blades = tuple(_check_blade(key, b, n_blades) for b in raw)
+            pairs = [pr for pr in TRACK_SPLIT_PAIRS if max(pr) <= n_blades]
+            if tuple(sorted(blades)) not in pairs:
+                raise ValueError(f"{key} must be two opposite blades, "
+                                 + " or ".join(str(list(pr)) for pr in pairs)
+                                 + f", got {list(raw)}")
+            blades = tuple(sorted(blades))
+        else:
+            blades = (_check_blade(f"{name}.blade", p[f"{name}.blade"], n_blades),)
+        lo, hi = k.magnitude_range
+        mag = _check_double(f"{name}.magnitude", p[f"{name}.magnitude"], lo, hi, k.unit)
+        loc = None
+        if k.default_location is not None:
+            loc = _check_double(f"{name}.location", p[f"{name}.location"], *LOCATION_RANGE, "x/R")
+        settings[name] = FaultSpec(name, blades, mag, loc)
+    return [settings[f].resolved() for f in faults]
+
+
+def describe_faults(specs) -> list[dict]:
+    """Ground-truth records (kind, blades, magnitude, unit, location) of resolved specs."""
+    out = []
+    for s in specs:
+        k = FAULT_KINDS[s.kind]
+        out.append({"kind": s.kind, "blades": list(s.blades), "magnitude": s.magnitude,
+                    "unit": k.unit, "location_x_over_r": s.location})
+    return out

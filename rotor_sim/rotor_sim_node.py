@@ -1,0 +1,566 @@
+"""``rotor_sim_node``: streams the trimmed rotor solution as an instrumented rotor.
+
+Thin ROS 2 adapter over :mod:`rotor_sim.stream` (sampling), :mod:`rotor_sim.sim_params` /
+:mod:`rotor_sim.fault_params` (parameter schema and validation) and
+:func:`rotor_sim.api.solve_with_faults` (the physics). Topics (SI, REP-103):
+
+* ``/rotor/hub_wrench`` -- geometry_msgs/WrenchStamped, frame ``rotor_hub`` (x forward,
+  y left, z up; non-rotating): summed hub forces (N) and moments (N m);
+* ``/rotor/blade_tip_state`` -- sensor_msgs/JointState: ``rotor/azimuth`` (blade-1 azimuth,
+  rad in [0, 2 pi), velocity Omega rad/s), then per blade ``blade_<k>/tip_flap``,
+  ``blade_<k>/tip_lag`` (m, m/s), ``blade_<k>/tip_twist`` (rad, rad/s);
+* ``/rotor/blade_loads`` -- sensor_msgs/JointState efforts: per blade
+  ``blade_<k>/pitch_link`` (N), ``blade_<k>/lag_damper`` (N), ``blade_<k>/flap_moment_15``
+  (N m at 15 % span);
+* ``/diagnostics`` -- 1 Hz (stream time): ``rotor_sim: ground truth``, ``rotor_sim:
+  solver``, ``rotor_sim: stream``; ``hardware_id`` ``main_rotor``;
+* ``/clock`` -- rosgraph_msgs/Clock, in simulated time only.
+
+The three data topics of one instant carry one ``header.stamp``: ``start + k dt`` exactly
+(``dt = 2 pi / (samples_per_rev Omega)``), ``start`` the wall time at start-up. A
+dedicated publishing thread streams the samples: in wall-clock time it publishes every
+sample that is due (in blocks, ~50 wakes per second); in simulated time it publishes
+``/clock`` (ahead of each block of a quarter revolution, set to that block's last stamp, so
+data never come from the future) and paces to ``real_time_factor`` (0 = flat out).
+Parameter changes are validated in the set-parameters callback; flight-condition and fault
+changes are solved in a background thread and switched in at a revolution boundary.
+"""
+from __future__ import annotations
+
+import math
+import threading
+import time
+import traceback
+from dataclasses import dataclass
+
+import numpy as np
+import rclpy
+from builtin_interfaces.msg import Time as TimeMsg
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import WrenchStamped
+from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
+                                ParameterType, SetParametersResult)
+from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+
+from . import api
+from .fault_params import describe_faults
+from .sim_params import all_parameter_specs, validate_parameters
+from .stream import NOISE_CHANNELS, PeriodicStream
+from .trim import FlightCondition
+
+NODE_NAME = "rotor_sim_node"
+HARDWARE_ID = "main_rotor"
+HUB_FRAME = "rotor_hub"
+STATUS_TRUTH = "rotor_sim: ground truth"
+STATUS_SOLVER = "rotor_sim: solver"
+STATUS_STREAM = "rotor_sim: stream"
+DATA_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
+                      history=HistoryPolicy.KEEP_LAST)
+WALL_WAKE_S = 0.02
+_TYPES = {
+    "bool": ParameterType.PARAMETER_BOOL, "integer": ParameterType.PARAMETER_INTEGER,
+    "double": ParameterType.PARAMETER_DOUBLE, "string": ParameterType.PARAMETER_STRING,
+    "integer_array": ParameterType.PARAMETER_INTEGER_ARRAY,
+    "string_array": ParameterType.PARAMETER_STRING_ARRAY,
+}
+_PTYPES = {"bool": Parameter.Type.BOOL, "integer": Parameter.Type.INTEGER,
+           "double": Parameter.Type.DOUBLE, "string": Parameter.Type.STRING,
+           "integer_array": Parameter.Type.INTEGER_ARRAY,
+           "string_array": Parameter.Type.STRING_ARRAY}
+
+
+@dataclass(frozen=True)
+class ActiveConfiguration:
+    """What a solution streams: the tag the stream carries for each solution."""
+
+    generation: int
+    flight: FlightCondition
+    faults: tuple
+    trim_deg: dict
+    converged: bool
+    solve_time_s: float
+    iterations: int
+    rotor_solves: int
+
+
+def descriptor_for(spec) -> ParameterDescriptor:
+    d = ParameterDescriptor(name=spec.name, type=_TYPES[spec.type], description=spec.description,
+                            read_only=spec.read_only)
+    notes = []
+    if spec.unit:
+        notes.append(f"unit: {spec.unit}")
+    if spec.range is not None:
+        if spec.type == "double":
+            d.floating_point_range = [FloatingPointRange(from_value=float(spec.range[0]),
+                                                         to_value=float(spec.range[1]), step=0.0)]
+        elif spec.type == "integer":
+            d.integer_range = [IntegerRange(from_value=int(spec.range[0]),
+                                            to_value=int(spec.range[1]), step=1)]
+        else:
+            notes.append(f"each element within [{spec.range[0]}, {spec.range[1]}]")
+    if spec.choices:
+        notes.append("choices: " + ", ".join(spec.choices))
+    if spec.runtime and not spec.read_only:
+        notes.append(f"runtime change: {spec.runtime}")
+    d.additional_constraints = "; ".join(notes)
+    return d
+
+
+def to_parameters(values: dict) -> list:
+    """``{name: value}`` -> rclpy Parameters typed by the node's schema (ints for doubles
+    become floats, lists get their array type even when empty)."""
+    specs = {s.name: s for s in all_parameter_specs()}
+    out = []
+    for name, v in values.items():
+        s = specs.get(name)
+        if s is None:
+            out.append(Parameter(name, value=v))
+            continue
+        if s.type == "double" and isinstance(v, int) and not isinstance(v, bool):
+            v = float(v)
+        elif s.type in ("integer_array", "string_array"):
+            v = list(v)
+        out.append(Parameter(name, _PTYPES[s.type], v))
+    return out
+
+
+def _plain(v):
+    if isinstance(v, (list, tuple)) or hasattr(v, "tolist"):
+        return list(v.tolist() if hasattr(v, "tolist") else v)
+    return v
+
+
+def _fmt(v) -> str:
+    if isinstance(v, float):
+        return f"{v:.6g}"
+    return str(v)
+
+
+def _kv(key, value) -> KeyValue:
+    return KeyValue(key=key, value=_fmt(value))
+
+
+def _finite_solution(sol) -> bool:
+    L = sol.loads
+    arrays = (L.hub_force_n, L.hub_moment_n_m, L.pitch_link_n, L.lag_damper_n,
+              L.flap_moment_15_n_m, L.tip_flap_m, L.tip_lag_m, L.tip_twist_rad)
+    return all(np.all(np.isfinite(a)) for a in arrays) and np.all(np.isfinite(sol.trim.x))
+
+
+class RotorSimNode(Node):
+    """The instrumented-rotor emulator.
+
+    ``RotorSimNode(parameters={...})`` (values as Python objects, typed by the schema) or
+    ``RotorSimNode(parameter_overrides=[Parameter, ...])``; command-line ``--ros-args -p``
+    and ``--params-file`` work as for any node. Start-up solves the configuration
+    synchronously (about a second) and raises ``ValueError`` on an invalid configuration.
+    ``autostart=False`` defers the publishing thread to :meth:`start`.
+    """
+
+    def __init__(self, parameters: dict | None = None, *, autostart: bool = True,
+                 node_name: str = NODE_NAME, **node_kwargs):
+        overrides = list(node_kwargs.pop("parameter_overrides", None) or [])
+        overrides += to_parameters(parameters or {})
+        super().__init__(node_name, parameter_overrides=overrides, **node_kwargs)
+        self._specs = {s.name: s for s in all_parameter_specs()}
+        self._declare_all()
+        cfg = validate_parameters(self._current_values())
+        self._cfg = cfg
+        self.sim_time = cfg.publish_clock
+        if cfg.real_time_factor != 1.0 and not self.get_parameter("publish_clock").value:
+            self.get_logger().info("real_time_factor != 1: running in simulated time, "
+                                   "publishing /clock")
+        self._rtf = cfg.real_time_factor
+        # solver state
+        self._lock = threading.Lock()
+        self._generation = 0
+        self._job = None
+        self._job_event = threading.Event()
+        self._stop = threading.Event()
+        self._solving = False
+        self._last_error = ""
+        self._last_failed = False
+        self._last_solve_time = float("nan")
+        self._solves_ok = 0
+        self._solves_failed = 0
+        self._requested = (cfg.flight, tuple(cfg.faults))
+        self._baselines = {}
+        self._diag_dirty = True
+        # initial solution (synchronous: the first sample already shows the configuration)
+        base = self._baseline(cfg.flight)
+        sol, tag = base, self._tag(0, cfg.flight, (), base)
+        if cfg.faults:
+            try:
+                sol, tag = self._solve(0, cfg.flight, tuple(cfg.faults))
+            except Exception as e:      # start streaming the healthy rotor, report ERROR
+                self._record_failure(e)
+        self.stream = PeriodicStream(sol, cfg.samples_per_rev, cfg.realism, tag=tag)
+        # publishers
+        self.pub_wrench = self.create_publisher(WrenchStamped, "/rotor/hub_wrench", DATA_QOS)
+        self.pub_tip = self.create_publisher(JointState, "/rotor/blade_tip_state", DATA_QOS)
+        self.pub_loads = self.create_publisher(JointState, "/rotor/blade_loads", DATA_QOS)
+        self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self.pub_clock = self.create_publisher(Clock, "/clock", 10) if self.sim_time else None
+        nb = self.stream.n_blades
+        self.tip_names = ["rotor/azimuth"] + [f"blade_{k}/{c}" for k in range(1, nb + 1)
+                                              for c in ("tip_flap", "tip_lag", "tip_twist")]
+        self.load_names = [f"blade_{k}/{c}" for k in range(1, nb + 1)
+                           for c in ("pitch_link", "lag_damper", "flap_moment_15")]
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        # stream bookkeeping
+        self.start_ns = time.time_ns()
+        self.samples_published = 0
+        self.blocks_skipped = 0
+        self._wall0 = None
+        self._sim_time_s = 0.0
+        self._next_diag_s = 0.0
+        self._pace = (0, time.monotonic())
+        self._solver_thread = threading.Thread(target=self._solver_loop, daemon=True,
+                                               name="rotor_sim solver")
+        self._pub_thread = threading.Thread(target=self._publish_loop, daemon=True,
+                                            name="rotor_sim publisher")
+        self._solver_thread.start()
+        if autostart:
+            self.start()
+
+    # ------------------------------------------------------------------ parameters
+    def _declare_all(self):
+        for name, s in self._specs.items():
+            d = descriptor_for(s)
+            if s.type == "string_array":      # an empty default needs its type spelled out
+                p = self.declare_parameter(name, Parameter.Type.STRING_ARRAY, d)
+                if p.type_ == Parameter.Type.NOT_SET:
+                    self.set_parameters([Parameter(name, Parameter.Type.STRING_ARRAY,
+                                                   list(s.default))])
+            else:
+                self.declare_parameter(name, s.default, d)
+
+    def _current_values(self) -> dict:
+        return {n: _plain(self.get_parameter(n).value) for n in self._specs}
+
+    def _on_set_parameters(self, params) -> SetParametersResult:
+        values = self._current_values()
+        changed = {}
+        for p in params:
+            if p.name not in self._specs:
+                continue                      # use_sim_time etc.: rclpy's business
+            changed[p.name] = _plain(p.value)
+        values.update(changed)
+        try:
+            cfg = validate_parameters(values)
+        except ValueError as e:
+            return SetParametersResult(successful=False, reason=str(e))
+        if "real_time_factor" in changed and not self.sim_time and cfg.real_time_factor != 1.0:
+            return SetParametersResult(
+                successful=False,
+                reason="real_time_factor must stay 1.0 in wall-clock time; start the node "
+                       "with publish_clock:=true (or a real_time_factor != 1) for simulated time")
+        # accepted: apply
+        if any(k.startswith("noise.") for k in changed):
+            self.stream.set_noise(cfg.realism.noise)
+        if "drop_probability" in changed:
+            self.stream.set_drop_probability(cfg.realism.drop_probability)
+        if "real_time_factor" in changed:
+            self._rtf = cfg.real_time_factor
+            self._pace = (self.stream.next_index, time.monotonic())
+        request = (cfg.flight, tuple(cfg.faults))
+        if request != self._requested:     # flight condition or an active fault changed
+            self._request_solve(request)
+        self._cfg = cfg
+        self._diag_dirty = True
+        return SetParametersResult(successful=True)
+
+    # ------------------------------------------------------------------ solving
+    def _request_solve(self, request):
+        with self._lock:
+            self._generation += 1
+            self._requested = request
+            self._job = (self._generation, *request)
+        self._job_event.set()
+
+    def _baseline(self, flight):
+        base = self._baselines.get(flight)
+        if base is None:
+            base = api.solve_rotor(flight=flight)
+            if not base.converged or not _finite_solution(base):
+                raise RuntimeError(f"baseline trim did not converge at {flight}")
+            self._baselines[flight] = base
+        return base
+
+    def _tag(self, gen, flight, faults, sol):
+        return ActiveConfiguration(gen, flight, tuple(faults), sol.trim_deg, sol.converged,
+                                   sol.solve_time_s, sol.trim.iterations, sol.trim.rotor_solves)
+
+    def _solve(self, gen, flight, faults):
+        t0 = time.perf_counter()
+        base = self._baseline(flight)
+        sol = api.solve_with_faults(list(faults), flight=flight, baseline=base)
+        self._last_solve_time = time.perf_counter() - t0
+        if not sol.converged:
+            raise RuntimeError("trim did not converge (max |residual| "
+                               f"{float(np.max(np.abs(sol.trim.residual))):.2e})")
+        if not _finite_solution(sol):
+            raise RuntimeError("solution has non-finite values")
+        return sol, self._tag(gen, flight, faults, sol)
+
+    def _record_failure(self, e):
+        self._last_failed = True
+        self._solves_failed += 1
+        self._last_error = f"{type(e).__name__}: {e}"
+        self.get_logger().error(f"solve failed, keeping the last good solution: {self._last_error}")
+
+    def _solver_loop(self):
+        while not self._stop.is_set():
+            if not self._job_event.wait(0.1):
+                continue
+            with self._lock:
+                job, self._job = self._job, None
+                self._job_event.clear()
+                if job is None:
+                    continue
+                self._solving = True
+            gen, flight, faults = job
+            self._diag_dirty = True
+            try:
+                sol, tag = self._solve(gen, flight, faults)
+                with self._lock:
+                    superseded = gen != self._generation
+                if not superseded:
+                    self.stream.set_solution(sol, tag=tag)
+                    self._solves_ok += 1
+                    self._last_failed = False
+                    self._last_error = ""
+            except Exception as e:  # noqa: BLE001 - any solver failure keeps the last state
+                self._record_failure(e)
+                self.get_logger().debug(traceback.format_exc())
+            finally:
+                with self._lock:
+                    self._solving = self._job is not None
+                self._diag_dirty = True
+
+    @property
+    def solving(self) -> bool:
+        """True while a requested configuration is not yet solved or switched in."""
+        with self._lock:
+            return self._solving or self._job is not None or self.stream.pending
+
+    @property
+    def active(self) -> ActiveConfiguration:
+        return self.stream.active_tag
+
+    # ------------------------------------------------------------------ publishing
+    def start(self):
+        if not self._pub_thread.is_alive():
+            self.start_ns = time.time_ns()
+            self._pace = (self.stream.next_index, time.monotonic())
+            self._wall0 = time.monotonic()
+            self._pub_thread.start()
+
+    def stop(self, timeout: float = 5.0):
+        self._stop.set()
+        for t in (self._pub_thread, self._solver_thread):
+            if t.is_alive() and t is not threading.current_thread():
+                t.join(timeout)
+
+    def destroy_node(self):
+        self.stop()
+        return super().destroy_node()
+
+    def stamp_ns(self, index) -> int:
+        return self.start_ns + int(round(index * self.stream.sample_period_s * 1e9))
+
+    def _publish_loop(self):
+        try:
+            self._run()
+        except Exception as e:  # noqa: BLE001 - shutdown races end the loop quietly
+            if not self._stop.is_set() and rclpy.ok(context=self.context):
+                self.get_logger().error(f"publishing stopped: {type(e).__name__}: {e}")
+
+    def _run(self):
+        st = self.stream
+        dt = st.sample_period_s
+        chunk = max(1, st.samples_per_rev // 4)
+        stamp = TimeMsg()
+        wrench = WrenchStamped()
+        wrench.header.frame_id = HUB_FRAME
+        wrench.header.stamp = stamp
+        tip = JointState()
+        tip.header.stamp = stamp
+        tip.name = self.tip_names
+        loads = JointState()
+        loads.header.stamp = stamp
+        loads.name = self.load_names
+        clock = Clock()
+        force, torque = wrench.wrench.force, wrench.wrench.torque
+        pw, pt, pl = self.pub_wrench.publish, self.pub_tip.publish, self.pub_loads.publish
+        wall_t0 = time.monotonic()
+        while not self._stop.is_set():
+            k0 = st.next_index
+            if self.sim_time:
+                n = chunk
+                if self._rtf > 0.0:          # pace: sample k due at wall t_k / rtf
+                    i0, w0 = self._pace
+                    due = w0 + (k0 + n - i0) * dt / self._rtf
+                    delay = due - time.monotonic()
+                    if delay > 0:
+                        self._stop.wait(delay)
+                        if self._stop.is_set():
+                            break
+            else:
+                due_index = int((time.time_ns() - self.start_ns) * 1e-9 / dt) + 1
+                n = min(due_index - k0, 8 * st.samples_per_rev)
+                if n <= 0:
+                    self._stop.wait(WALL_WAKE_S)
+                    continue
+            b = st.next_block(n)
+            last_ns = self.stamp_ns(k0 + n - 1)
+            self._sim_time_s = (k0 + n) * dt
+            if self.sim_time:
+                clock.clock.sec, clock.clock.nanosec = divmod(last_ns, 1_000_000_000)
+                self.pub_clock.publish(clock)
+            m = len(b)
+            if m:
+                nb = st.n_blades
+                pos = np.empty((m, 1 + 3 * nb))
+                vel = np.empty_like(pos)
+                pos[:, 0], vel[:, 0] = b.azimuth, b.omega
+                pos[:, 1:] = np.stack([b.tip_flap, b.tip_lag, b.tip_twist], axis=2).reshape(m, -1)
+                vel[:, 1:] = np.stack([b.tip_flap_rate, b.tip_lag_rate, b.tip_twist_rate],
+                                      axis=2).reshape(m, -1)
+                eff = np.stack([b.pitch_link, b.lag_damper, b.flap_moment_15],
+                               axis=2).reshape(m, -1)
+                hub = np.concatenate([b.hub_force, b.hub_moment], axis=1)
+                if not (np.isfinite(pos).all() and np.isfinite(vel).all()
+                        and np.isfinite(eff).all() and np.isfinite(hub).all()):
+                    self.blocks_skipped += 1      # never publish NaN
+                    self.get_logger().error("non-finite samples skipped", throttle_duration_sec=5)
+                    continue
+                P, V, E, H = pos.tolist(), vel.tolist(), eff.tolist(), hub.tolist()
+                t_ns = (self.start_ns + np.rint(b.time_s * 1e9)).astype(np.int64).tolist()
+                for i in range(m):
+                    stamp.sec, stamp.nanosec = divmod(t_ns[i], 1_000_000_000)
+                    h = H[i]
+                    force.x, force.y, force.z = h[0], h[1], h[2]
+                    torque.x, torque.y, torque.z = h[3], h[4], h[5]
+                    tip.position = P[i]
+                    tip.velocity = V[i]
+                    loads.effort = E[i]
+                    pw(wrench)
+                    pt(tip)
+                    pl(loads)
+                self.samples_published += m
+            if self._diag_dirty or self._sim_time_s >= self._next_diag_s:
+                self._diag_dirty = False
+                if self._sim_time_s >= self._next_diag_s:
+                    self._next_diag_s = math.floor(self._sim_time_s) + 1.0
+                self.publish_diagnostics(last_ns, time.monotonic() - wall_t0)
+
+    # ------------------------------------------------------------------ diagnostics
+    def diagnostics(self, stamp_ns: int | None = None, wall_elapsed_s: float | None = None):
+        """The node's DiagnosticArray now (also published at 1 Hz of stream time)."""
+        st = self.stream
+        tag: ActiveConfiguration = st.active_tag
+        arr = DiagnosticArray()
+        if stamp_ns is None:
+            stamp_ns = self.stamp_ns(max(st.next_index - 1, 0))
+        arr.header.stamp.sec, arr.header.stamp.nanosec = divmod(int(stamp_ns), 1_000_000_000)
+        # ground truth: what is being streamed
+        truth = DiagnosticStatus(name=STATUS_TRUTH, hardware_id=HARDWARE_ID,
+                                 level=DiagnosticStatus.OK)
+        faults = describe_faults(tag.faults)
+        switch = st.switches[-1]
+        vals = [_kv("faults", ",".join(f["kind"] for f in faults) or "none"),
+                _kv("advance_ratio", tag.flight.advance_ratio),
+                _kv("thrust_coefficient_over_solidity", tag.flight.thrust_coefficient_over_solidity),
+                _kv("configuration", tag.generation),
+                _kv("active_since_revolution", switch.revolution),
+                _kv("active_since_stamp_ns", self.stamp_ns(switch.index)),
+                _kv("change_pending", "true" if self.solving else "false")]
+        words = []
+        for f in faults:
+            kind = f["kind"]
+            blades = ",".join(str(b) for b in f["blades"])
+            vals += [_kv(f"{kind}.blades", blades), _kv(f"{kind}.magnitude", f["magnitude"]),
+                     _kv(f"{kind}.unit", f["unit"])]
+            where = ""
+            if f["location_x_over_r"] is not None:
+                vals.append(_kv(f"{kind}.location_x_over_r", f["location_x_over_r"]))
+                where = f" at {f['location_x_over_r']:g} R"
+            words.append(f"{kind} on blade {blades} ({f['magnitude']:g} {f['unit']}{where})")
+        truth.message = ("faults: " + "; ".join(words)) if words else "healthy rotor (no faults)"
+        truth.values = vals
+        # solver
+        solver = DiagnosticStatus(name=STATUS_SOLVER, hardware_id=HARDWARE_ID)
+        td = tag.trim_deg
+        solving = self.solving
+        if self._last_failed:
+            solver.level = DiagnosticStatus.ERROR
+            solver.message = ("last solve failed, streaming the last good solution: "
+                              + self._last_error)
+        else:
+            solver.level = DiagnosticStatus.OK
+            solver.message = ("solving the requested configuration" if solving else
+                              f"trim converged ({tag.solve_time_s:.2f} s)")
+        req_flight, req_faults = self._requested
+        solver.values = [
+            _kv("state", "solving" if solving else "idle"),
+            _kv("trim_converged", str(tag.converged).lower()),
+            _kv("collective_theta0_deg", td["theta0"]), _kv("cyclic_theta1c_deg", td["theta1c"]),
+            _kv("cyclic_theta1s_deg", td["theta1s"]),
+            _kv("fuselage_pitch_nose_down_deg", td["pitch"]), _kv("fuselage_roll_deg", td["roll"]),
+            _kv("lambda0", td["lambda0"]), _kv("lambda_c", td["lambda_c"]),
+            _kv("lambda_s", td["lambda_s"]),
+            _kv("trim_iterations", tag.iterations), _kv("rotor_solves", tag.rotor_solves),
+            _kv("solve_time_s", tag.solve_time_s), _kv("last_solve_time_s", self._last_solve_time),
+            _kv("solves_ok", self._solves_ok), _kv("solves_failed", self._solves_failed),
+            _kv("requested_faults", ",".join(s.kind for s in req_faults) or "none"),
+            _kv("last_error", self._last_error or "none")]
+        # stream
+        stream = DiagnosticStatus(name=STATUS_STREAM, hardware_id=HARDWARE_ID,
+                                  level=DiagnosticStatus.OK)
+        sim_s = st.next_index * st.sample_period_s
+        achieved = sim_s / wall_elapsed_s if wall_elapsed_s else float("nan")
+        stream.message = (f"{'simulated' if self.sim_time else 'wall-clock'} time, "
+                          f"{st.samples_per_rev}/rev at {st.sample_rate_hz:.1f} Hz")
+        stream.values = [
+            _kv("time_mode", "sim" if self.sim_time else "wall"),
+            _kv("samples_per_rev", st.samples_per_rev), _kv("sample_rate_hz", st.sample_rate_hz),
+            _kv("rotor_speed_nominal_rad_s", st.omega_nominal),
+            _kv("samples_published", self.samples_published),
+            _kv("samples_dropped", st.samples_dropped), _kv("blocks_skipped", self.blocks_skipped),
+            _kv("revolution", st.next_index // st.samples_per_rev),
+            _kv("stream_time_s", sim_s), _kv("real_time_factor_target", self._rtf),
+            _kv("real_time_factor_achieved", achieved),
+            *[_kv(f"noise.{c}", st.realism.noise.get(c, 0.0)) for c in NOISE_CHANNELS],
+            _kv("rotor_speed_drift", st.realism.rotor_speed_drift),
+            _kv("drop_probability", st.realism.drop_probability)]
+        arr.status = [truth, solver, stream]
+        return arr
+
+    def publish_diagnostics(self, stamp_ns=None, wall_elapsed_s=None):
+        self.pub_diag.publish(self.diagnostics(stamp_ns, wall_elapsed_s))
+
+
+def main(args=None):
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = RotorSimNode()
+        executor = MultiThreadedExecutor()
+        executor.add_node(node)
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,139 @@
+"""All parameters of ``rotor_sim_node``: schema, validation, README table (no ROS imports).
+
+The node declares exactly :func:`all_parameter_specs` (with ROS ParameterDescriptors built
+from them) and validates every candidate parameter set with :func:`validate_parameters`,
+so a parameter file can be checked without a ROS graph as well.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any, Mapping
+
+from .fault_params import N_BLADES, ParamSpec, fault_parameter_specs, validate_fault_parameters
+from .stream import MIN_SAMPLES_PER_REV, NOISE_CHANNELS, Realism
+from .trim import FlightCondition
+
+_NOISE_MAX = {"m": 0.5, "rad": 0.1, "N": 1.0e5, "N m": 1.0e6}
+_NOISE_WHAT = {
+    "tip_flap": "blade tip flap displacement", "tip_lag": "blade tip lag displacement",
+    "tip_twist": "blade tip elastic twist", "hub_force": "each hub force component",
+    "hub_moment": "each hub moment component", "pitch_link": "pitch-link force",
+    "lag_damper": "lag-damper force", "flap_moment_15": "flap bending moment at 15 % span",
+}
+
+SIM_PARAMETERS = [
+    ParamSpec("advance_ratio", "double", 0.3,
+              "advance ratio mu = flight speed / tip speed (725 ft/s), within [0, 0.4]",
+              range=(0.0, 0.4), runtime="re-trimmed in the background, switched in at a "
+              "revolution boundary"),
+    ParamSpec("thrust_coefficient_over_solidity", "double", 0.0726,
+              "weight coefficient C_T/sigma (sets the air density), within [0.01, 0.15]",
+              range=(0.01, 0.15), runtime="re-trimmed in the background"),
+    ParamSpec("samples_per_rev", "integer", 64,
+              f"samples per revolution of every topic (>= {MIN_SAMPLES_PER_REV}, the "
+              "solution's azimuth grid, so the published harmonics are exact)",
+              unit="1/rev", range=(MIN_SAMPLES_PER_REV, 1024), read_only=True),
+    ParamSpec("publish_clock", "bool", False,
+              "run in simulated time and publish /clock (others use use_sim_time:=true); "
+              "false = wall-clock time. Switched on automatically when real_time_factor != 1",
+              read_only=True),
+    ParamSpec("real_time_factor", "double", 1.0,
+              "simulated seconds per wall second in simulated time; 0 = as fast as possible. "
+              "Must be 1 in wall-clock time", range=(0.0, 10000.0),
+              runtime="immediate (simulated time only)"),
+    *[ParamSpec(f"noise.{c}", "double", 0.0,
+                f"Gaussian sensor noise std of the {_NOISE_WHAT[c]} ({u}); 0 = clean",
+                unit=u, range=(0.0, _NOISE_MAX[u]), runtime="immediate")
+      for c, u in NOISE_CHANNELS.items()],
+    ParamSpec("rotor_speed_drift", "double", 0.0,
+              "amplitude of a slow sinusoidal rotor-speed drift as a fraction of Omega "
+              "(speed stays within Omega (1 +- drift)); 0 = constant speed",
+              unit="fraction of Omega", range=(0.0, 0.05), read_only=True),
+    ParamSpec("rotor_speed_drift_period", "double", 60.0,
+              "period of the rotor-speed drift sinusoid", unit="s", range=(1.0, 3600.0),
+              read_only=True),
+    ParamSpec("drop_probability", "double", 0.0,
+              "probability that a sample instant (all three topics) is not published",
+              range=(0.0, 0.5), runtime="immediate"),
+    ParamSpec("seed", "integer", 0,
+              "seed of the noise, drop and drift-phase random generators",
+              range=(0, 2 ** 31 - 1), read_only=True),
+]
+
+
+def all_parameter_specs(n_blades: int = N_BLADES) -> list[ParamSpec]:
+    return SIM_PARAMETERS + fault_parameter_specs(n_blades)
+
+
+def parameter_defaults(n_blades: int = N_BLADES) -> dict:
+    return {p.name: p.default for p in all_parameter_specs(n_blades)}
+
+
+@dataclass(frozen=True)
+class SimConfig:
+    flight: FlightCondition
+    samples_per_rev: int
+    publish_clock: bool
+    real_time_factor: float
+    realism: Realism
+    faults: list = field(default_factory=list)     # resolved FaultSpec list
+
+
+def _number(name, v, spec: ParamSpec):
+    lo, hi = spec.range
+    if spec.type == "integer":
+        if not isinstance(v, int) or isinstance(v, bool) or not lo <= v <= hi:
+            raise ValueError(f"{name} must be an integer within [{lo}, {hi}], got {v!r}")
+        return v
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) \
+            or not lo <= v <= hi:
+        unit = f" ({spec.unit})" if spec.unit else ""
+        raise ValueError(f"{name} must be a finite number within [{lo:g}, {hi:g}]{unit}, got {v!r}")
+    return float(v)
+
+
+def validate_parameters(params: Mapping[str, Any], n_blades: int = N_BLADES,
+                        strict: bool = True) -> SimConfig:
+    """A full, checked configuration from a (partial) parameter dict; ValueError otherwise.
+
+    ``strict``: names outside the schema are an error (``use_sim_time`` is accepted).
+    """
+    specs = {s.name: s for s in all_parameter_specs(n_blades)}
+    if strict:
+        unknown = sorted(set(params) - set(specs) - {"use_sim_time"})
+        if unknown:
+            raise ValueError(f"unknown parameter(s) {', '.join(unknown)}; valid: "
+                             + ", ".join(specs))
+    p = {n: s.default for n, s in specs.items()}
+    p.update({k: v for k, v in params.items() if k in specs})
+    for s in SIM_PARAMETERS:
+        if s.type in ("double", "integer"):
+            p[s.name] = _number(s.name, p[s.name], s)
+        elif s.type == "bool" and not isinstance(p[s.name], bool):
+            raise ValueError(f"{s.name} must be true or false, got {p[s.name]!r}")
+    flight = FlightCondition(p["advance_ratio"], p["thrust_coefficient_over_solidity"])
+    flight.validate()
+    rtf = p["real_time_factor"]
+    publish_clock = bool(p["publish_clock"]) or rtf != 1.0
+    realism = Realism(noise={c: p[f"noise.{c}"] for c in NOISE_CHANNELS},
+                      rotor_speed_drift=p["rotor_speed_drift"],
+                      drift_period_s=p["rotor_speed_drift_period"],
+                      drop_probability=p["drop_probability"], seed=p["seed"])
+    faults = validate_fault_parameters(p, n_blades)
+    return SimConfig(flight, p["samples_per_rev"], publish_clock, rtf, realism, faults)
+
+
+def markdown_parameter_table(n_blades: int = N_BLADES) -> str:
+    """The README's parameter table."""
+    lines = ["| name | type | default | range | unit | changes while running | description |",
+             "|---|---|---|---|---|---|---|"]
+    for s in all_parameter_specs(n_blades):
+        rng = "" if s.range is None else f"{s.range[0]:g} … {s.range[1]:g}"
+        if s.choices:
+            rng = "kinds above"
+        dflt = str(s.default).lower() if isinstance(s.default, bool) else str(s.default)
+        run = "no (read-only)" if s.read_only else (s.runtime or "yes")
+        lines.append(f"| `{s.name}` | {s.type} | `{dflt}` | {rng} | {s.unit} | {run} | "
+                     f"{s.description} |")
+    return "\n".join(lines)

@@ -1,0 +1,137 @@
+"""Speed figures of the sim stream for the project benchmark (ROS imported inside).
+
+* :func:`sim_real_time_factor` -- ``rotor_sim_node`` in simulated time, flat out
+  (``real_time_factor`` 0), at ``samples_per_rev``: achieved real-time factor and
+  instants (= 3 messages + its share of /clock) per second;
+* :func:`bare_publisher_rate` -- a bare rclpy publisher of the same three messages
+  (same names, sizes and QoS, values precomputed, stamps set per instant): the platform's
+  limit for this stream, as instants per second and as the real-time factor it would allow;
+* :func:`stream_synthesis_rate` -- the ROS-free sampling alone (samples per second).
+
+Each returns a plain dict of numbers; nothing is printed or asserted.
+"""
+from __future__ import annotations
+
+import threading
+import time
+
+
+def _rclpy_context():
+    import rclpy
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, args=[])
+    return rclpy, ctx
+
+
+def sim_real_time_factor(duration_s: float = 5.0, samples_per_rev: int = 64,
+                         warmup_s: float = 1.0, parameters: dict | None = None,
+                         spin: bool = True) -> dict:
+    """Run the sim node flat out in simulated time; measure over ``duration_s`` wall."""
+    rclpy, ctx = _rclpy_context()
+    from rclpy.executors import SingleThreadedExecutor
+
+    from .rotor_sim_node import RotorSimNode
+    params = dict(publish_clock=True, real_time_factor=0.0, samples_per_rev=samples_per_rev)
+    params.update(parameters or {})
+    node = RotorSimNode(params, context=ctx)
+    ex = None
+    try:
+        if spin:                       # as deployed: an executor serves parameters meanwhile
+            ex = SingleThreadedExecutor(context=ctx)
+            ex.add_node(node)
+            threading.Thread(target=ex.spin, daemon=True).start()
+        time.sleep(warmup_s)
+        n0, k0, t0 = node.samples_published, node.stream.next_index, time.perf_counter()
+        time.sleep(duration_s)
+        n1, k1, t1 = node.samples_published, node.stream.next_index, time.perf_counter()
+        dt = node.stream.sample_period_s
+        wall = t1 - t0
+        return {"real_time_factor": (k1 - k0) * dt / wall,
+                "instants_per_s": (n1 - n0) / wall,
+                "messages_per_s": 3 * (n1 - n0) / wall,
+                "samples_per_rev": samples_per_rev, "sample_rate_hz": 1.0 / dt,
+                "wall_s": wall}
+    finally:
+        if ex is not None:
+            ex.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown(context=ctx)
+
+
+def bare_publisher_rate(n_instants: int = 50_000, samples_per_rev: int = 64,
+                        n_blades: int = 4) -> dict:
+    """Publish the three messages of ``n_instants`` instants as fast as rclpy can."""
+    import numpy as np
+    rclpy, ctx = _rclpy_context()
+    from builtin_interfaces.msg import Time as TimeMsg
+    from geometry_msgs.msg import WrenchStamped
+    from rclpy.node import Node
+    from sensor_msgs.msg import JointState
+
+    from .rotor_sim_node import DATA_QOS
+    from .stream import TWO_PI
+    node = Node("bare_publisher_benchmark", context=ctx)
+    try:
+        pw = node.create_publisher(WrenchStamped, "/benchmark/hub_wrench", DATA_QOS).publish
+        pt = node.create_publisher(JointState, "/benchmark/blade_tip_state", DATA_QOS).publish
+        pl = node.create_publisher(JointState, "/benchmark/blade_loads", DATA_QOS).publish
+        stamp = TimeMsg()
+        w = WrenchStamped()
+        w.header.frame_id = "rotor_hub"
+        w.header.stamp = stamp
+        tip, loads = JointState(), JointState()
+        tip.header.stamp = loads.header.stamp = stamp
+        tip.name = ["rotor/azimuth"] + [f"blade_{k}/{c}" for k in range(1, n_blades + 1)
+                                        for c in ("tip_flap", "tip_lag", "tip_twist")]
+        loads.name = [f"blade_{k}/{c}" for k in range(1, n_blades + 1)
+                      for c in ("pitch_link", "lag_damper", "flap_moment_15")]
+        rng = np.random.default_rng(0)
+        P = rng.normal(size=(n_instants, 1 + 3 * n_blades)).tolist()
+        V = rng.normal(size=(n_instants, 1 + 3 * n_blades)).tolist()
+        E = rng.normal(size=(n_instants, 3 * n_blades)).tolist()
+        H = rng.normal(size=(n_instants, 6)).tolist()
+        t_ns = (np.arange(n_instants) * 1_000_000).tolist()
+        f, m = w.wrench.force, w.wrench.torque
+        t0 = time.perf_counter()
+        for i in range(n_instants):
+            stamp.sec, stamp.nanosec = divmod(t_ns[i], 1_000_000_000)
+            h = H[i]
+            f.x, f.y, f.z = h[0], h[1], h[2]
+            m.x, m.y, m.z = h[3], h[4], h[5]
+            tip.position = P[i]
+            tip.velocity = V[i]
+            loads.effort = E[i]
+            pw(w)
+            pt(tip)
+            pl(loads)
+        wall = time.perf_counter() - t0
+        omega = 725 * 0.3048 / 8.178   # nominal SH-60 rotor speed, rad/s (for the RTF figure)
+        rate = n_instants / wall
+        return {"instants_per_s": rate, "messages_per_s": 3 * rate,
+                "equivalent_real_time_factor": rate / (samples_per_rev * omega / TWO_PI),
+                "wall_s": wall}
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown(context=ctx)
+
+
+def stream_synthesis_rate(n_revs: int = 2000, samples_per_rev: int = 64) -> dict:
+    """ROS-free: samples per second of :class:`~rotor_sim.stream.PeriodicStream`."""
+    from .api import solve_rotor
+    from .stream import PeriodicStream
+    st = PeriodicStream(solve_rotor(), samples_per_rev)
+    t0 = time.perf_counter()
+    for _ in range(n_revs):
+        st.next_block(samples_per_rev)
+    wall = time.perf_counter() - t0
+    return {"samples_per_s": n_revs * samples_per_rev / wall,
+            "real_time_factor": n_revs * samples_per_rev * st.sample_period_s / wall}
+
+
+def stream_benchmark(duration_s: float = 5.0, samples_per_rev: int = 64) -> dict:
+    """All three figures and the ratio sim / bare publisher."""
+    bare = bare_publisher_rate(samples_per_rev=samples_per_rev)
+    sim = sim_real_time_factor(duration_s, samples_per_rev)
+    return {"sim": sim, "bare_publisher": bare,
+            "synthesis": stream_synthesis_rate(samples_per_rev=samples_per_rev),
+            "sim_over_bare": sim["instants_per_s"] / bare["instants_per_s"]}
