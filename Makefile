@@ -4,6 +4,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 
 export MPLBACKEND = Agg
+export OPENBLAS_NUM_THREADS ?= 1
 
 .PHONY: venv demo test bench colcon-check clean
 

@@ -31,6 +31,7 @@ setup(
             'rotor_benchmark = rotor_sim.cli.benchmark:main',
             'rotor_fanplot = rotor_sim.cli.fanplot:main',
             'rotor_tables = rotor_sim.cli.tables:main',
+            'rotor_sim_node = rotor_sim.rotor_sim_node:main',
         ],
     },
 )

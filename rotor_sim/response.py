@@ -185,8 +185,28 @@ def _march(model, op, y0, psi0, n_steps, record_every=None):
     return y, recs
 
 
+def rk4_steps_per_sample(model: RotorModel, n_time: int, minimum: int = 4,
+                         max_rate_step: float = 4.5) -> int:
+    """RK4 steps per sample that keep the regularised Coulomb elements stable.
+
+    Near zero rate ``mu tanh(qdot/s)`` is a damper of ``mu/s`` on the hinge coordinate,
+    i.e. ``c = (mu/s) sum(shape^2)`` on the mass-normalised modes; explicit RK4 needs
+    ``c dt`` below about 2.8 for a damper acting all the time. The stiff region is crossed
+    in a few steps per revolution, so ``c dt <= 4.5`` is enough in practice (checked on the
+    three friction kinds at the default scale); 4 steps per sample otherwise.
+    """
+    root = model.root
+    c_max = 0.0
+    for b, nl in root.items:
+        if nl.kind == "coulomb":
+            sh = root._shape(nl.dof)[b]
+            c_max = max(c_max, nl.value / max(nl.smoothing, 1e-9) * float(np.sum(sh ** 2)))
+    dt_sample = 2 * np.pi / model.omega / n_time
+    return max(minimum, int(np.ceil(c_max * dt_sample / max_rate_step)))
+
+
 def time_march_periodic(model: RotorModel, op: OperatingPoint, n_time: int | None = None,
-                        steps_per_sample: int = 4, y0=None, tol=1e-9, max_iter=20,
+                        steps_per_sample: int | None = None, y0=None, tol=1e-9, max_iter=20,
                         transient_revs: int = 0) -> PeriodicResponse:
     """Periodic response by RK4 time marching with Newton shooting on the initial state.
 
@@ -194,8 +214,11 @@ def time_march_periodic(model: RotorModel, op: OperatingPoint, n_time: int | Non
     shooting iteration finds the state that repeats after one revolution; its Jacobian
     (monodromy minus identity) comes from finite differences marched as a batch.
     Returns the orbit sampled on ``n_time`` azimuths (default: the model's grid).
+    ``steps_per_sample`` (default: :func:`rk4_steps_per_sample`) RK4 steps per output sample.
     """
     n = n_time or model.options.n_time
+    if steps_per_sample is None:
+        steps_per_sample = rk4_steps_per_sample(model, n)
     n_steps = n * steps_per_sample
     nb, nm = model.nb, model.n_modes
     ns = 2 * nm

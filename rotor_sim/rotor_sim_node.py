@@ -62,6 +62,8 @@ STATUS_STREAM = "rotor_sim: stream"
 DATA_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
                       history=HistoryPolicy.KEEP_LAST)
 WALL_WAKE_S = 0.02
+CLOCK_TICKS_PER_REV = 4
+SOLVE_DEBOUNCE_S = 0.05
 _TYPES = {
     "bool": ParameterType.PARAMETER_BOOL, "integer": ParameterType.PARAMETER_INTEGER,
     "double": ParameterType.PARAMETER_DOUBLE, "string": ParameterType.PARAMETER_STRING,
@@ -152,6 +154,56 @@ def _finite_solution(sol) -> bool:
     return all(np.all(np.isfinite(a)) for a in arrays) and np.all(np.isfinite(sol.trim.x))
 
 
+def limit_blas_threads(n: int = 1) -> list:
+    """Cap the thread pools of the OpenBLAS copies loaded by numpy and scipy at ``n``.
+
+    The trims are many small dense solves; on a small shared machine OpenBLAS's own
+    threads oversubscribe the cores and make a fault re-trim 3-7x slower (seen here on 2
+    cores: 1.6-2.9 s instead of 0.4 s). Same effect as ``OPENBLAS_NUM_THREADS=1`` set
+    before numpy is imported. Returns the libraries changed. Linux only (no-op elsewhere).
+    """
+    import ctypes
+    done, seen = [], set()
+    try:
+        maps = open("/proc/self/maps").read().splitlines()
+    except OSError:
+        return done
+    for line in maps:
+        path = line.split()[-1] if line.split() else ""
+        if "openblas" not in path.lower() or ".so" not in path or path in seen:
+            continue
+        seen.add(path)
+        try:
+            lib = ctypes.CDLL(path)
+        except OSError:
+            continue
+        for sym in ("scipy_openblas_set_num_threads64_", "scipy_openblas_set_num_threads",
+                    "openblas_set_num_threads64_", "openblas_set_num_threads"):
+            fn = getattr(lib, sym, None)
+            if fn is not None:
+                fn(ctypes.c_int(int(n)))
+                done.append(path)
+                break
+    return done
+
+
+_BASELINES: dict = {}
+_BASELINES_LOCK = threading.Lock()
+
+
+def baseline_solution(flight: FlightCondition = FlightCondition()):
+    """The undamaged trimmed solution at ``flight``, solved once per process and shared
+    (by every sim node of the process, e.g. the in-process demo and tests)."""
+    with _BASELINES_LOCK:
+        base = _BASELINES.get(flight)
+        if base is None:
+            base = api.solve_rotor(flight=flight)
+            if not base.converged or not _finite_solution(base):
+                raise RuntimeError(f"baseline trim did not converge at {flight}")
+            _BASELINES[flight] = base
+        return base
+
+
 class RotorSimNode(Node):
     """The instrumented-rotor emulator.
 
@@ -167,6 +219,13 @@ class RotorSimNode(Node):
         overrides = list(node_kwargs.pop("parameter_overrides", None) or [])
         overrides += to_parameters(parameters or {})
         super().__init__(node_name, parameter_overrides=overrides, **node_kwargs)
+        try:
+            self._setup(autostart)
+        except BaseException:
+            super().destroy_node()          # a refused configuration leaves no node behind
+            raise
+
+    def _setup(self, autostart):
         self._specs = {s.name: s for s in all_parameter_specs()}
         self._declare_all()
         cfg = validate_parameters(self._current_values())
@@ -189,7 +248,6 @@ class RotorSimNode(Node):
         self._solves_ok = 0
         self._solves_failed = 0
         self._requested = (cfg.flight, tuple(cfg.faults))
-        self._baselines = {}
         self._diag_dirty = True
         # initial solution (synchronous: the first sample already shows the configuration)
         base = self._baseline(cfg.flight)
@@ -215,8 +273,8 @@ class RotorSimNode(Node):
         # stream bookkeeping
         self.start_ns = time.time_ns()
         self.samples_published = 0
+        self.publish_cpu_s = 0.0       # CPU time of the publishing thread so far
         self.blocks_skipped = 0
-        self._wall0 = None
         self._sim_time_s = 0.0
         self._next_diag_s = 0.0
         self._pace = (0, time.monotonic())
@@ -284,13 +342,7 @@ class RotorSimNode(Node):
         self._job_event.set()
 
     def _baseline(self, flight):
-        base = self._baselines.get(flight)
-        if base is None:
-            base = api.solve_rotor(flight=flight)
-            if not base.converged or not _finite_solution(base):
-                raise RuntimeError(f"baseline trim did not converge at {flight}")
-            self._baselines[flight] = base
-        return base
+        return baseline_solution(flight)
 
     def _tag(self, gen, flight, faults, sol):
         return ActiveConfiguration(gen, flight, tuple(faults), sol.trim_deg, sol.converged,
@@ -318,6 +370,10 @@ class RotorSimNode(Node):
         while not self._stop.is_set():
             if not self._job_event.wait(0.1):
                 continue
+            # coalesce a burst of changes (set_parameters calls the callback once per
+            # parameter: faults, then <kind>.blade ...) into one solve
+            if self._stop.wait(SOLVE_DEBOUNCE_S):
+                break
             with self._lock:
                 job, self._job = self._job, None
                 self._job_event.clear()
@@ -358,7 +414,6 @@ class RotorSimNode(Node):
         if not self._pub_thread.is_alive():
             self.start_ns = time.time_ns()
             self._pace = (self.stream.next_index, time.monotonic())
-            self._wall0 = time.monotonic()
             self._pub_thread.start()
 
     def stop(self, timeout: float = 5.0):
@@ -384,7 +439,8 @@ class RotorSimNode(Node):
     def _run(self):
         st = self.stream
         dt = st.sample_period_s
-        chunk = max(1, st.samples_per_rev // 4)
+        N = st.samples_per_rev
+        tick = max(1, N // CLOCK_TICKS_PER_REV)      # /clock every ``tick`` samples
         stamp = TimeMsg()
         wrench = WrenchStamped()
         wrench.header.frame_id = HUB_FRAME
@@ -398,51 +454,64 @@ class RotorSimNode(Node):
         clock = Clock()
         force, torque = wrench.wrench.force, wrench.wrench.torque
         pw, pt, pl = self.pub_wrench.publish, self.pub_tip.publish, self.pub_loads.publish
+        pc = self.pub_clock.publish if self.sim_time else None
         wall_t0 = time.monotonic()
+        cpu_t0 = time.thread_time()
         while not self._stop.is_set():
+            self.publish_cpu_s = time.thread_time() - cpu_t0
             k0 = st.next_index
             if self.sim_time:
-                n = chunk
-                if self._rtf > 0.0:          # pace: sample k due at wall t_k / rtf
+                n = 4 * N                      # flat out: four revolutions per block
+                if self._rtf > 0.0:            # pace: block due when its first sample is
                     i0, w0 = self._pace
-                    due = w0 + (k0 + n - i0) * dt / self._rtf
-                    delay = due - time.monotonic()
+                    delay = w0 + (k0 - i0) * dt / self._rtf - time.monotonic()
                     if delay > 0:
-                        self._stop.wait(delay)
-                        if self._stop.is_set():
+                        n = tick               # finer blocks when paced (smooth delivery)
+                        if self._stop.wait(delay):
                             break
             else:
                 due_index = int((time.time_ns() - self.start_ns) * 1e-9 / dt) + 1
-                n = min(due_index - k0, 8 * st.samples_per_rev)
+                n = min(due_index - k0, 8 * N)
                 if n <= 0:
                     self._stop.wait(WALL_WAKE_S)
                     continue
             b = st.next_block(n)
-            last_ns = self.stamp_ns(k0 + n - 1)
             self._sim_time_s = (k0 + n) * dt
-            if self.sim_time:
-                clock.clock.sec, clock.clock.nanosec = divmod(last_ns, 1_000_000_000)
-                self.pub_clock.publish(clock)
             m = len(b)
-            if m:
-                nb = st.n_blades
-                pos = np.empty((m, 1 + 3 * nb))
-                vel = np.empty_like(pos)
-                pos[:, 0], vel[:, 0] = b.azimuth, b.omega
-                pos[:, 1:] = np.stack([b.tip_flap, b.tip_lag, b.tip_twist], axis=2).reshape(m, -1)
-                vel[:, 1:] = np.stack([b.tip_flap_rate, b.tip_lag_rate, b.tip_twist_rate],
-                                      axis=2).reshape(m, -1)
-                eff = np.stack([b.pitch_link, b.lag_damper, b.flap_moment_15],
-                               axis=2).reshape(m, -1)
-                hub = np.concatenate([b.hub_force, b.hub_moment], axis=1)
-                if not (np.isfinite(pos).all() and np.isfinite(vel).all()
-                        and np.isfinite(eff).all() and np.isfinite(hub).all()):
-                    self.blocks_skipped += 1      # never publish NaN
-                    self.get_logger().error("non-finite samples skipped", throttle_duration_sec=5)
-                    continue
-                P, V, E, H = pos.tolist(), vel.tolist(), eff.tolist(), hub.tolist()
-                t_ns = (self.start_ns + np.rint(b.time_s * 1e9)).astype(np.int64).tolist()
-                for i in range(m):
+            nb = st.n_blades
+            pos = np.empty((m, 1 + 3 * nb))          # message layouts (see the names)
+            vel = np.empty((m, 1 + 3 * nb))
+            eff = np.empty((m, 3 * nb))
+            hub = np.empty((m, 6))
+            pos[:, 0], vel[:, 0] = b.azimuth, b.omega
+            pos[:, 1::3], pos[:, 2::3], pos[:, 3::3] = b.tip_flap, b.tip_lag, b.tip_twist
+            vel[:, 1::3], vel[:, 2::3], vel[:, 3::3] = (b.tip_flap_rate, b.tip_lag_rate,
+                                                        b.tip_twist_rate)
+            eff[:, 0::3], eff[:, 1::3], eff[:, 2::3] = b.pitch_link, b.lag_damper, b.flap_moment_15
+            hub[:, :3], hub[:, 3:] = b.hub_force, b.hub_moment
+            if not (np.isfinite(pos).all() and np.isfinite(vel).all()
+                    and np.isfinite(eff).all() and np.isfinite(hub).all()):
+                self.blocks_skipped += 1          # never publish NaN
+                self.get_logger().error("non-finite samples skipped", throttle_duration_sec=5)
+                continue
+            P, V, E, H = pos.tolist(), vel.tolist(), eff.tolist(), hub.tolist()
+            t_ns = (np.rint(b.time_s * 1e9).astype(np.int64) + self.start_ns).tolist()
+            if pc is not None:
+                # clock ticks at fixed sample numbers, whatever is dropped: before the samples
+                # of a tick interval, /clock jumps to that interval's last stamp
+                ticks = np.arange(-(-k0 // tick) * tick, k0 + n, tick)
+                if ticks.size == 0 or ticks[0] != k0:
+                    ticks = np.concatenate([[k0], ticks])
+                at = np.searchsorted(b.index, ticks).tolist()
+                clk = [self.stamp_ns(min(int(t) + tick, k0 + n) - 1) for t in ticks]
+                segments = list(zip(at, at[1:] + [m], clk))
+            else:
+                segments = [(0, m, None)]
+            for lo, hi, c_ns in segments:
+                if c_ns is not None:
+                    clock.clock.sec, clock.clock.nanosec = divmod(c_ns, 1_000_000_000)
+                    pc(clock)
+                for i in range(lo, hi):
                     stamp.sec, stamp.nanosec = divmod(t_ns[i], 1_000_000_000)
                     h = H[i]
                     force.x, force.y, force.z = h[0], h[1], h[2]
@@ -453,12 +522,12 @@ class RotorSimNode(Node):
                     pw(wrench)
                     pt(tip)
                     pl(loads)
-                self.samples_published += m
+            self.samples_published += m
             if self._diag_dirty or self._sim_time_s >= self._next_diag_s:
                 self._diag_dirty = False
                 if self._sim_time_s >= self._next_diag_s:
                     self._next_diag_s = math.floor(self._sim_time_s) + 1.0
-                self.publish_diagnostics(last_ns, time.monotonic() - wall_t0)
+                self.publish_diagnostics(self.stamp_ns(k0 + n - 1), time.monotonic() - wall_t0)
 
     # ------------------------------------------------------------------ diagnostics
     def diagnostics(self, stamp_ns: int | None = None, wall_elapsed_s: float | None = None):
@@ -547,6 +616,12 @@ class RotorSimNode(Node):
 
 
 def main(args=None):
+    """Console script / ``ros2 run sh60_rotor rotor_sim_node``. Returns 2 on an invalid
+    start-up configuration (the reason is printed), 0 otherwise."""
+    import sys
+
+    from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
+    limit_blas_threads(1)
     rclpy.init(args=args)
     node = None
     try:
@@ -556,11 +631,15 @@ def main(args=None):
         executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except (ValueError, InvalidParameterValueException, InvalidParameterTypeException) as e:
+        print(f"{NODE_NAME}: invalid configuration: {e}", file=sys.stderr)
+        return 2
     finally:
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())

@@ -17,10 +17,12 @@ from .trim import FlightCondition
 _NOISE_MAX = {"m": 0.5, "rad": 0.1, "N": 1.0e5, "N m": 1.0e6}
 _NOISE_WHAT = {
     "tip_flap": "blade tip flap displacement", "tip_lag": "blade tip lag displacement",
-    "tip_twist": "blade tip elastic twist", "hub_force": "each hub force component",
-    "hub_moment": "each hub moment component", "pitch_link": "pitch-link force",
+    "tip_twist": "blade tip elastic twist", "hub_force": "hub force (each component)",
+    "hub_moment": "hub moment (each component)", "pitch_link": "pitch-link force",
     "lag_damper": "lag-damper force", "flap_moment_15": "flap bending moment at 15 % span",
 }
+
+RCLPY_BUILTIN_PARAMETERS = {"use_sim_time", "start_type_description_service"}
 
 SIM_PARAMETERS = [
     ParamSpec("advance_ratio", "double", 0.3,
@@ -97,11 +99,12 @@ def validate_parameters(params: Mapping[str, Any], n_blades: int = N_BLADES,
                         strict: bool = True) -> SimConfig:
     """A full, checked configuration from a (partial) parameter dict; ValueError otherwise.
 
-    ``strict``: names outside the schema are an error (``use_sim_time`` is accepted).
+    ``strict``: names outside the schema are an error (rclpy's own ``use_sim_time`` and
+    ``start_type_description_service`` are accepted).
     """
     specs = {s.name: s for s in all_parameter_specs(n_blades)}
     if strict:
-        unknown = sorted(set(params) - set(specs) - {"use_sim_time"})
+        unknown = sorted(set(params) - set(specs) - RCLPY_BUILTIN_PARAMETERS)
         if unknown:
             raise ValueError(f"unknown parameter(s) {', '.join(unknown)}; valid: "
                              + ", ".join(specs))
@@ -129,7 +132,8 @@ def markdown_parameter_table(n_blades: int = N_BLADES) -> str:
     lines = ["| name | type | default | range | unit | changes while running | description |",
              "|---|---|---|---|---|---|---|"]
     for s in all_parameter_specs(n_blades):
-        rng = "" if s.range is None else f"{s.range[0]:g} … {s.range[1]:g}"
+        rng = "" if s.range is None else (f"{s.range[0]} … {s.range[1]}" if "integer" in s.type
+                                          else f"{s.range[0]:g} … {s.range[1]:g}")
         if s.choices:
             rng = "kinds above"
         dflt = str(s.default).lower() if isinstance(s.default, bool) else str(s.default)

@@ -92,9 +92,20 @@ class PeriodicSynthesis:
         self._coef = np.concatenate([self.a0[None, :], a.T, b.T], axis=0)        # (1+2K, C)
         self._dcoef = np.concatenate([np.zeros((1, X.shape[0])), (b * k).T, (-a * k).T],
                                      axis=0)
+        self._tables = {}
         self._index = {}
         for i, key in enumerate(self.names):
             self._index.setdefault(key[0], []).append(i)
+        # each channel's rows are contiguous: slices give views
+        self._index = {c: slice(r[0], r[-1] + 1) for c, r in self._index.items()}
+
+    def grid_table(self, n_per_rev: int):
+        """``evaluate(2 pi j / n, derivative=True)`` for j = 0..n-1, computed once."""
+        tab = self._tables.get(n_per_rev)
+        if tab is None:
+            tab = self.evaluate(TWO_PI * np.arange(n_per_rev) / n_per_rev, derivative=True)
+            self._tables[n_per_rev] = tab
+        return tab
 
     def rows(self, channel):
         return self._index[channel]
@@ -299,35 +310,39 @@ class PeriodicStream:
         rev, az = self._azimuth(idx)
         t = idx * self.sample_period_s
         omega = self.omega_at(t)
-        # solution per sample: a pending one takes over at the first new revolution
-        synth_of = [self._synth] * n_samples
-        tags = [self.active_tag] * n_samples
+        # a pending solution takes over at the first sample of a new revolution (``split``)
+        old_synth, old_tag = self._synth, self.active_tag
+        split = n_samples
         with self._lock:
             pending, self._pending = self._pending, None
         if pending is not None:
             new = np.nonzero(rev > self._last_rev)[0]
             if new.size:
-                first = int(new[0])
+                split = int(new[0])
                 self._synth, self.active_solution, self.active_tag = pending
-                self.switches.append(Switch(self.active_tag, int(idx[first]), int(rev[first]),
-                                            float(t[first])))
-                synth_of[first:] = [self._synth] * (n_samples - first)
-                tags[first:] = [self.active_tag] * (n_samples - first)
+                self.switches.append(Switch(self.active_tag, int(idx[split]), int(rev[split]),
+                                            float(t[split])))
             else:                            # no boundary in this block: keep it queued
                 with self._lock:
                     if self._pending is None:
                         self._pending = pending
         if n_samples:
             self._last_rev = int(rev[-1])
+        tags = [old_tag] * split + [self.active_tag] * (n_samples - split)
         # evaluate (at most two solutions per block)
         C = len(self._synth.names)
         vals = np.empty((n_samples, C))
         dvals = np.empty((n_samples, C))
-        if n_samples:
-            split = next((i for i, s in enumerate(synth_of) if s is not synth_of[0]), n_samples)
-            for lo, hi in ((0, split), (split, n_samples)):
-                if hi > lo:
-                    vals[lo:hi], dvals[lo:hi] = synth_of[lo].evaluate(az[lo:hi], derivative=True)
+        on_grid = self.realism.rotor_speed_drift == 0.0
+        j = idx % self.samples_per_rev
+        for syn, lo, hi in ((old_synth, 0, split), (self._synth, split, n_samples)):
+            if hi <= lo:
+                continue
+            if on_grid:                      # exactly the azimuths 2 pi j / N: table look-up
+                tv, td = syn.grid_table(self.samples_per_rev)
+                vals[lo:hi], dvals[lo:hi] = tv[j[lo:hi]], td[j[lo:hi]]
+            else:
+                vals[lo:hi], dvals[lo:hi] = syn.evaluate(az[lo:hi], derivative=True)
         rows = self._synth.rows
         out = {c: vals[:, rows(c)] for c in NOISE_CHANNELS}
         scale = omega[:, None]

@@ -1,5 +1,8 @@
 """Speed figures of the sim stream for the project benchmark (ROS imported inside).
 
+Wall-clock rates depend on whatever else runs on the machine; the ``*_per_cpu_s`` figures
+(per CPU second of the publishing thread) compare sim and bare publisher robustly.
+
 * :func:`sim_real_time_factor` -- ``rotor_sim_node`` in simulated time, flat out
   (``real_time_factor`` 0), at ``samples_per_rev``: achieved real-time factor and
   instants (= 3 messages + its share of /clock) per second;
@@ -12,22 +15,34 @@ Each returns a plain dict of numbers; nothing is printed or asserted.
 """
 from __future__ import annotations
 
+import os
 import threading
 import time
 
 
-def _rclpy_context():
+def private_domain_id() -> int:
+    """A ROS domain of this process (10..99 from the pid): other graphs on the machine
+    (other sessions' tests, a running HUMS) must not subscribe to what is measured."""
+    return 10 + os.getpid() % 90
+
+
+def _rclpy_context(domain_id=None):
     import rclpy
     ctx = rclpy.Context()
-    rclpy.init(context=ctx, args=[])
+    rclpy.init(context=ctx, args=[], domain_id=private_domain_id() if domain_id is None
+               else domain_id)
     return rclpy, ctx
 
 
 def sim_real_time_factor(duration_s: float = 5.0, samples_per_rev: int = 64,
                          warmup_s: float = 1.0, parameters: dict | None = None,
-                         spin: bool = True) -> dict:
-    """Run the sim node flat out in simulated time; measure over ``duration_s`` wall."""
-    rclpy, ctx = _rclpy_context()
+                         spin: bool = True, domain_id: int | None = None) -> dict:
+    """Run the sim node flat out in simulated time; measure over ``duration_s`` wall.
+
+    ``domain_id``: ROS domain (default: :func:`private_domain_id`, so nothing else on the
+    machine subscribes); ``spin``: serve the node from an executor meanwhile, as deployed.
+    """
+    rclpy, ctx = _rclpy_context(domain_id)
     from rclpy.executors import SingleThreadedExecutor
 
     from .rotor_sim_node import RotorSimNode
@@ -42,12 +57,15 @@ def sim_real_time_factor(duration_s: float = 5.0, samples_per_rev: int = 64,
             threading.Thread(target=ex.spin, daemon=True).start()
         time.sleep(warmup_s)
         n0, k0, t0 = node.samples_published, node.stream.next_index, time.perf_counter()
+        c0 = node.publish_cpu_s
         time.sleep(duration_s)
         n1, k1, t1 = node.samples_published, node.stream.next_index, time.perf_counter()
+        c1 = node.publish_cpu_s
         dt = node.stream.sample_period_s
         wall = t1 - t0
         return {"real_time_factor": (k1 - k0) * dt / wall,
                 "instants_per_s": (n1 - n0) / wall,
+                "instants_per_cpu_s": (n1 - n0) / max(c1 - c0, 1e-9),
                 "messages_per_s": 3 * (n1 - n0) / wall,
                 "samples_per_rev": samples_per_rev, "sample_rate_hz": 1.0 / dt,
                 "wall_s": wall}
@@ -59,10 +77,11 @@ def sim_real_time_factor(duration_s: float = 5.0, samples_per_rev: int = 64,
 
 
 def bare_publisher_rate(n_instants: int = 50_000, samples_per_rev: int = 64,
-                        n_blades: int = 4) -> dict:
-    """Publish the three messages of ``n_instants`` instants as fast as rclpy can."""
+                        n_blades: int = 4, domain_id: int | None = None) -> dict:
+    """Publish the three messages of ``n_instants`` instants as fast as rclpy can
+    (same topic names, types, sizes and QoS as the sim; private domain by default)."""
     import numpy as np
-    rclpy, ctx = _rclpy_context()
+    rclpy, ctx = _rclpy_context(domain_id)
     from builtin_interfaces.msg import Time as TimeMsg
     from geometry_msgs.msg import WrenchStamped
     from rclpy.node import Node
@@ -72,9 +91,9 @@ def bare_publisher_rate(n_instants: int = 50_000, samples_per_rev: int = 64,
     from .stream import TWO_PI
     node = Node("bare_publisher_benchmark", context=ctx)
     try:
-        pw = node.create_publisher(WrenchStamped, "/benchmark/hub_wrench", DATA_QOS).publish
-        pt = node.create_publisher(JointState, "/benchmark/blade_tip_state", DATA_QOS).publish
-        pl = node.create_publisher(JointState, "/benchmark/blade_loads", DATA_QOS).publish
+        pw = node.create_publisher(WrenchStamped, "/rotor/hub_wrench", DATA_QOS).publish
+        pt = node.create_publisher(JointState, "/rotor/blade_tip_state", DATA_QOS).publish
+        pl = node.create_publisher(JointState, "/rotor/blade_loads", DATA_QOS).publish
         stamp = TimeMsg()
         w = WrenchStamped()
         w.header.frame_id = "rotor_hub"
@@ -92,7 +111,7 @@ def bare_publisher_rate(n_instants: int = 50_000, samples_per_rev: int = 64,
         H = rng.normal(size=(n_instants, 6)).tolist()
         t_ns = (np.arange(n_instants) * 1_000_000).tolist()
         f, m = w.wrench.force, w.wrench.torque
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.thread_time()
         for i in range(n_instants):
             stamp.sec, stamp.nanosec = divmod(t_ns[i], 1_000_000_000)
             h = H[i]
@@ -104,10 +123,12 @@ def bare_publisher_rate(n_instants: int = 50_000, samples_per_rev: int = 64,
             pw(w)
             pt(tip)
             pl(loads)
-        wall = time.perf_counter() - t0
-        omega = 725 * 0.3048 / 8.178   # nominal SH-60 rotor speed, rad/s (for the RTF figure)
+        wall, cpu = time.perf_counter() - t0, time.thread_time() - c0
+        from .baseline import baseline_rotor
+        omega = baseline_rotor().rotor_speed_rad_s
         rate = n_instants / wall
-        return {"instants_per_s": rate, "messages_per_s": 3 * rate,
+        return {"instants_per_s": rate, "instants_per_cpu_s": n_instants / cpu,
+                "messages_per_s": 3 * rate,
                 "equivalent_real_time_factor": rate / (samples_per_rev * omega / TWO_PI),
                 "wall_s": wall}
     finally:
@@ -128,10 +149,23 @@ def stream_synthesis_rate(n_revs: int = 2000, samples_per_rev: int = 64) -> dict
             "real_time_factor": n_revs * samples_per_rev * st.sample_period_s / wall}
 
 
-def stream_benchmark(duration_s: float = 5.0, samples_per_rev: int = 64) -> dict:
-    """All three figures and the ratio sim / bare publisher."""
-    bare = bare_publisher_rate(samples_per_rev=samples_per_rev)
-    sim = sim_real_time_factor(duration_s, samples_per_rev)
+def stream_benchmark(duration_s: float = 3.0, samples_per_rev: int = 64,
+                     repeats: int = 3, domain_id: int | None = None) -> dict:
+    """Sim and bare publisher measured alternately ``repeats`` times (the machine may be
+    shared: the best of each is reported) and their ratio."""
+    sims, bares = [], []
+    for _ in range(repeats):
+        bares.append(bare_publisher_rate(n_instants=int(40_000 * duration_s / 3.0) or 1000,
+                                         samples_per_rev=samples_per_rev, domain_id=domain_id))
+        sims.append(sim_real_time_factor(duration_s, samples_per_rev, warmup_s=0.5,
+                                         domain_id=domain_id))
+    sim = max(sims, key=lambda r: r["instants_per_s"])
+    bare = max(bares, key=lambda r: r["instants_per_s"])
     return {"sim": sim, "bare_publisher": bare,
             "synthesis": stream_synthesis_rate(samples_per_rev=samples_per_rev),
-            "sim_over_bare": sim["instants_per_s"] / bare["instants_per_s"]}
+            "sim_over_bare": sim["instants_per_s"] / bare["instants_per_s"],
+            # per CPU second of the publishing thread: insensitive to other load
+            "sim_over_bare_cpu": (max(r["instants_per_cpu_s"] for r in sims)
+                                  / max(r["instants_per_cpu_s"] for r in bares)),
+            "all_sim_instants_per_s": [r["instants_per_s"] for r in sims],
+            "all_bare_instants_per_s": [r["instants_per_s"] for r in bares]}

@@ -116,13 +116,73 @@ class Stations:
     is_lump: np.ndarray
 
 
+def _hat_basis(table_r, x):
+    """Linear-interpolation weights of every table value at points ``x``: ``(n_t, n_x)``
+    (ends held constant, as :meth:`SectionTable.at` does)."""
+    n_t = table_r.size
+    xc = np.clip(x, table_r[0], table_r[-1])
+    i = np.clip(np.searchsorted(table_r, xc, side="right") - 1, 0, n_t - 2)
+    t = (xc - table_r[i]) / (table_r[i + 1] - table_r[i])
+    out = np.zeros((n_t, x.size))
+    cols = np.arange(x.size)
+    out[i, cols] = 1.0 - t
+    out[i + 1, cols] += t
+    return out
+
+
+def _moment_matched_weights(table_r, nodes, gx):
+    """Per-station quadrature weights of piecewise-linear section properties, exact.
+
+    The section table is interpolated linearly between its radii, so a property has kinks
+    inside most elements and plain Gauss quadrature integrates it with an error that depends
+    on the mesh. A blade whose mesh is refined around a crack would then have a slightly
+    different mass (0.1 %) and centrifugal force (~90 N) than its neighbours — a spurious
+    1/rev hub load of ~20 lb from the discretisation alone. Instead, for every element and
+    every table property ``f``, station values ``f_g`` are chosen so that
+    ``sum_g f_g x_g^k = int f(r) r^k dr`` exactly for k = 0..n_gauss-1 (moments computed
+    piecewise between the table radii). Mass, first and second mass moments (centrifugal
+    force, flap inertia) and the stiffness integrals of linear curvature shapes are then
+    exact and independent of the mesh.
+
+    Returns ``W (n_elements * n_gauss, n_table)``: station weights of each table value (a
+    property's station values are ``W @ values``).
+    """
+    n_g = gx.size
+    table_r = np.asarray(table_r, float)
+    n_t = table_r.size
+    rows = []
+    g3, w3 = np.polynomial.legendre.leggauss(n_g)      # exact for linear x degree 2n-2
+    for a, b in zip(nodes[:-1], nodes[1:]):
+        c, h = 0.5 * (a + b), 0.5 * (b - a)
+        xg = c + h * gx
+        cuts = np.concatenate([[a], table_r[(table_r > a) & (table_r < b)], [b]])
+        # moments of each table "hat" basis function (linear interpolation weights)
+        mom = np.zeros((n_g, n_t))
+        for lo, hi in zip(cuts[:-1], cuts[1:]):
+            xs = 0.5 * (hi + lo) + 0.5 * (hi - lo) * g3
+            ws = 0.5 * (hi - lo) * w3
+            basis = _hat_basis(table_r, xs)                              # (n_t, n_s)
+            u = (xs - c) / h
+            mom += (u[None, :] ** np.arange(n_g)[:, None] * ws[None, :]) @ basis.T
+        V = ((xg - c) / h)[None, :] ** np.arange(n_g)[:, None]        # (k, g)
+        rows.append(np.linalg.solve(V, mom))                           # (g, n_t)
+    return np.concatenate(rows, axis=0)
+
+
 def build_stations(blade: BladeDefinition, nodes: np.ndarray, n_gauss: int = 4) -> Stations:
     gx, gw = np.polynomial.legendre.leggauss(n_gauss)
     a, b = nodes[:-1], nodes[1:]
     x = (0.5 * (b - a)[:, None] * (gx[None, :] + 1) + a[:, None]).ravel()
     wt = (0.5 * (b - a)[:, None] * gw[None, :]).ravel()
     prop = blade.sections.at(x)
-    ff, fl, ft = blade.stiffness_factors(x)
+    Wq = _moment_matched_weights(blade.sections.radius_m, nodes, gx)
+    sec = blade.sections
+    # integrated (property x weight) station values, exact for the piecewise-linear table
+    integ = {name: Wq @ getattr(sec, name) for name in
+             ("mass_kg_m", "ei_flap_n_m2", "ei_lag_n_m2", "gj_n_m2", "i_polar_kg_m", "i_prop_kg_m")}
+    # stiffness changes start/end on nodes: constant over each element (take the midpoint)
+    mid = np.repeat(0.5 * (a + b), n_gauss)
+    ff, fl, ft = blade.stiffness_factors(mid)
     lumps = blade.point_masses
     n_l = len(lumps)
     xl = np.array([p.radius_m for p in lumps], dtype=float)
@@ -145,13 +205,13 @@ def build_stations(blade: BladeDefinition, nodes: np.ndarray, n_gauss: int = 4) 
     return Stations(
         radius_m=cat([x, xl]),
         length_weight_m=cat([wt, np.zeros(n_l)]),
-        mass_kg=cat([prop["mass_kg_m"] * wt, ml]),
-        i_polar_kg_m2=cat([prop["i_polar_kg_m"] * wt, ml * ol**2]),
-        i_prop_kg_m2=cat([prop["i_prop_kg_m"] * wt, ml * ol**2]),
+        mass_kg=cat([integ["mass_kg_m"], ml]),
+        i_polar_kg_m2=cat([integ["i_polar_kg_m"], ml * ol**2]),
+        i_prop_kg_m2=cat([integ["i_prop_kg_m"], ml * ol**2]),
         cg_offset_m=cat([prop["cg_offset_m"], ol]),
-        ei_flap=cat([prop["ei_flap_n_m2"] * ff * wt, np.zeros(n_l)]),
-        ei_lag=cat([prop["ei_lag_n_m2"] * fl * wt, np.zeros(n_l)]),
-        gj=cat([prop["gj_n_m2"] * ft * wt, np.zeros(n_l)]),
+        ei_flap=cat([integ["ei_flap_n_m2"] * ff, np.zeros(n_l)]),
+        ei_lag=cat([integ["ei_lag_n_m2"] * fl, np.zeros(n_l)]),
+        gj=cat([integ["gj_n_m2"] * ft, np.zeros(n_l)]),
         twist_rad=cat([blade.twist_rad(x), blade.twist_rad(xl)]),
         tension_n_per_omega2=cat([tension(x), tension(xl)]),
         is_lump=cat([np.zeros(x.size, bool), np.ones(n_l, bool)]),

@@ -258,3 +258,33 @@ def test_crack_frequencies_are_mesh_converged():
     _, a = crack_frequency_trend(d, n_elements=20)
     _, b = crack_frequency_trend(d, n_elements=40)
     assert np.max(np.abs(a - b)) < 2e-3
+
+
+def test_mesh_refinement_alone_puts_no_1_per_rev_into_the_hub(baseline_solution):
+    """A factor-1 'crack' only refines blade 1's mesh. Its hub 1/rev must stay far below the
+    real faults' (the section properties are integrated exactly on any mesh; plain Gauss
+    quadrature gave a spurious 20 lb here from a 0.1 % mass difference)."""
+    base = baseline_rotor()
+    R = base.radius_m
+    from rotor_sim.blade import StiffnessChange
+    b1 = dataclasses.replace(base.blades[0], stiffness_changes=(
+        StiffnessChange(0.495 * R, 0.505 * R, 1.0, 1.0, 1.0),))
+    sol = _resolve(base.with_blades([b1] + list(base.blades[1:])), baseline_solution)
+    lb = units.LBF_N
+    for ch in ("hub_fx", "hub_fy", "hub_fz"):
+        assert sol.harmonics(ch)[0][1] < 1.0 * lb, ch
+
+
+def test_section_integrals_are_exact_on_any_mesh():
+    from rotor_sim.structure import BladeStructure
+    blade = baseline_rotor().blades[0]
+    e, R = blade.hinge_offset_m, blade.radius_m
+    r = np.linspace(e, R, 200001)
+    m = blade.sections.at(r)["mass_kg_m"]
+    exact = [np.trapezoid(m * r ** k, r) for k in (0, 1, 2)]
+    for n in (7, 13, 20, 31):
+        st = BladeStructure(blade, 27.0, n).stations
+        sel = ~st.is_lump
+        for k in (0, 1, 2):
+            got = np.sum(st.mass_kg[sel] * st.radius_m[sel] ** k)
+            assert got == pytest.approx(exact[k], rel=1e-8), (n, k)

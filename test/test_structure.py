@@ -155,8 +155,29 @@ def test_baseline_against_published_uh60a_fan_plot(blade, x):
     assert row.size == 1
     mb = BladeStructure(blade, x * 2 * np.pi * omega_100_hz, 20).modal_basis()
     got = labelled(mb)
-    for col, label in (("l1", "lag 1"), ("f1", "flap 1"), ("f2", "flap 2"), ("f4", "lag 2")):
+    for col, label in (("f1", "flap 1"), ("f2", "flap 2"), ("f4", "lag 2")):
         assert got[label] == pytest.approx(float(row[col][0]), rel=0.05), (col, label)
+    # lag 1 of an articulated blade is set by the hinge offset alone (checked analytically
+    # below); the published UH-60A value is 5 % higher because the elastomeric bearing and
+    # damper add lag stiffness that this model (a pure hinge) does not have.
+    assert got["lag 1"] == pytest.approx(float(row["l1"][0]), rel=0.07)
+    assert got["lag 1"] < float(row["l1"][0])
+
+
+def test_baseline_lag_1_is_the_hinge_offset_value(rotor, blade):
+    """Rigid lag about an offset hinge: nu^2 = e S / I (S, I first and second mass moments
+    about the hinge); the elastic blade is slightly lower (bending flexibility)."""
+    e, R = blade.hinge_offset_m, blade.radius_m
+    r = np.linspace(e, R, 20001)
+    m = blade.sections.at(r)["mass_kg_m"]
+    S = np.trapezoid(m * (r - e), r) + sum(p.mass_kg * (p.radius_m - e) for p in blade.point_masses)
+    I = np.trapezoid(m * (r - e) ** 2, r) + sum(p.mass_kg * (p.radius_m - e) ** 2
+                                                for p in blade.point_masses)
+    nu_rigid = np.sqrt(e * S / I)
+    mb = BladeStructure(blade, rotor.rotor_speed_rad_s, 20).modal_basis()
+    nu = labelled(mb)["lag 1"] * 2 * np.pi / rotor.rotor_speed_rad_s
+    assert nu == pytest.approx(nu_rigid, rel=0.03)
+    assert nu < nu_rigid
 
 
 def test_baseline_mesh_convergence(rotor, blade):
