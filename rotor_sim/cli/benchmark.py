@@ -28,6 +28,8 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--skip-time-marching", action="store_true")
+    ap.add_argument("--skip-tables", action="store_true")
+    ap.add_argument("--skip-ros", action="store_true", help="skip the rclpy stream figures")
     a = ap.parse_args(argv)
     rotor, aircraft, flight = baseline_rotor(), baseline_aircraft(), FlightCondition()
     rho = density_for(flight, aircraft, rotor.solidity, rotor.tip_speed_m_s, rotor.radius_m)
@@ -51,8 +53,45 @@ def main(argv=None):
     if not a.skip_time_marching:
         t_tm, _, tm = _best(lambda: time_march_periodic(model, op), 1)
         print(f"  time-marching periodic solve (RK4 shooting, {tm.iterations} it.) {t_tm:6.2f} s")
+    if not a.skip_tables:
+        import tempfile
+        from .tables import main as tables_main
+        from ..fault_study import run_fault_study
+        t_study, _, study = _best(lambda: run_fault_study(), 2)
+        slow = max(study.cases, key=lambda c: c.solve_time_s)
+        print(f"  fault study: baseline + 12 faults re-trimmed {t_study:6.2f} s "
+              f"(slowest {slow.label} {slow.solve_time_s:.2f} s)")
+        with tempfile.TemporaryDirectory() as tmp:
+            t0 = time.perf_counter()
+            import contextlib
+            import io
+            with contextlib.redirect_stdout(io.StringIO()):
+                tables_main(["--out", tmp, "--quiet"])
+            print(f"  rotor_tables end to end (solves, tables, 13 plots) {time.perf_counter() - t0:6.2f} s")
+    if not a.skip_ros:
+        _ros_figures()
     print(fig5_summary(sol))
     return 0
+
+
+def _ros_figures():
+    """Live-stream figures (rclpy on a private domain); see rotor_sim.stream_benchmark."""
+    try:
+        from ..stream_benchmark import stream_benchmark
+    except ImportError as exc:       # rclpy missing: the physics figures still stand
+        print(f"  (stream figures skipped: {exc})")
+        return
+    r = stream_benchmark()
+    sim, bare, syn = r["sim"], r["bare_publisher"], r["synthesis"]
+    rate = sim["sample_rate_hz"]
+    print(f"  rotor_sim_node flat out ({sim['samples_per_rev']} samples/rev): "
+          f"{sim['real_time_factor']:7.1f}x real time ({sim['instants_per_s']:.0f} instants/s, "
+          f"3 messages each)")
+    print(f"  bare rclpy publisher, same 3 messages:      {bare['instants_per_s'] / rate:7.1f}x "
+          f"real time ({bare['instants_per_s']:.0f} instants/s)")
+    print(f"  sim / bare publisher: {r['sim_over_bare']:.2f} wall, "
+          f"{r['sim_over_bare_cpu']:.2f} per publishing-thread CPU second")
+    print(f"  stream synthesis alone (no ROS):  {syn['real_time_factor']:9.0f}x real time")
 
 
 if __name__ == "__main__":
