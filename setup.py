@@ -32,6 +32,8 @@ setup(
             'rotor_fanplot = rotor_sim.cli.fanplot:main',
             'rotor_tables = rotor_sim.cli.tables:main',
             'rotor_sim_node = rotor_sim.rotor_sim_node:main',
+            'hums_node = rotor_hums.hums_node:main',
+            'hums_feature_map = rotor_hums.feature_map:main',
         ],
     },
 )

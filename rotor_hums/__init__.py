@@ -1,1 +1,9 @@
-"""Rotor health monitoring: harmonics, thresholds, fault isolation (ROS-free core)."""
+"""Rotor health monitoring: harmonics, thresholds, fault isolation (ROS-free core).
+
+Modules: ``channels`` (channel layout, sampling a physics solution), ``harmonic_fit``
+(per-revolution least squares), ``stream`` (buffers, joining, revolution segmentation),
+``cdr`` (batch decoding of serialised messages), ``averaging``, ``baseline``,
+``thresholds`` (Table 2 classes), ``feature_map`` (fault signatures from rotor_sim, cached),
+``isolation`` (matching), ``core`` (``HumsCore``), ``synthetic`` (test streams),
+``benchmark``; ``hums_node`` is the only module that imports rclpy.
+"""

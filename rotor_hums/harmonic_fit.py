@@ -160,8 +160,8 @@ class FitResult:
     """Fitted revolutions of one batch.
 
     ``phasors (R, C, H)`` complex (own azimuth; NaN where a channel lacked samples),
-    ``rev (R,)`` revolution numbers, ``stamp_ns (R,)`` stamp of each revolution's first
-    sample, ``n_samples (R,)``; ``skipped`` revolution numbers rejected as a whole, with
+    ``rev (R,)`` revolution numbers, ``stamp_ns (R,)`` / ``stamp_end_ns (R,)`` stamps of
+    each revolution's first / last sample, ``n_samples (R,)``; ``skipped`` revolution numbers rejected as a whole, with
     ``skip_reason`` ('samples' or 'gap').
     """
 
@@ -172,6 +172,7 @@ class FitResult:
     skipped: list = field(default_factory=list)
     skip_reason: list = field(default_factory=list)
     channel_fits_dropped: int = 0
+    stamp_end_ns: np.ndarray | None = None
 
 
 class RevolutionFitter:
@@ -276,6 +277,9 @@ class RevolutionFitter:
             Z[pos[int(r)]] = z
         if self._rot is not None:
             Z *= self._rot
-        st = (np.asarray(stamp_ns)[offsets[good]] if stamp_ns is not None
-              else np.zeros(good.size, dtype=np.int64))
-        return FitResult(Z, rev[good], st, counts[good], skipped, reason, dropped)
+        if stamp_ns is not None:
+            st = np.asarray(stamp_ns)[offsets[good]]
+            st_end = np.asarray(stamp_ns)[offsets[good + 1] - 1]
+        else:
+            st = st_end = np.zeros(good.size, dtype=np.int64)
+        return FitResult(Z, rev[good], st, counts[good], skipped, reason, dropped, st_end)

@@ -50,6 +50,19 @@ class SampleBuffer:
         self.n = n + 1
         self.total += 1
 
+    def extend(self, stamp_ns, rows) -> None:
+        """Append many rows at once (``stamp_ns (k,)``, ``rows (k, n_cols)``)."""
+        k = len(stamp_ns)
+        n = self.n
+        room = self.stamp.size - n
+        if k > room:
+            self.overflow += k - room
+            k = room
+        self.stamp[n:n + k] = stamp_ns[:k]
+        self.rows[n:n + k] = rows[:k]
+        self.n = n + k
+        self.total += k
+
     def drain(self):
         """``(stamp_ns (m,), rows (m, n_cols))`` copies of everything appended since the last drain."""
         n = self.n
@@ -103,11 +116,14 @@ class StreamJoiner:
         self._last_t: int | None = None      # last tach sample: stamp, unwrapped azimuth
         self._last_u: float = 0.0
         self.omega_rad_s: float = float("nan")
+        self.restarts = 0                    # times the stamps jumped back (replay loop)
+        self.restart_after_ns = int(1e9)
 
     def restart(self):
         """Forget the unwrapping state and the processed front (after a stream outage)."""
         self._last_t = None
         self.front_ns = None
+        self.restarts += 1
 
     @property
     def pending(self) -> int:
@@ -172,6 +188,9 @@ class StreamJoiner:
             self._pending[i], self._pending_rows[i] = self._pending[i][~take], \
                 self._pending_rows[i][~take]
             st.duplicates += dup
+            if (i == 0 and s.size and self.front_ns is not None
+                    and s[-1] < self.front_ns - self.restart_after_ns):
+                self.restart()                   # time went back: a new recording/loop
             if self.front_ns is not None:
                 late = s <= self.front_ns
                 st.late += int(late.sum())
@@ -244,6 +263,13 @@ class RevolutionSegmenter:
         self._v = np.empty((0, n_channels))
         self._first_rev: int | None = None
         self.leading_partial = 0
+
+    def reset(self):
+        """Drop the revolution in progress (the stream restarted)."""
+        self._t = np.empty(0, np.int64)
+        self._u = np.empty(0)
+        self._v = np.empty((0, self.C))
+        self._first_rev = None
 
     def push(self, stamp_ns, azimuth_unwrapped, values, final: bool = False):
         t = np.concatenate((self._t, stamp_ns))

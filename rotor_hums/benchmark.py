@@ -1,0 +1,150 @@
+"""Speed of the HUMS core (prints nothing; returns figures for the project benchmark).
+
+:func:`benchmark_core` streams ``n_revs`` revolutions of a physics solution (64 samples per
+revolution, 30 channels) through :meth:`HumsCore.feed` in chunks, as the node's
+processing timer does, and reports revolutions per second for
+
+* ``core_revs_per_s`` — join-free batch path: unwrap, segment, least-squares fit of
+  harmonics 0..8 of all channels, averaging window, baseline learning;
+* ``ingest_revs_per_s`` — the per-message path the node's callbacks use
+  (``add_tip_state``/``add_loads``/``add_hub`` for every sample, then ``process``), i.e.
+  the Python cost per message on top of rclpy's own;
+* ``serialized_ingest_revs_per_s`` — the node's default path: serialised (CDR) messages
+  as raw subscriptions deliver them, decoded in batches (:mod:`rotor_hums.cdr`) and
+  processed (needs rclpy to serialise the test messages; NaN without it);
+* ``evaluate_ms`` — one verdict (classification + isolation against the map), done at
+  1 Hz of ROS time by the node;
+* ``fft_revs_per_s`` — a bare ``numpy.fft.rfft`` of the same ``(R, 64, 30)`` samples, the
+  platform's limit for the harmonic analysis alone.
+"""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from .channels import DEFAULT_LAYOUT
+from .core import HumsConfig, HumsCore
+
+
+def _solution():
+    from rotor_sim.api import solve_rotor
+    return solve_rotor()
+
+
+def benchmark_core(n_revs: int = 4000, samples_per_rev: int = 64, chunk_revs: int = 50,
+                   feature_map=None, solution=None, ingest_revs: int = 200,
+                   repeat: int = 3) -> dict:
+    """Figures (see the module docstring); ``solution`` defaults to the trimmed baseline."""
+    from .synthetic import synthetic_stream
+    sol = solution or _solution()
+    s = synthetic_stream(sol, n_revs, samples_per_rev, rng=0)
+    step = chunk_revs * samples_per_rev
+    best = np.inf
+    for _ in range(repeat):
+        core = HumsCore(HumsConfig(), feature_map=feature_map)
+        t0 = time.perf_counter()
+        for i in range(0, len(s), step):
+            sl = slice(i, i + step)
+            core.feed(s.stamp_ns[sl], s.azimuth[sl], s.values[sl], s.omega)
+        best = min(best, time.perf_counter() - t0)
+    out = {"n_revs": n_revs, "samples_per_rev": samples_per_rev,
+           "channels": DEFAULT_LAYOUT.n_channels,
+           "core_revs_per_s": core.revolutions / best,
+           "revolutions_fitted": core.revolutions}
+    # evaluation (classification + isolation)
+    t0 = time.perf_counter()
+    k = 20
+    for _ in range(k):
+        core.evaluate()
+    out["evaluate_ms"] = (time.perf_counter() - t0) / k * 1e3
+    # per-message ingestion
+    L = DEFAULT_LAYOUT
+    core = HumsCore(HumsConfig())
+    tip_names = ["rotor/azimuth"] + [n for n in L.names if n.split("/")[-1] in
+                                     ("tip_flap", "tip_lag", "tip_twist")]
+    load_names = [n for n in L.names if n.split("/")[-1] in
+                  ("pitch_link", "lag_damper", "flap_moment_15")]
+    ti = [L.index[n] for n in tip_names[1:]]
+    li = [L.index[n] for n in load_names]
+    hi = list(L.hub_columns)
+    m = ingest_revs * samples_per_rev
+    tip = np.column_stack((s.azimuth[:m], s.values[:m, ti])).tolist()
+    vel = [[s.omega] * len(tip_names)] * m
+    loads = s.values[:m, li].tolist()
+    hub = s.values[:m, hi].tolist()
+    st = s.stamp_ns[:m].tolist()
+    t0 = time.perf_counter()
+    for j in range(m):
+        core.add_tip_state(st[j], tip_names, tip[j], vel[j])
+        core.add_loads(st[j], load_names, loads[j])
+        core.add_hub(st[j], *hub[j])
+        if j % step == step - 1:
+            core.process()
+    core.process()
+    out["ingest_revs_per_s"] = core.revolutions / (time.perf_counter() - t0)
+    out["serialized_ingest_revs_per_s"] = _serialized_ingest(
+        s, tip_names, load_names, ti, li, hi, min(len(s), 4 * m), step)
+    # bare FFT of the same data
+    X = s.values[: (len(s) // samples_per_rev) * samples_per_rev].reshape(
+        -1, samples_per_rev, L.n_channels)
+    best = np.inf
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        np.fft.rfft(X, axis=1)
+        best = min(best, time.perf_counter() - t0)
+    out["fft_revs_per_s"] = X.shape[0] / best
+    return out
+
+
+def _serialized_ingest(s, tip_names, load_names, ti, li, hi, m, step):
+    try:
+        from geometry_msgs.msg import WrenchStamped
+        from rclpy.serialization import serialize_message
+        from sensor_msgs.msg import JointState
+    except ImportError:
+        return float("nan")
+    tip, loads, hub = [], [], []
+    for j in range(m):
+        sec, ns = divmod(int(s.stamp_ns[j]), 1_000_000_000)
+        a = JointState()
+        a.header.stamp.sec, a.header.stamp.nanosec = sec, ns
+        a.name = tip_names
+        a.position = [float(s.azimuth[j])] + [float(x) for x in s.values[j, ti]]
+        a.velocity = [s.omega] + [0.0] * len(ti)
+        b = JointState()
+        b.header.stamp = a.header.stamp
+        b.name = load_names
+        b.effort = [float(x) for x in s.values[j, li]]
+        w = WrenchStamped()
+        w.header.stamp = a.header.stamp
+        w.header.frame_id = "rotor_hub"
+        f = [float(x) for x in s.values[j, hi]]
+        w.wrench.force.x, w.wrench.force.y, w.wrench.force.z = f[:3]
+        w.wrench.torque.x, w.wrench.torque.y, w.wrench.torque.z = f[3:]
+        tip.append(serialize_message(a))
+        loads.append(serialize_message(b))
+        hub.append(serialize_message(w))
+    core = HumsCore(HumsConfig())
+    t0 = time.perf_counter()
+    for i in range(0, m, step):
+        core.add_serialized(tip[i:i + step], loads[i:i + step], hub[i:i + step])
+        core.process()
+    return core.revolutions / (time.perf_counter() - t0)
+
+
+def main(argv=None) -> int:
+    """``python -m rotor_hums.benchmark``: print the figures."""
+    r = benchmark_core()
+    print(f"HUMS core: {r['core_revs_per_s']:,.0f} revolutions/s "
+          f"({r['samples_per_rev']} samples/rev x {r['channels']} channels, harmonics 0-8); "
+          f"bare numpy FFT of the same data: {r['fft_revs_per_s']:,.0f} revolutions/s")
+    print(f"serialised messages decoded in batches (the node's raw subscriptions): "
+          f"{r['serialized_ingest_revs_per_s']:,.0f} revolutions/s; one message object per "
+          f"sample: {r['ingest_revs_per_s']:,.0f} revolutions/s (Python side only, rclpy's "
+          f"own cost not included); one verdict: {r['evaluate_ms']:.2f} ms")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

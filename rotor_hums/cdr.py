@@ -1,0 +1,174 @@
+"""Batch decoding of serialised (CDR) JointState and WrenchStamped messages, ROS-free.
+
+At 100x real time the sim sends ~27 000 instants/s, i.e. ~81 000 messages/s over three
+topics. Turning each into a Python message object costs rclpy more than the whole budget,
+so the node subscribes with ``raw=True`` (its callbacks only append the bytes to a list) and
+this module decodes a whole batch at once with numpy: messages with the same length and
+the same joint-name block share one byte layout, so one Python parse of the first gives
+the offsets and the rest are sliced as a ``(n, length)`` byte matrix. Anything that does
+not match a layout (other names, big-endian CDR) is parsed one by one in Python.
+
+Layouts (XCDR1, ROS 2 / Fast DDS; offsets after the 4-byte encapsulation header, primitives
+aligned to their size): ``std_msgs/Header`` (int32 sec, uint32 nanosec, string frame_id),
+then JointState ``string[] name, float64[] position, float64[] velocity, float64[] effort``,
+or WrenchStamped ``Wrench`` (6 float64).
+"""
+from __future__ import annotations
+
+import struct
+
+import numpy as np
+
+
+class _Reader:
+    def __init__(self, b: bytes):
+        self.b = b
+        if len(b) < 4:
+            raise ValueError("CDR buffer shorter than its encapsulation header")
+        kind = b[1]
+        if kind not in (0, 1):
+            raise ValueError(f"unsupported CDR encapsulation {b[:2].hex()}")
+        self.e = "<" if kind == 1 else ">"
+        self.p = 4
+
+    def align(self, n):
+        r = (self.p - 4) % n
+        if r:
+            self.p += n - r
+
+    def u32(self):
+        self.align(4)
+        v = struct.unpack_from(self.e + "I", self.b, self.p)[0]
+        self.p += 4
+        return v
+
+    def i32(self):
+        self.align(4)
+        v = struct.unpack_from(self.e + "i", self.b, self.p)[0]
+        self.p += 4
+        return v
+
+    def string(self):
+        n = self.u32()
+        s = self.b[self.p:self.p + n - 1].decode() if n else ""
+        self.p += n
+        return s
+
+    def doubles(self):
+        self.align(4)
+        count_at = self.p
+        n = self.u32()
+        if n == 0:
+            return count_at, self.p, np.empty(0)
+        self.align(8)
+        start = self.p
+        v = np.frombuffer(self.b, dtype=self.e + "f8", count=n, offset=start)
+        self.p += 8 * n
+        return count_at, start, v
+
+
+def parse_joint_state(b: bytes):
+    """One JointState: ``(stamp_ns, names, position, velocity, effort, layout)``.
+
+    ``layout`` holds the byte offsets used to slice other messages of the same shape.
+    """
+    r = _Reader(b)
+    sec, nsec = r.i32(), r.u32()
+    r.string()                                     # frame_id
+    names_lo = r.p
+    names = [r.string() for _ in range(r.u32())]
+    names_hi = r.p
+    pc, pos_off, pos = r.doubles()
+    vc, vel_off, vel = r.doubles()
+    ec, eff_off, eff = r.doubles()
+    layout = {"little": r.e == "<", "names": (names_lo, names_hi), "counts": (pc, vc, ec),
+              "position": (pos_off, pos.size), "velocity": (vel_off, vel.size),
+              "effort": (eff_off, eff.size)}
+    return sec * 1_000_000_000 + nsec, names, pos, vel, eff, layout
+
+
+def parse_wrench_stamped(b: bytes):
+    """One WrenchStamped: ``(stamp_ns, [fx, fy, fz, mx, my, mz], layout)``."""
+    r = _Reader(b)
+    sec, nsec = r.i32(), r.u32()
+    frame_lo = r.p
+    r.string()
+    frame_hi = r.p
+    r.align(8)
+    off = r.p
+    v = np.frombuffer(b, dtype=r.e + "f8", count=6, offset=off)
+    return sec * 1_000_000_000 + nsec, v, {"little": r.e == "<", "frame": (frame_lo, frame_hi),
+                                           "wrench": off}
+
+
+def _stamps(M):
+    sec = M[:, 4:8].copy().view("<i4")[:, 0].astype(np.int64)
+    nsec = M[:, 8:12].copy().view("<u4")[:, 0].astype(np.int64)
+    return sec * 1_000_000_000 + nsec
+
+
+def _doubles(M, off, n):
+    if n == 0:
+        return np.empty((M.shape[0], 0))
+    return M[:, off:off + 8 * n].copy().view("<f8")
+
+
+def _groups(msgs):
+    """Indices of the messages grouped by byte length."""
+    lens = np.fromiter((len(m) for m in msgs), dtype=np.int64, count=len(msgs))
+    for L in np.unique(lens):
+        yield int(L), np.flatnonzero(lens == L)
+
+
+def decode_joint_states(msgs, field: str):
+    """Batch of serialised JointState -> list of ``(stamp_ns (n,), names, values (n, m),
+    velocity (n, m) or None)`` groups, one per distinct layout. ``field`` is 'position'
+    (tip state; velocity returned too) or 'effort' (loads)."""
+    out = []
+    for L, idx in _groups(msgs):
+        first = msgs[idx[0]]
+        _, names, _, _, _, lay = parse_joint_state(first)
+        if lay["little"]:
+            M = np.frombuffer(b"".join(msgs[i] for i in idx), dtype=np.uint8).reshape(-1, L)
+            # frame_id, names and the three sequence lengths must match the first message
+            _, hi = lay["names"]
+            same = np.all(M[:, 12:hi] == M[0, 12:hi], axis=1)
+            for c in lay["counts"]:
+                same &= np.all(M[:, c:c + 4] == M[0, c:c + 4], axis=1)
+            good = idx[same]
+            if good.size:
+                G = M[same]
+                off, n = lay[field]
+                vel = None
+                if field == "position":
+                    voff, vn = lay["velocity"]
+                    vel = _doubles(G, voff, vn)
+                out.append((_stamps(G), names, _doubles(G, off, n), vel))
+            rest = idx[~same]
+        else:
+            rest = idx
+        for i in rest:                                    # odd ones: parse in Python
+            t, nm, p, v, e, _ = parse_joint_state(msgs[i])
+            vals = p if field == "position" else e
+            out.append((np.array([t]), nm, vals[None, :].astype(float),
+                        v[None, :].astype(float) if field == "position" else None))
+    return out
+
+
+def decode_wrench_stampeds(msgs):
+    """Batch of serialised WrenchStamped -> ``(stamp_ns (n,), values (n, 6))`` (N, N m)."""
+    stamps, vals = [], []
+    for L, idx in _groups(msgs):
+        _, _, lay = parse_wrench_stamped(msgs[idx[0]])
+        if lay["little"]:
+            M = np.frombuffer(b"".join(msgs[i] for i in idx), dtype=np.uint8).reshape(-1, L)
+            stamps.append(_stamps(M))
+            vals.append(_doubles(M, lay["wrench"], 6))
+        else:
+            for i in idx:
+                t, v, _ = parse_wrench_stamped(msgs[i])
+                stamps.append(np.array([t]))
+                vals.append(v[None, :].astype(float))
+    if not stamps:
+        return np.empty(0, np.int64), np.empty((0, 6))
+    return np.concatenate(stamps), np.concatenate(vals)

@@ -1,0 +1,321 @@
+"""``hums_node``: the rotor HUMS as a ROS 2 node (a thin adapter over :mod:`rotor_hums.core`).
+
+Subscribes (sensor-data QoS, deeper queue) to ``/rotor/blade_tip_state`` and
+``/rotor/blade_loads`` (sensor_msgs/JointState) and ``/rotor/hub_wrench``
+(geometry_msgs/WrenchStamped); publishes diagnostic_msgs/DiagnosticArray on
+``/diagnostics`` (reliable) at ``publish_rate`` Hz of ROS time (``use_sim_time`` works),
+statuses ``rotor_hums: fault isolation``, ``rotor_hums: track and balance``,
+``rotor_hums: blade <k>``, ``rotor_hums: data`` with ``hardware_id`` ``main_rotor``.
+
+Callbacks do minimal work: with ``raw_subscriptions`` (default) they append the serialised
+message to a list, and a steady-clock timer (``process_rate`` Hz) decodes the batch with
+numpy (:mod:`rotor_hums.cdr`), then joins, segments and fits; otherwise each message object
+is copied into preallocated buffers. the fault feature map is loaded from the cache or
+built in a child process at start. If ROS time stops (the sim stopped publishing
+``/clock``) a steady-clock watchdog keeps ``/diagnostics`` going, so STALE is reported.
+"""
+from __future__ import annotations
+
+import time
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import WrenchStamped
+from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
+                                SetParametersResult)
+from rclpy.clock import Clock, ClockType
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import HistoryPolicy, QoSProfile, qos_profile_sensor_data
+from sensor_msgs.msg import JointState
+
+from .core import HumsConfig, HumsCore
+from .feature_map import BackgroundBuild, FeatureMap
+from .harmonic_fit import FitSettings
+from .isolation import IsolationSettings
+
+#: parameters that may change while running (the others are read-only)
+RUNTIME = ("detection_threshold", "detection_sigma", "detection_chi2", "noise_floor",
+           "poor_match_threshold")
+
+
+def _float(desc, lo, hi, read_only=True):
+    return ParameterDescriptor(description=desc, read_only=read_only, floating_point_range=[
+        FloatingPointRange(from_value=float(lo), to_value=float(hi), step=0.0)])
+
+
+def _int(desc, lo, hi):
+    return ParameterDescriptor(description=desc, read_only=True, integer_range=[
+        IntegerRange(from_value=int(lo), to_value=int(hi), step=1)])
+
+
+def _str(desc, read_only=True):
+    return ParameterDescriptor(description=desc, read_only=read_only)
+
+
+PARAMETERS = {
+    "average_revs": (8, _int("revolutions averaged (complex phasors) for each verdict", 1, 4096)),
+    "baseline": ("learn", _str("undamaged reference: 'learn' (first learn_revs revolutions), "
+                               "'model' (rotor_sim at the flight condition) or a path to a "
+                               "baseline JSON file")),
+    "learn_revs": (16, _int("revolutions averaged into a learned baseline", 2, 100000)),
+    "baseline_save_path": ("", _str("write the learned baseline to this JSON file ('' = no)")),
+    "advance_ratio": (0.3, _float("flight condition of the feature map and model baseline: "
+                                  "advance ratio mu", 0.0, 0.4)),
+    "thrust_coefficient_over_solidity": (0.0726, _float(
+        "flight condition of the feature map and model baseline: C_T/sigma", 0.01, 0.15)),
+    "detection_threshold": (0.005, _float(
+        "a harmonic change counts when above this fraction of its Table 2 negligible bound "
+        "(and detection_sigma times its noise)", 0.0, 10.0, False)),
+    "detection_sigma": (6.0, _float("... and above this many standard deviations of noise",
+                                    0.0, 1000.0, False)),
+    "detection_chi2": (30.0, _float("or when the best fault explains more than this whitened "
+                                    "chi-square of the change", 0.0, 1e9, False)),
+    "noise_floor": (0.002, _float("noise floor of the whitening, fraction of the Table 2 "
+                                  "negligible bound", 1e-9, 1.0, False)),
+    "poor_match_threshold": (0.15, _float("fraction of the change a single fault may leave "
+                                          "unexplained before the match is called poor",
+                                          0.0, 1.0, False)),
+    "n_fit": (8, _int("harmonics in the least-squares model (>= 8; more guard against "
+                      "leakage of higher harmonics)", 8, 24)),
+    "min_samples_margin": (8, _int("samples a revolution needs beyond 2 n_fit + 1", 0, 1000)),
+    "max_gap_deg": (40.0, _float("largest azimuth gap (deg) a fitted revolution may have",
+                                 1.0, 360.0)),
+    "feature_map": ("auto", _str("'auto' (cache, else build in a child process), 'thread' "
+                                 "(build in a thread), 'none', or a path to a map .npz")),
+    "feature_map_cache_dir": ("", _str("feature map cache ('' = $XDG_CACHE_HOME/sh60_rotor)")),
+    "publish_rate": (1.0, _float("/diagnostics rate (Hz of ROS time)", 0.01, 100.0)),
+    "process_rate": (20.0, _float("rate of the fitting timer (Hz, steady clock)", 0.1, 1000.0)),
+    "stale_timeout": (2.0, _float("seconds without data before the data status is STALE",
+                                  0.1, 3600.0)),
+    "stream_timeout": (0.5, _float("wall seconds after which a silent stream no longer holds "
+                                   "back the others", 0.01, 60.0)),
+    "qos_depth": (2000, _int("subscription queue depth (sensor-data QoS otherwise)", 1, 1000000)),
+    "raw_subscriptions": (True, ParameterDescriptor(
+        description="take serialised messages and decode them in batches with numpy (keeps "
+                    "up with a 100x stream); false: one rclpy message object per sample",
+        read_only=True)),
+}
+
+
+class HumsNode(Node):
+    """Health and usage monitoring of the rotor streams (see the module docstring)."""
+
+    def __init__(self, **kwargs):
+        super().__init__("hums_node", **kwargs)
+        for name, (default, desc) in PARAMETERS.items():
+            self.declare_parameter(name, default, desc)
+        p = {name: self.get_parameter(name).value for name in PARAMETERS}
+        self.params = p
+        self._check_static(p)
+        cfg = HumsConfig(
+            average_revs=p["average_revs"], baseline=p["baseline"], learn_revs=p["learn_revs"],
+            advance_ratio=p["advance_ratio"],
+            thrust_coefficient_over_solidity=p["thrust_coefficient_over_solidity"],
+            baseline_save_path=p["baseline_save_path"],
+            fit=FitSettings(n_fit=p["n_fit"], margin=p["min_samples_margin"],
+                            max_gap_deg=p["max_gap_deg"]),
+            isolation=IsolationSettings(p["detection_threshold"], p["detection_sigma"],
+                                        p["detection_chi2"], p["noise_floor"],
+                                        p["poor_match_threshold"]))
+        self.core = HumsCore(cfg)
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+
+        qos = QoSProfile(reliability=qos_profile_sensor_data.reliability,
+                         durability=qos_profile_sensor_data.durability,
+                         history=HistoryPolicy.KEEP_LAST, depth=p["qos_depth"])
+        self._raw = ([], [], []) if p["raw_subscriptions"] else None
+        cbs = ((r.append for r in self._raw) if self._raw is not None
+               else (self._on_tip, self._on_loads, self._on_hub))
+        raw = self._raw is not None
+        for (typ, topic), cb in zip(((JointState, "/rotor/blade_tip_state"),
+                                     (JointState, "/rotor/blade_loads"),
+                                     (WrenchStamped, "/rotor/hub_wrench")), cbs):
+            self.create_subscription(typ, topic, cb, qos, raw=raw)
+        self.pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+
+        self._steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._rx_total = [0, 0, 0]
+        self._rx_time = [None, None, None]        # monotonic time of the last new rows
+        self._last_data_mono = None
+        self._last_data_ros = None
+        self._last_publish_mono = time.monotonic()
+        self._map_build = None
+        self.last_published: DiagnosticArray | None = None
+        self._start_feature_map(p)
+        self.create_timer(1.0 / p["process_rate"], self._process, clock=self._steady)
+        self.create_timer(1.0 / p["publish_rate"], self._publish)
+        self.create_timer(1.0, self._watchdog, clock=self._steady)
+        self.get_logger().info(
+            f"hums_node: baseline={p['baseline']}, average_revs={p['average_revs']}, "
+            f"feature map {self.core.map_state}")
+
+    # -- parameters ---------------------------------------------------------------------
+    @staticmethod
+    def _check_static(p):
+        if not p["baseline"]:
+            raise ValueError("baseline must be 'learn', 'model' or a path to a baseline file")
+        if p["baseline"] == "model" and p["feature_map"] == "none":
+            raise ValueError("baseline 'model' needs the feature map (feature_map != 'none')")
+
+    def _on_set_parameters(self, params):
+        iso = self.core.config.isolation
+        for prm in params:
+            if prm.name not in RUNTIME:
+                continue
+            v = prm.value
+            if not isinstance(v, float) or v != v:
+                return SetParametersResult(successful=False,
+                                           reason=f"{prm.name} must be a finite double")
+        for prm in params:
+            if prm.name in RUNTIME:
+                setattr(iso, prm.name, float(prm.value))
+        return SetParametersResult(successful=True)
+
+    def _start_feature_map(self, p):
+        fm = p["feature_map"]
+        if fm == "none":
+            return
+        if fm not in ("auto", "thread"):
+            try:
+                self.core.set_feature_map(FeatureMap.load(fm))
+            except (OSError, ValueError, KeyError) as exc:
+                self.core.map_failed(f"cannot read {fm}: {exc}")
+            return
+        try:
+            self._map_build = BackgroundBuild(p["advance_ratio"],
+                                              p["thrust_coefficient_over_solidity"],
+                                              p["feature_map_cache_dir"] or None,
+                                              "process" if fm == "auto" else "thread")
+        except Exception as exc:                      # noqa: BLE001 - report, keep running
+            self.core.map_failed(repr(exc))
+            return
+        self.core.map_state = "building"
+        self._poll_map()
+
+    def _poll_map(self):
+        b = self._map_build
+        if b is None or not b.done():
+            return
+        self._map_build = None
+        try:
+            self.core.set_feature_map(b.result())
+            self.get_logger().info(f"feature map ready ({len(self.core.isolator.hypotheses)} "
+                                   "fault hypotheses)")
+        except RuntimeError as exc:
+            self.core.map_failed(str(exc))
+            self.get_logger().error(f"feature map: {exc}")
+
+    # -- callbacks: copy and return -----------------------------------------------------
+    def _on_tip(self, msg):
+        s = msg.header.stamp
+        self.core.add_tip_state(s.sec * 1_000_000_000 + s.nanosec, msg.name, msg.position,
+                                msg.velocity)
+
+    def _on_loads(self, msg):
+        s = msg.header.stamp
+        self.core.add_loads(s.sec * 1_000_000_000 + s.nanosec, msg.name, msg.effort)
+
+    def _on_hub(self, msg):
+        s = msg.header.stamp
+        f, t = msg.wrench.force, msg.wrench.torque
+        self.core.add_hub(s.sec * 1_000_000_000 + s.nanosec, f.x, f.y, f.z, t.x, t.y, t.z)
+
+    # -- timers -------------------------------------------------------------------------
+    def _decode_raw(self):
+        if self._raw is None:
+            return
+        batches = []
+        for lst in self._raw:
+            k = len(lst)
+            batches.append(lst[:k])
+            del lst[:k]
+        try:
+            self.core.add_serialized(*batches)
+        except (ValueError, IndexError, UnicodeDecodeError) as exc:
+            self.get_logger().error(f"undecodable message: {exc!r}", throttle_duration_sec=5.0)
+
+    def _process(self):
+        self._decode_raw()
+        now = time.monotonic()
+        bufs = (self.core.tach, self.core.loads, self.core.hub)
+        fresh = False
+        for i, b in enumerate(bufs):
+            if b.total != self._rx_total[i]:
+                self._rx_total[i] = b.total
+                self._rx_time[i] = now
+                fresh = True
+        if fresh:
+            self._last_data_mono = now
+            self._last_data_ros = self.get_clock().now().nanoseconds
+        tmo = self.params["stream_timeout"]
+        active = tuple(t is not None and now - t < tmo for t in self._rx_time)
+        try:
+            self.core.process(active)
+        except Exception as exc:                      # noqa: BLE001 - never die on data
+            self.get_logger().error(f"processing failed: {exc!r}", throttle_duration_sec=5.0)
+        self._poll_map()
+
+    def _stale(self):
+        if self._last_data_mono is None:
+            return True, 0.0
+        wall = time.monotonic() - self._last_data_mono
+        ros = (self.get_clock().now().nanoseconds - self._last_data_ros) * 1e-9
+        age = max(wall, ros)
+        return age > self.params["stale_timeout"], age
+
+    def _publish(self):
+        self._process()
+        stale, age = self._stale()
+        arr = DiagnosticArray()
+        arr.header.stamp = self.get_clock().now().to_msg()
+        for r in self.core.reports(stale=stale and self._last_data_mono is not None,
+                                   stale_for_s=age):
+            st = DiagnosticStatus(level=bytes([r.level]), name=r.name, message=r.message,
+                                  hardware_id=r.hardware_id)
+            st.values = [KeyValue(key=k, value=v) for k, v in r.values]
+            arr.status.append(st)
+        self.pub.publish(arr)
+        self._last_publish_mono = time.monotonic()
+        self.last_published = arr
+
+    def _watchdog(self):
+        """Publish on the steady clock when ROS time has stopped (no /clock)."""
+        if time.monotonic() - self._last_publish_mono > 1.5 / self.params["publish_rate"] + 0.5:
+            self._publish()
+
+    def destroy_node(self):
+        if self._map_build is not None:
+            self._map_build.cancel()
+        return super().destroy_node()
+
+
+def make_executor():
+    """The executor ``main`` spins: rclpy's EventsExecutor when available (its per-callback
+    cost lets a 100x stream through; SingleThreadedExecutor takes about a fifth of it)."""
+    try:
+        from rclpy.experimental import EventsExecutor
+        return EventsExecutor()
+    except ImportError:                              # older rclpy
+        from rclpy.executors import SingleThreadedExecutor
+        return SingleThreadedExecutor()
+
+
+def main(args=None):
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = HumsNode()
+        executor = make_executor()
+        executor.add_node(node)
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,62 @@
+"""Batch CDR decoding of the rotor streams against rclpy's own serialisation."""
+import numpy as np
+from geometry_msgs.msg import WrenchStamped
+from rclpy.serialization import serialize_message
+from sensor_msgs.msg import JointState
+
+from rotor_hums.cdr import (decode_joint_states, decode_wrench_stampeds, parse_joint_state,
+                            parse_wrench_stamped)
+
+
+def _js(sec, names, pos, vel=(), eff=(), frame=""):
+    m = JointState()
+    m.header.stamp.sec, m.header.stamp.nanosec = sec, 123
+    m.header.frame_id = frame
+    m.name, m.position, m.velocity, m.effort = list(names), list(pos), list(vel), list(eff)
+    return serialize_message(m)
+
+
+def test_joint_states_decode_in_batches_and_odd_ones_alone():
+    names = ["rotor/azimuth", "blade_1/tip_flap"]
+    msgs = [_js(i, names, [0.1 * i, 2.0 + i], [27.05, 0.0]) for i in range(50)]
+    msgs.insert(10, _js(99, ["rotor/azimuth", "blade_1/tip_flaq"], [9.0, 9.0], [1.0, 1.0]))
+    msgs.insert(20, _js(98, names, [8.0, 8.0], [], [1.0, 2.0]))     # same length, other seqs
+    groups = decode_joint_states(msgs, "position")
+    st = np.concatenate([g[0] for g in groups])
+    assert st.size == 52
+    main = max(groups, key=lambda g: g[0].size)
+    assert main[0].size == 50 and main[1] == names
+    np.testing.assert_allclose(main[2][:, 1], 2.0 + np.arange(50))
+    np.testing.assert_allclose(main[3][:, 0], 27.05)
+    np.testing.assert_array_equal(main[0], np.arange(50) * 1_000_000_000 + 123)
+    odd = [g for g in groups if g[0][0] == 98_000_000_123][0]
+    assert odd[3].shape == (1, 0)
+    effort = [g for g in decode_joint_states(msgs, "effort") if g[0][0] == 98_000_000_123][0]
+    np.testing.assert_allclose(effort[2], [[1.0, 2.0]])
+
+
+def test_parse_matches_rclpy_for_frames_of_any_length():
+    for frame in ("", "a", "rotor_hub", "abcdefgh"):
+        t, nm, p, v, e, _ = parse_joint_state(_js(7, ["x", "yy"], [1.5, -2.0], eff=[3.0],
+                                                  frame=frame))
+        assert t == 7_000_000_123 and nm == ["x", "yy"] and list(p) == [1.5, -2.0]
+        assert list(e) == [3.0] and v.size == 0
+        w = WrenchStamped()
+        w.header.frame_id = frame
+        w.header.stamp.sec = 2
+        w.wrench.force.y, w.wrench.torque.z = -4.0, 5.0
+        t, vals, _ = parse_wrench_stamped(serialize_message(w))
+        assert t == 2_000_000_000 and list(vals) == [0.0, -4.0, 0.0, 0.0, 0.0, 5.0]
+
+
+def test_wrench_batch():
+    msgs = []
+    for i in range(20):
+        w = WrenchStamped()
+        w.header.frame_id = "rotor_hub"
+        w.header.stamp.sec, w.header.stamp.nanosec = 1, i
+        w.wrench.force.z = 1000.0 + i
+        msgs.append(serialize_message(w))
+    st, vals = decode_wrench_stampeds(msgs)
+    np.testing.assert_array_equal(st, 1_000_000_000 + np.arange(20))
+    np.testing.assert_allclose(vals[:, 2], 1000.0 + np.arange(20))

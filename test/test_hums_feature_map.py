@@ -1,0 +1,90 @@
+"""The fault feature map: content, blade-rotation symmetry against real solves, caching."""
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import hums_support as hs
+from rotor_hums.channels import DEFAULT_LAYOUT as L
+from rotor_hums.channels import solution_phasors
+from rotor_hums.feature_map import (BackgroundBuild, FeatureMap, cache_key, cache_path,
+                                    map_magnitudes, rotate_blade_sets, rotate_phasors)
+from rotor_sim.faults import FAULT_KINDS
+
+
+@pytest.fixture(scope="module")
+def fm():
+    return hs.feature_map()
+
+
+def test_map_covers_every_kind_at_its_magnitudes(fm):
+    assert set(fm.entries) == set(FAULT_KINDS) and not fm.failed
+    for kind, e in fm.entries.items():
+        np.testing.assert_allclose(e.magnitudes, map_magnitudes(kind))
+        assert e.blades == FAULT_KINDS[kind].default_blades
+        assert e.signatures.shape == (e.magnitudes.size, L.n_channels, 9)
+    np.testing.assert_allclose(map_magnitudes("torsion_crack"), [0.125, 0.25, 0.5])
+    np.testing.assert_allclose(map_magnitudes("chordwise_imbalance"), [0.5, 1.0])  # clipped
+    np.testing.assert_allclose(fm.baseline, solution_phasors(hs.baseline()), atol=1e-9)
+
+
+@pytest.mark.parametrize("kind, blades", [("chordwise_imbalance", (2,)),
+                                          ("track_split", (2, 4))])
+def test_rotated_signature_equals_a_real_solve_on_another_blade(fm, kind, blades):
+    """Blade k = blade 1 advanced by (k-1) 2 pi/4: blade columns permute, hub phasors turn
+    by e^{+i n (k-1) pi/2} (phase -n (k-1) pi/2 in x = A cos(n psi - phi))."""
+    m = FAULT_KINDS[kind].default_magnitude
+    real = solution_phasors(hs.fault_solution(kind, blades, m)) - fm.baseline
+    rotated = fm.signature(kind, blades)
+    size = np.max(np.abs(real) / L.scale[:, None])
+    err = np.max(np.abs(rotated - real) / L.scale[:, None])
+    assert err < 1e-6 * size, (err, size)
+    if len(blades) == 1:          # (1, 3) turned either way is (2, 4): no sense to check
+        wrong = rotate_phasors(fm.signature(kind), -1)      # the other sense of rotation
+        assert np.max(np.abs(wrong - real) / L.scale[:, None]) > 0.1 * size
+
+
+def test_hub_phase_shift_sign_explicitly(fm):
+    s1 = fm.signature("chordwise_imbalance")
+    s2 = fm.signature("chordwise_imbalance", (2,))
+    hub = L.blade == 0
+    n = np.arange(9)
+    np.testing.assert_allclose(s2[hub], s1[hub] * np.exp(1j * n * np.pi / 2), atol=1e-9)
+    phi1, phi2 = -np.angle(s1[hub][:, 1]), -np.angle(s2[hub][:, 1])
+    np.testing.assert_allclose(np.angle(np.exp(1j * (phi2 - (phi1 - np.pi / 2)))), 0, atol=1e-9)
+    # blade columns permute: blade 2 now carries what blade 1 carried
+    np.testing.assert_allclose(s2[L.blade == 2], s1[L.blade == 1])
+
+
+def test_hypotheses_cover_every_blade_once(fm):
+    hyp = fm.candidates()
+    sets = {(h.kind, h.blades) for h in hyp}
+    assert len(hyp) == len(sets) == 11 * 4 + 2
+    assert ("track_split", (1, 3)) in sets and ("track_split", (2, 4)) in sets
+    assert rotate_blade_sets((1, 3), 2) == (1, 3)
+    for h in hyp:
+        assert h.magnitudes[0] == 0 and not np.any(h.signatures[0])
+
+
+def test_save_load_roundtrip_and_cache_key(fm, tmp_path):
+    p = fm.save(tmp_path / "m.npz")
+    fm2 = FeatureMap.load(p)
+    assert fm2.key == fm.key and fm2.flight == fm.flight
+    for k in fm.entries:
+        np.testing.assert_array_equal(fm2.entries[k].signatures, fm.entries[k].signatures)
+    assert cache_key(0.3, 0.0726) == fm.key
+    assert cache_key(0.25, 0.0726) != fm.key
+
+
+def test_background_build_uses_the_cache(fm):
+    b = BackgroundBuild(0.3, 0.0726, hs.CACHE_DIR, mode="thread")
+    assert b.done() and b.result().key == fm.key
+
+
+def test_command_line_build_finds_the_cached_map(fm):
+    out = subprocess.run([sys.executable, "-m", "rotor_hums.feature_map", "--quiet",
+                          "--cache-dir", str(hs.CACHE_DIR)], capture_output=True, text=True,
+                         timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip().splitlines()[-1] == str(cache_path(0.3, 0.0726, hs.CACHE_DIR))

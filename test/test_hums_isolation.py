@@ -1,0 +1,90 @@
+"""Fault isolation end to end through HumsCore on physics-synthesised streams.
+
+Streams: a healthy rotor is learned (16 revolutions), then the faulted rotor streams with
+10 % dropped, 5 % duplicated and jittered samples; the verdict averages 8 revolutions.
+Faults are off the map's magnitude grid (1.5 x default on the map's blade, 0.75 x default
+on another blade, solved there for real).
+
+Noise (1 sigma per sample, 64 samples/rev): tip flap and lag 1 mm, tip twist 0.01 deg,
+hub forces 20 N, hub moments 20 N m, pitch link and lag damper 20 N, flap moment 20 N m
+(:data:`rotor_hums.synthetic.TEST_NOISE`). At this noise the three cracks (signatures of
+0.5-6 % of a Table 2 bound) need 64 averaged and 64 learned revolutions; the other nine
+kinds are isolated with the default 8.
+"""
+import numpy as np
+import pytest
+
+import hums_support as hs
+from rotor_hums.core import ERROR, OK, WARN
+from rotor_hums.synthetic import TEST_NOISE
+
+CRACKS = ("torsion_crack", "bending_crack", "compound_crack")
+
+
+def _check(v, kind, blades):
+    assert v.state == "fault", v.message
+    assert v.level in (WARN, ERROR)
+    b = v.isolation.best
+    assert (b.kind, b.blades) == (kind, tuple(sorted(blades))), v.message
+    assert kind.replace("_", " ") in v.message
+
+
+@pytest.mark.parametrize("kind", hs.KINDS)
+def test_each_kind_and_blade_is_named_noiseless(kind):
+    i = hs.KINDS.index(kind)
+    cases = [(hs.FAULT_KINDS[kind].default_blades, 1.5), (hs.other_blades(kind, i), 0.75)]
+    for blades, factor in cases:
+        m = hs.off_grid_magnitude(kind, factor)
+        _, v = hs.run_core(hs.fault_solution(kind, blades, m), seed=i)
+        _check(v, kind, blades)
+        assert v.isolation.confidence > 0.9
+        assert not v.isolation.poor_match
+        assert v.isolation.best.magnitude == pytest.approx(m, rel=0.15)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_healthy_stays_healthy_with_noise(seed):
+    core, v = hs.run_core(hs.baseline(), noise=TEST_NOISE, seed=seed)
+    assert v.state == "healthy" and v.level == OK, v.message
+    assert "healthy" in v.message
+    assert v.isolation.explained_chi2 < 15
+
+
+@pytest.mark.parametrize("kind", [k for k in hs.KINDS if k not in CRACKS])
+def test_kind_and_blade_are_named_with_noise(kind):
+    i = hs.KINDS.index(kind)
+    blades = hs.other_blades(kind, i)
+    sol = hs.fault_solution(kind, blades, hs.off_grid_magnitude(kind, 0.75))
+    _, v = hs.run_core(sol, noise=TEST_NOISE, seed=10 + i)
+    _check(v, kind, blades)
+    assert v.isolation.confidence > 0.9
+
+
+@pytest.mark.parametrize("kind", CRACKS)
+def test_cracks_are_named_with_noise_and_longer_averaging(kind):
+    i = hs.KINDS.index(kind)
+    blades = hs.other_blades(kind, i)
+    sol = hs.fault_solution(kind, blades, hs.off_grid_magnitude(kind, 0.75))
+    _, v = hs.run_core(sol, noise=TEST_NOISE, seed=20 + i, average_revs=64, learn_revs=64)
+    _check(v, kind, blades)
+    assert v.isolation.confidence > 0.5
+
+
+def test_cracks_at_default_averaging_with_noise_are_not_falsely_named():
+    """Below the detection limit the HUMS says healthy or names the crack, nothing else."""
+    for kind in CRACKS:
+        i = hs.KINDS.index(kind)
+        blades = hs.other_blades(kind, i)
+        sol = hs.fault_solution(kind, blades, hs.off_grid_magnitude(kind, 0.75))
+        _, v = hs.run_core(sol, noise=TEST_NOISE, seed=30 + i)
+        if v.state != "healthy":
+            assert v.isolation.best.blades == tuple(sorted(blades)), v.message
+
+
+def test_mixed_fault_is_a_poor_match():
+    sol = hs.mixed_solution((("chordwise_imbalance", (1,), 1.0),
+                             ("friction_lag_hinge", (3,), 300.0)))
+    _, v = hs.run_core(sol)
+    assert v.state == "poor_match", v.message
+    assert v.isolation.poor_match and "poor match" in v.message
+    assert v.isolation.best.kind in ("chordwise_imbalance", "friction_lag_hinge")

@@ -1,0 +1,223 @@
+"""hums_node over real rclpy, in process: a test node streams physics-synthesised
+JointState/WrenchStamped messages (healthy, then faulted) and reads /diagnostics.
+
+Runs in its own rclpy context on a private DDS domain so that other ROS tests on the
+machine cannot cross-talk.
+"""
+import math
+import os
+import time
+
+import numpy as np
+import pytest
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from geometry_msgs.msg import WrenchStamped
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+
+import hums_support as hs
+from rotor_hums.channels import DEFAULT_LAYOUT as L
+from rotor_hums.hums_node import HumsNode
+from rotor_hums.synthetic import synthetic_stream
+
+pytestmark = pytest.mark.node
+
+TIP = ["rotor/azimuth"] + [f"blade_{k}/{c}" for k in range(1, 5)
+                           for c in ("tip_flap", "tip_lag", "tip_twist")]
+LOADS = [f"blade_{k}/{c}" for k in range(1, 5) for c in ("pitch_link", "lag_damper",
+                                                         "flap_moment_15")]
+TI = [L.index[n] for n in TIP[1:]]
+LI = [L.index[n] for n in LOADS]
+
+
+@pytest.fixture(scope="module")
+def ctx():
+    c = rclpy.Context()
+    rclpy.init(context=c, domain_id=100 + os.getpid() % 100)
+    yield c
+    rclpy.try_shutdown(context=c)
+
+
+class Source(Node):
+    """Publishes the three rotor streams and records /diagnostics."""
+
+    def __init__(self, context):
+        super().__init__("hums_test_source", context=context)
+        qos = QoSProfile(depth=2000, reliability=ReliabilityPolicy.RELIABLE)
+        self.tip = self.create_publisher(JointState, "/rotor/blade_tip_state", qos)
+        self.loads = self.create_publisher(JointState, "/rotor/blade_loads", qos)
+        self.hub = self.create_publisher(WrenchStamped, "/rotor/hub_wrench", qos)
+        self.arrays = []
+        self.create_subscription(DiagnosticArray, "/diagnostics", self.arrays.append, 50)
+
+    def publish_instant(self, t_ns, psi, omega, v):
+        sec, nsec = divmod(int(t_ns), 1_000_000_000)
+        m = JointState()
+        m.header.stamp.sec, m.header.stamp.nanosec = sec, nsec
+        m.name = TIP
+        m.position = [float(psi)] + [float(x) for x in v[TI]]
+        m.velocity = [float(omega)] + [0.0] * 12
+        self.tip.publish(m)
+        m2 = JointState()
+        m2.header.stamp = m.header.stamp
+        m2.name = LOADS
+        m2.effort = [float(x) for x in v[LI]]
+        self.loads.publish(m2)
+        w = WrenchStamped()
+        w.header.stamp = m.header.stamp
+        w.header.frame_id = "rotor_hub"
+        f = v[L.hub_columns]
+        w.wrench.force.x, w.wrench.force.y, w.wrench.force.z = map(float, f[:3])
+        w.wrench.torque.x, w.wrench.torque.y, w.wrench.torque.z = map(float, f[3:])
+        self.hub.publish(w)
+
+    def status(self, name):
+        for arr in reversed(self.arrays):
+            for s in arr.status:
+                if s.name == name:
+                    return s
+        return None
+
+
+def _spin_until(ex, pred, timeout):
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        ex.spin_once(timeout_sec=0.01)
+        if pred():
+            return True
+    return False
+
+
+def _stream(ex, src, s, t_offset_ns, per_burst=64):
+    for i in range(0, len(s), per_burst):
+        for j in range(i, min(i + per_burst, len(s))):
+            src.publish_instant(s.stamp_ns[j] + t_offset_ns, s.azimuth[j], s.omega, s.values[j])
+        for _ in range(3 * per_burst + 10):
+            ex.spin_once(timeout_sec=0.0)
+
+
+def _values(st):
+    return {kv.key: kv.value for kv in st.values}
+
+
+def test_hums_node_learns_names_the_fault_and_reports_stale(ctx):
+    hs.feature_map()                                   # make sure the cache holds it
+    hums = HumsNode(context=ctx, parameter_overrides=[
+        Parameter("feature_map_cache_dir", value=str(hs.CACHE_DIR)),
+        Parameter("publish_rate", value=4.0)])
+    src = Source(ctx)
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(hums)
+    ex.add_node(src)
+    try:
+        assert hums.core.map_state == "ready"          # loaded from the cache at start
+        assert _spin_until(ex, lambda: src.tip.get_subscription_count() >= 1
+                           and src.hub.get_subscription_count() >= 1
+                           and src.status("rotor_hums: data") is not None, 10.0)
+        # no data yet: the data status says so
+        assert src.status("rotor_hums: data").level == DiagnosticStatus.STALE
+
+        t0 = hums.get_clock().now().nanoseconds
+        healthy = synthetic_stream(hs.baseline(), 26, psi0=0.4)
+        _stream(ex, src, healthy, t0)
+        src.arrays.clear()
+        assert _spin_until(ex, lambda: src.status("rotor_hums: fault isolation") is not None
+                           and _values(src.status("rotor_hums: fault isolation"))["state"]
+                           == "healthy", 5.0), src.status("rotor_hums: fault isolation")
+        iso = src.status("rotor_hums: fault isolation")
+        assert iso.level == DiagnosticStatus.OK and "healthy" in iso.message
+        assert iso.hardware_id == "main_rotor"
+        assert _values(iso)["baseline"] == "learned"
+
+        sol = hs.fault_solution("friction_lag_hinge", (2,), 300.0)
+        dt = 2 * math.pi / 64 / healthy.omega
+        faulted = synthetic_stream(sol, 12, t0_ns=int(healthy.stamp_ns[-1] + dt * 1e9),
+                                   psi0=float(healthy.azimuth[-1]) + 2 * math.pi / 64)
+        _stream(ex, src, faulted, t0)
+        src.arrays.clear()
+
+        def settled():          # every complete revolution processed, verdict published
+            d, i = src.status("rotor_hums: data"), src.status("rotor_hums: fault isolation")
+            return (d is not None and int(_values(d)["revolutions_processed"]) >= 36
+                    and _values(i)["state"] == "fault")
+        assert _spin_until(ex, settled, 5.0), src.status("rotor_hums: fault isolation")
+        arr = src.arrays[-1]
+        by_name = {s.name: s for s in arr.status}
+        assert set(by_name) == {"rotor_hums: fault isolation", "rotor_hums: track and balance",
+                                "rotor_hums: data"} | {f"rotor_hums: blade {k}"
+                                                       for k in range(1, 5)}
+        iso = by_name["rotor_hums: fault isolation"]
+        v = _values(iso)
+        assert iso.level in (DiagnosticStatus.WARN, DiagnosticStatus.ERROR)
+        assert "friction lag hinge on blade 2" in iso.message
+        assert v["fault_kind"] == "friction_lag_hinge" and v["fault_blades"] == "2"
+        assert float(v["fault_confidence"]) > 0.9
+        assert 200 < float(v["fault_magnitude"]) < 400
+        data = _values(by_name["rotor_hums: data"])
+        assert int(data["revolutions_processed"]) >= 36
+        assert int(data["revolutions_skipped"]) == 0
+        assert float(data["rotor_speed_rad_s"]) == pytest.approx(healthy.omega)
+        for s in arr.status:
+            assert isinstance(s.level, bytes) and s.hardware_id == "main_rotor"
+        b2 = by_name["rotor_hums: blade 2"]
+        assert "lag_damper_change" in _values(b2)
+
+        # the stream stops: STALE within the 2 s timeout (plus one publish period)
+        src.arrays.clear()
+        t_stop = time.monotonic()
+        assert _spin_until(ex, lambda: src.status("rotor_hums: data") is not None
+                           and src.status("rotor_hums: data").level == DiagnosticStatus.STALE,
+                           5.0)
+        assert 1.5 < time.monotonic() - t_stop < 4.0
+    finally:
+        ex.shutdown()
+        hums.destroy_node()
+        src.destroy_node()
+
+
+def test_parameters_are_described_and_checked(ctx):
+    hums = HumsNode(context=ctx, parameter_overrides=[Parameter("feature_map", value="none")])
+    try:
+        d = hums.describe_parameter("average_revs")
+        assert d.read_only and d.integer_range[0].from_value == 1 and d.description
+        d = hums.describe_parameter("advance_ratio")
+        assert d.floating_point_range[0].to_value == pytest.approx(0.4)
+        r = hums.set_parameters([Parameter("detection_sigma", value=8.0)])[0]
+        assert r.successful and hums.core.config.isolation.detection_sigma == 8.0
+        r = hums.set_parameters([Parameter("detection_sigma", value=float("nan"))])[0]
+        assert not r.successful and "nan" in r.reason.lower()
+        r = hums.set_parameters([Parameter("average_revs", value=4)])[0]
+        assert not r.successful                     # read-only
+        assert hums.core.map_state == "none"
+    finally:
+        hums.destroy_node()
+
+
+def test_main_runs_and_stops_cleanly_on_sigint():
+    """The console-script entry point: starts, spins, exits 0 on Ctrl-C."""
+    import signal
+    import subprocess
+    import sys
+    env = dict(os.environ, ROS_DOMAIN_ID=str(100 + (os.getpid() + 1) % 100))
+    proc = subprocess.Popen([sys.executable, "-m", "rotor_hums.hums_node", "--ros-args",
+                             "-p", "feature_map:=none", "-p", "average_revs:=4"],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env)
+    try:
+        deadline = time.monotonic() + 30
+        line = ""
+        while time.monotonic() < deadline and "average_revs=4" not in line:
+            line = proc.stdout.readline()
+            if not line and proc.poll() is not None:
+                break
+        assert "average_revs=4" in line, line
+        proc.send_signal(signal.SIGINT)
+        out, _ = proc.communicate(timeout=20)
+        assert proc.returncode == 0, out
+        assert "Traceback" not in out, out
+    finally:
+        if proc.poll() is None:
+            proc.kill()
