@@ -10,15 +10,15 @@ setup(
     # Explicit on purpose: auto-discovery trips over config/, resource/, msg/ ...
     # Every new subpackage (a directory with __init__.py) MUST be added here,
     # or it will be missing from colcon/pip installs (test_package_layout checks).
-    packages=['rotor_sim', 'rotor_sim.cli', 'rotor_hums'],
+    packages=['rotor_sim', 'rotor_sim.cli', 'rotor_hums', 'rotor_hums.cli'],
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
         ('share/' + package_name + '/config', glob('config/*.yaml') + glob('config/*.json') + glob('config/*.csv')),
         ('share/' + package_name + '/msg', glob('msg/*.msg')),
     ],
-    install_requires=['numpy', 'scipy', 'matplotlib', 'PyYAML'],
-    extras_require={'test': ['pytest']},
+    install_requires=['numpy', 'scipy', 'matplotlib', 'PyYAML', 'rosbags'],
+    extras_require={'test': ['pytest', 'mcap', 'mcap-ros2-support']},
     zip_safe=True,
     maintainer='sh60_rotor team',
     maintainer_email='team@example.com',
@@ -27,7 +27,11 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'rotor_demo = rotor_sim.cli.demo:main',
+            'rotor_demo = rotor_hums.cli.demo:main',
+            'rotor_trim = rotor_sim.cli.trim:main',
+            'rotor_record = rotor_sim.cli.record:main',
+            'rotor_replay = rotor_sim.cli.replay:main',
+            'rotor_make_dataset = rotor_sim.cli.make_dataset:main',
             'rotor_benchmark = rotor_sim.cli.benchmark:main',
             'rotor_fanplot = rotor_sim.cli.fanplot:main',
             'rotor_tables = rotor_sim.cli.tables:main',

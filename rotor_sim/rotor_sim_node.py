@@ -214,6 +214,11 @@ class RotorSimNode(Node):
     ``autostart=False`` defers the publishing thread to :meth:`start`.
     """
 
+    #: samples per block when running flat out in simulated time (``real_time_factor``
+    #: 0); ``None`` = four revolutions. A pending solution switches in at the first
+    #: revolution boundary of the next block, so the dataset generator uses short blocks.
+    flat_out_block_samples: int | None = None
+
     def __init__(self, parameters: dict | None = None, *, autostart: bool = True,
                  node_name: str = NODE_NAME, **node_kwargs):
         overrides = list(node_kwargs.pop("parameter_overrides", None) or [])
@@ -461,7 +466,7 @@ class RotorSimNode(Node):
             self.publish_cpu_s = time.thread_time() - cpu_t0
             k0 = st.next_index
             if self.sim_time:
-                n = 4 * N                      # flat out: four revolutions per block
+                n = self.flat_out_block_samples or 4 * N   # flat out: 4 revs per block
                 if self._rtf > 0.0:            # pace: block due when its first sample is
                     i0, w0 = self._pace
                     delay = w0 + (k0 - i0) * dt / self._rtf - time.monotonic()

@@ -1,4 +1,4 @@
-"""``rotor_demo``: trim the SH-60 baseline and print what the analysis produces."""
+"""``rotor_trim``: trim the SH-60 baseline and print what the analysis produces."""
 from __future__ import annotations
 
 import argparse

@@ -1,0 +1,1 @@
+"""Command-line tools of rotor_hums (rclpy imported inside ``main``)."""

@@ -1,0 +1,141 @@
+"""``rotor_demo``: the emulated rotor and the HUMS live, in one process.
+
+The sim streams the healthy SH-60 rotor in simulated time (``--rate`` x real time, with
+``/clock``); the HUMS learns the healthy rotor; after ``--inject-at`` seconds a fault is
+switched in (default: chordwise imbalance on blade 2); the HUMS verdict appears below as
+it changes, in plain words. Ends after ``--duration`` seconds of simulated time.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+from rotor_sim.faults import FAULT_KINDS
+
+LEVELS = {0: "OK", 1: "WARN", 2: "ERROR", 3: "STALE"}
+
+
+def _say(t_sim, who, text, stream=sys.stdout):
+    stream.write(f"[t = {t_sim:6.2f} s] {who:<5s} {text}\n")
+    stream.flush()
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--fault", default="chordwise_imbalance", choices=list(FAULT_KINDS),
+                    help="fault kind to inject (default chordwise_imbalance)")
+    ap.add_argument("--blade", type=int, default=2, help="blade 1..4 (default 2; track "
+                    "split: 1 or 3 -> blades 1,3, 2 or 4 -> blades 2,4)")
+    ap.add_argument("--magnitude", type=float, default=None,
+                    help="fault magnitude in its unit (default: the paper's value)")
+    ap.add_argument("--inject-at", type=float, default=6.0, help="simulated s (default 6)")
+    ap.add_argument("--duration", type=float, default=20.0, help="simulated s (default 20)")
+    ap.add_argument("--rate", type=float, default=2.0,
+                    help="simulated seconds per wall second (default 2)")
+    ap.add_argument("--executor", default="multi", choices=("multi", "events"),
+                    help="rclpy MultiThreadedExecutor (default) or the EventsExecutor")
+    ap.add_argument("--noise", action="store_true",
+                    help="sensor noise, speed drift and drops of config/params_noisy_sensors.yaml")
+    a = ap.parse_args(argv)
+    if not 1 <= a.blade <= 4:
+        ap.error("--blade must be 1..4")
+    if not 0 < a.inject_at < a.duration:
+        ap.error("--inject-at must be between 0 and --duration")
+    if a.rate <= 0:
+        ap.error("--rate must be > 0")
+    kind = FAULT_KINDS[a.fault]
+    if a.magnitude is not None and not kind.magnitude_range[0] <= a.magnitude <= kind.magnitude_range[1]:
+        ap.error(f"--magnitude for {a.fault} must be within {kind.magnitude_range} ({kind.unit})")
+
+    from .. import live
+    sim_params = {"real_time_factor": a.rate}
+    if a.noise:
+        sim_params.update(noisy_sensor_parameters())
+    fault = {"faults": [a.fault]}
+    if a.fault == "track_split":
+        fault["track_split.blades"] = [1, 3] if a.blade % 2 else [2, 4]
+    else:
+        fault[f"{a.fault}.blade"] = a.blade
+    if a.magnitude is not None:
+        fault[f"{a.fault}.magnitude"] = float(a.magnitude)
+    print(f"sh60_rotor live demo: SH-60 rotor at mu = 0.3, {a.rate:g}x real time; "
+          f"{a.fault} ({kind.description}) on blade(s) "
+          f"{fault.get('track_split.blades', [a.blade])} at t = {a.inject_at:g} s")
+    # the HUMS names faults from a physics feature map: build it now (cached after first use)
+    from ..feature_map import load_or_build
+    t0 = time.monotonic()
+
+    def progress(*args):
+        sys.stdout.write(f"\r  building the HUMS feature map from the physics ... "
+                         f"{time.monotonic() - t0:5.1f} s")
+        sys.stdout.flush()
+    load_or_build(0.3, 0.0726, progress=progress)
+    if time.monotonic() - t0 > 1.0:
+        print()
+    print("starting the sim (trims the healthy rotor) and the HUMS ...")
+    pair = live.LivePair(sim_params, {"learn_revs": 16, "average_revs": 8},
+                         executor=a.executor)
+    injected = False
+    t_wall0 = time.monotonic()
+    try:
+        pair.start()
+        seen = 0
+        last_summary = -10.0
+        while pair.sim_time_s < a.duration:
+            t = pair.sim_time_s
+            if not injected and t >= a.inject_at:
+                ok, why = pair.set_faults(fault)
+                _say(t, "USER", f"inject {a.fault} on blade(s) "
+                     f"{fault.get('track_split.blades', [a.blade])}"
+                     + ("" if ok else f" -- refused: {why}"))
+                injected = True
+            with pair._lock:
+                new = pair.history[seen:]
+                seen = len(pair.history)
+            for t_ev, name, level, msg in new:
+                if name in (live.ISOLATION, "rotor_sim: ground truth", "rotor_sim: solver",
+                            "rotor_hums: track and balance"):
+                    who = "HUMS" if name.startswith("rotor_hums") else "SIM"
+                    _say(t_ev, who, f"{name.split(': ', 1)[1]} [{LEVELS.get(level, level)}]: {msg}")
+            if t - last_summary >= 5.0:
+                last_summary = t
+                d = pair.status("rotor_hums: data")
+                if d is not None:
+                    _say(t, "DATA", d.message)
+            time.sleep(0.05)
+        state, kind_v, blades = pair.verdict()
+        print()
+        if not injected:
+            print("the fault was not injected (duration too short)")
+        elif state == "fault" and kind_v == a.fault:
+            print(f"HUMS verdict: {kind_v} on blade(s) {', '.join(map(str, blades))} — "
+                  f"the injected fault is {a.fault} on "
+                  f"{fault.get('track_split.blades', [a.blade])}.")
+        else:
+            s = pair.status(live.ISOLATION)
+            print(f"HUMS verdict at the end: {s.message if s else 'none'}")
+        print(f"{a.duration:g} s simulated in {time.monotonic() - t_wall0:.1f} s wall")
+    except KeyboardInterrupt:
+        print("\ninterrupted")
+    finally:
+        try:
+            pair.stop()
+        except Exception:                # noqa: BLE001 - never hide the result on exit
+            pass
+    return 0
+
+
+def noisy_sensor_parameters() -> dict:
+    """The ``rotor_sim_node`` parameters of ``config/params_noisy_sensors.yaml``."""
+    import yaml
+
+    from rotor_sim.baseline import config_dir
+    with open(config_dir() / "params_noisy_sensors.yaml") as f:
+        doc = yaml.safe_load(f)
+    return dict(doc["rotor_sim_node"]["ros__parameters"])
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,142 @@
+"""Both nodes in one process: the live demo and the end-to-end tests share this harness.
+
+:class:`LivePair` starts a :class:`~rotor_sim.rotor_sim_node.RotorSimNode` in simulated
+time (it publishes ``/clock``), a :class:`~rotor_hums.hums_node.HumsNode` following it with
+``use_sim_time``, and a small listener of ``/diagnostics`` — all in one executor spun in a
+background thread. rclpy is imported inside the functions (this module is not a node).
+"""
+from __future__ import annotations
+
+import threading
+import time
+from dataclasses import dataclass, field
+
+ISOLATION = "rotor_hums: fault isolation"
+GROUND_TRUTH = "rotor_sim: ground truth"
+
+
+@dataclass
+class StatusView:
+    """The last status of each name seen on ``/diagnostics`` (plain Python values)."""
+
+    level: int
+    message: str
+    values: dict
+    stamp_s: float
+    received_mono: float
+
+
+@dataclass
+class LivePair:
+    sim_parameters: dict = field(default_factory=dict)
+    hums_parameters: dict = field(default_factory=dict)
+    executor: str = "multi"             # 'multi' (MultiThreadedExecutor) | 'events'
+    domain_id: int | None = None
+
+    def __post_init__(self):
+        self.statuses: dict = {}
+        self.history: list = []          # (sim time s, name, level, message) on every change
+        self._lock = threading.Lock()
+
+    # ------------------------------------------------------------------------ lifecycle
+    def start(self):
+        import rclpy
+        from diagnostic_msgs.msg import DiagnosticArray
+        from rclpy.parameter import Parameter
+
+        from rotor_sim.rotor_sim_node import RotorSimNode, limit_blas_threads
+
+        from .hums_node import HumsNode
+        limit_blas_threads(1)
+        self.context = rclpy.Context()
+        kw = {} if self.domain_id is None else {"domain_id": self.domain_id}
+        rclpy.init(context=self.context, **kw)
+        sim = dict(publish_clock=True, real_time_factor=4.0)
+        sim.update(self.sim_parameters)
+        self.sim = RotorSimNode(sim, context=self.context)
+        hums = [Parameter("use_sim_time", value=True)]
+        hums += [Parameter(k, value=v) for k, v in self.hums_parameters.items()]
+        self.hums = HumsNode(context=self.context, parameter_overrides=hums)
+        self.listener = rclpy.create_node("rotor_demo_listener", context=self.context)
+        self.listener.create_subscription(DiagnosticArray, "/diagnostics", self._on_diag, 100)
+        if self.executor == "events":
+            from rclpy.experimental import EventsExecutor
+            ex = EventsExecutor(context=self.context)
+        else:
+            from rclpy.executors import MultiThreadedExecutor
+            ex = MultiThreadedExecutor(num_threads=4, context=self.context)
+        for n in (self.sim, self.hums, self.listener):
+            ex.add_node(n)
+        self._executor = ex
+        self._thread = threading.Thread(target=ex.spin, daemon=True, name="live executor")
+        self._thread.start()
+        return self
+
+    def stop(self):
+        import rclpy
+        try:
+            self._executor.shutdown(timeout_sec=2.0)
+        except Exception:                            # noqa: BLE001 - best effort on exit
+            pass
+        for n in (self.listener, self.hums, self.sim):
+            try:
+                n.destroy_node()
+            except Exception:                        # noqa: BLE001
+                pass
+        rclpy.try_shutdown(context=self.context)
+
+    def __enter__(self):
+        return self.start()
+
+    def __exit__(self, *exc):
+        self.stop()
+
+    # ------------------------------------------------------------------------ state
+    @property
+    def sim_time_s(self) -> float:
+        st = self.sim.stream
+        return st.next_index * st.sample_period_s
+
+    def _on_diag(self, msg):
+        now = time.monotonic()
+        t = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+        with self._lock:
+            for s in msg.status:
+                level = s.level[0] if isinstance(s.level, (bytes, bytearray)) else int(s.level)
+                old = self.statuses.get(s.name)
+                self.statuses[s.name] = StatusView(level, s.message,
+                                                   {kv.key: kv.value for kv in s.values}, t, now)
+                if old is None or old.message != s.message or old.level != level:
+                    self.history.append((self.sim_time_s, s.name, level, s.message))
+
+    def status(self, name: str) -> StatusView | None:
+        with self._lock:
+            return self.statuses.get(name)
+
+    def set_faults(self, faults: dict) -> tuple:
+        """Set sim parameters, e.g. ``{'faults': ['track_split']}``; returns (ok, reason)."""
+        from rotor_sim.rotor_sim_node import to_parameters
+        res = self.sim.set_parameters(to_parameters(faults))
+        bad = [r.reason for r in res if not r.successful]
+        return (not bad, "; ".join(bad))
+
+    def wait_for(self, predicate, timeout_s: float, poll_s: float = 0.05):
+        """Wait (wall time) until ``predicate(self)`` is true; returns its last value."""
+        end = time.monotonic() + timeout_s
+        val = predicate(self)
+        while not val and time.monotonic() < end:
+            time.sleep(poll_s)
+            val = predicate(self)
+        return val
+
+    def verdict(self) -> tuple:
+        """(state, kind, blades) of the HUMS fault isolation status: state 'healthy',
+        'fault', 'poor_match', 'learning', ... ; kind/blades (tuple of int) for a fault."""
+        s = self.status(ISOLATION)
+        if s is None:
+            return None, None, None
+        state = s.values.get("state")
+        if state in ("fault", "poor_match"):
+            blades = tuple(int(b) for b in s.values.get("fault_blades", "").split(",") if b)
+            return state, s.values.get("fault_kind"), blades
+        return state, None, None

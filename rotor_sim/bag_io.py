@@ -1,0 +1,809 @@
+"""rosbag2 bags of the rotor streams, written and read with ``rosbags`` (no ROS imports).
+
+Bags are rosbag2 format version 9, MCAP storage by default (as in Jazzy; zstd chunk
+compression, which ``ros2 bag play`` reads transparently) or sqlite3 on request, so a
+real ``ros2 bag play`` replays them. Live topics use standard types only; the package's
+own record types (``msg/*.msg``: ``sh60_rotor/msg/HarmonicFeatures``,
+``sh60_rotor/msg/HumsVerdict``) are registered from their ``.msg`` files.
+
+Reading (what ``rotor_evaluate`` and the HUMS feature log use)::
+
+    from rotor_sim import bag_io
+    for m in bag_io.read_bag("bags/torsion_crack"):         # time order, decoded
+        m.topic, m.msgtype, m.t_ns, m.msg                    # rosbags message objects
+    truth = bag_io.ground_truth("bags/torsion_crack")       # the sim's recorded truth
+    truth.label, truth.onset_ns, truth.at(t_ns).faults
+
+Decoded messages are rosbags dataclasses with the rclpy field names (numeric arrays are
+numpy arrays; ``DiagnosticStatus.level`` is an ``int``, ``bytes`` in rclpy). Feeding the
+ROS-free HUMS core::
+
+    for m in bag_io.read_bag(path, bag_io.ROTOR_TOPICS):
+        if m.topic == bag_io.TIP_STATE:
+            core.add_tip_state(m.t_ns, m.msg.name, m.msg.position, m.msg.velocity)
+        ...
+
+Every problem with a bag is a :class:`BagError` whose text is one line (missing path,
+truncated or corrupt file, no rotor topics, unknown message type), for CLI tools to print
+without a traceback.
+
+Bag time is the ``header.stamp`` of each message (``/clock``: its ``clock`` value), in
+ns; ``ros2 bag play`` replays in that order.
+"""
+from __future__ import annotations
+
+import functools
+import math
+import os
+import struct
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Iterable, Iterator, NamedTuple
+
+PACKAGE = "sh60_rotor"
+
+HUB_WRENCH = "/rotor/hub_wrench"
+TIP_STATE = "/rotor/blade_tip_state"
+BLADE_LOADS = "/rotor/blade_loads"
+DIAGNOSTICS = "/diagnostics"
+CLOCK = "/clock"
+
+#: the sim's data topics -> type (a bag must hold at least one of them)
+ROTOR_TOPICS = {
+    HUB_WRENCH: "geometry_msgs/msg/WrenchStamped",
+    TIP_STATE: "sensor_msgs/msg/JointState",
+    BLADE_LOADS: "sensor_msgs/msg/JointState",
+}
+#: what ``rotor_record`` records by default
+RECORD_TOPICS = {**ROTOR_TOPICS, DIAGNOSTICS: "diagnostic_msgs/msg/DiagnosticArray",
+                 CLOCK: "rosgraph_msgs/msg/Clock"}
+#: the package's record types (``msg/<Name>.msg``)
+CUSTOM_TYPE_NAMES = ("HarmonicFeatures", "HumsVerdict")
+HARMONIC_FEATURES = "sh60_rotor/msg/HarmonicFeatures"
+HUMS_VERDICT = "sh60_rotor/msg/HumsVerdict"
+#: suggested topics of the record types in a feature log / evaluation export
+FEATURES_TOPIC = "/hums/features"
+VERDICT_TOPIC = "/hums/verdict"
+RECORD_TYPE_TOPICS = {FEATURES_TOPIC: HARMONIC_FEATURES, VERDICT_TOPIC: HUMS_VERDICT}
+
+#: DiagnosticStatus name of the sim's ground truth (rotor_sim_node.STATUS_TRUTH)
+TRUTH_STATUS = "rotor_sim: ground truth"
+
+STORAGES = ("mcap", "sqlite3")
+COMPRESSIONS = ("zstd", "none")
+
+
+class BagError(Exception):
+    """A user-facing problem with a bag; ``str(e)`` is one line."""
+
+    def __init__(self, message):
+        super().__init__(" ".join(str(message).split()))
+
+
+# ------------------------------------------------------------------------------ types
+def msg_search_path() -> list[Path]:
+    """Directories searched for ``msg/*.msg``, first match wins: ``$SH60_ROTOR_MSG_DIR``,
+    the source tree, ``<prefix>/share/sh60_rotor/msg`` of each ``AMENT_PREFIX_PATH`` entry
+    and of this interpreter's prefix (pip/colcon installs)."""
+    dirs = []
+    if os.environ.get("SH60_ROTOR_MSG_DIR"):
+        dirs.append(Path(os.environ["SH60_ROTOR_MSG_DIR"]))
+    dirs.append(Path(__file__).resolve().parents[1] / "msg")
+    prefixes = [p for p in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep) if p]
+    prefixes += [sys.prefix, sys.base_prefix]
+    for p in prefixes:
+        dirs.append(Path(p) / "share" / PACKAGE / "msg")
+    here = Path(__file__).resolve().parent     # colcon: <prefix>/lib/pythonX.Y/site-packages
+    if len(here.parents) > 3:
+        dirs.append(here.parents[3] / "share" / PACKAGE / "msg")
+    out = []
+    for d in dirs:
+        if d not in out:
+            out.append(d)
+    return out
+
+
+def custom_msg_files() -> dict[str, Path]:
+    """``'sh60_rotor/msg/<Name>'`` -> the ``.msg`` file found for it."""
+    found = {}
+    for name in CUSTOM_TYPE_NAMES:
+        for d in msg_search_path():
+            f = d / f"{name}.msg"
+            if f.is_file():
+                found[f"{PACKAGE}/msg/{name}"] = f
+                break
+    return found
+
+
+@functools.lru_cache(maxsize=None)
+def typestore():
+    """ROS 2 Jazzy standard types (pinned) + the package's record types (cached)."""
+    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+
+    ts = get_typestore(Stores.ROS2_JAZZY)
+    files = custom_msg_files()
+    missing = [f"{PACKAGE}/msg/{n}" for n in CUSTOM_TYPE_NAMES
+               if f"{PACKAGE}/msg/{n}" not in files]
+    if missing:
+        raise BagError(f"message definition(s) {', '.join(missing)} not found in "
+                       + ", ".join(str(d) for d in msg_search_path()))
+    types = {}
+    for name, f in files.items():
+        types.update(get_types_from_msg(f.read_text(), name))
+    ts.register(types)
+    return ts
+
+
+_NUMPY = {"bool": "bool", "byte": "uint8", "char": "uint8", "int8": "int8", "uint8": "uint8",
+          "int16": "int16", "uint16": "uint16", "int32": "int32", "uint32": "uint32",
+          "int64": "int64", "uint64": "uint64", "float32": "float32", "float64": "float64"}
+
+
+def _default(spec, ts):
+    import numpy as np
+    node, sub = spec
+    node = int(node)
+    if node == 1:                                   # base type
+        t = sub[0]
+        return "" if t == "string" else (False if t == "bool" else
+                                         (0.0 if t.startswith("float") else 0))
+    if node == 2:                                   # nested message
+        return new_message(sub, ts=ts)
+    (inner, length) = sub
+    if int(inner[0]) == 1 and inner[1][0] in _NUMPY:
+        return np.zeros(length if node == 3 else 0, dtype=_NUMPY[inner[1][0]])
+    return [_default(inner, ts) for _ in range(length)] if node == 3 else []
+
+
+def new_message(msgtype: str, ts=None, **fields):
+    """A rosbags message of ``msgtype`` with ``fields`` set and every other field at its
+    zero value (nested messages too); numeric sequences given as lists become numpy arrays
+    of the field's dtype. E.g. ``new_message(HUMS_VERDICT, kind="healthy",
+    blades=[], confidence=0.97, header=new_message("std_msgs/msg/Header", stamp=...))``."""
+    import numpy as np
+    ts = ts or typestore()
+    if msgtype not in ts.fielddefs:
+        raise BagError(f"unknown message type {msgtype!r}")
+    values = {}
+    names = set()
+    for name, spec in ts.fielddefs[msgtype][1]:
+        names.add(name)
+        if name in fields:
+            v = fields[name]
+            node, sub = spec
+            if int(node) in (3, 4) and int(sub[0][0]) == 1 and sub[0][1][0] in _NUMPY:
+                v = np.asarray(v, dtype=_NUMPY[sub[0][1][0]])
+            values[name] = v
+        else:
+            values[name] = _default(spec, ts)
+    extra = set(fields) - names
+    if extra:
+        raise BagError(f"{msgtype} has no field(s) {', '.join(sorted(extra))}")
+    return ts.types[msgtype](**values)
+
+
+def time_msg(t_ns: int, ts=None):
+    """builtin_interfaces/Time of ``t_ns``."""
+    return new_message("builtin_interfaces/msg/Time", ts=ts, sec=int(t_ns) // 1_000_000_000,
+                       nanosec=int(t_ns) % 1_000_000_000)
+
+
+def _leading_time(msgtype: str, ts=None) -> bool:
+    """Whether the type's first field is a std_msgs/Header or builtin_interfaces/Time
+    (then the CDR payload starts with the stamp)."""
+    ts = ts or typestore()
+    fd = ts.fielddefs.get(msgtype)
+    if not fd or not fd[1]:
+        return False
+    _, (node, ref) = fd[1][0]
+    return node == 2 and ref in ("std_msgs/msg/Header", "builtin_interfaces/msg/Time")
+
+
+def cdr_stamp_ns(data) -> int:
+    """The leading ``builtin_interfaces/Time`` (``header.stamp``, ``Clock.clock``) of a
+    CDR payload, in ns. Only meaningful for types whose first field is a Header or Time."""
+    if len(data) < 12:
+        raise BagError(f"CDR payload of {len(data)} bytes is too short to hold a stamp")
+    fmt = "<iI" if data[1] == 1 else ">iI"
+    sec, nsec = struct.unpack_from(fmt, data, 4)
+    return sec * 1_000_000_000 + nsec
+
+
+def deserialize_cdr(data, msgtype: str, ts=None):
+    """Decode a CDR payload, tolerating trailing bytes.
+
+    rclpy / Fast-CDR payloads can carry more than 3 bytes after the last field (e.g. a
+    JointState whose last sequence is empty), which ``Typestore.deserialize_cdr`` refuses
+    as a size mismatch; the fields decode correctly, so the tail is ignored here. A
+    payload shorter than its fields still raises."""
+    ts = ts or typestore()
+    if len(data) < 4 or bytes(data[:2]) not in (b"\x00\x00", b"\x00\x01"):
+        raise ValueError("invalid or unsupported CDR encapsulation")
+    md = ts.get_msgdef(msgtype)
+    func = md.deserialize_cdr_le if data[1] else md.deserialize_cdr_be
+    try:
+        msg, pos = func(memoryview(data)[4:], 0, md.cls, ts)
+    except Exception as e:  # noqa: BLE001 - struct/unicode errors, rosbags SerdeError
+        raise ValueError(f"cannot decode {msgtype}: {e}") from None
+    if pos + 4 > len(data):
+        raise ValueError(f"{msgtype} payload truncated")
+    return msg
+
+
+def canonical_cdr(data, msgtype: str) -> bytes:
+    """Re-serialise a CDR payload with rosbags: same values, zeroed alignment padding, the
+    length padded with zeros to a multiple of 4 (as a DDS transport delivers it).
+
+    rclpy's ``serialize_message`` leaves padding bytes after strings uninitialised (and
+    may add a tail), so the same message can serialise to different bytes; the dataset
+    stores canonical bytes to be byte-for-byte reproducible."""
+    ts = typestore()
+    out = bytes(ts.serialize_cdr(deserialize_cdr(data, msgtype, ts), msgtype))
+    return out + b"\x00" * (-len(out) % 4)   # DDS delivers payloads padded to 4 bytes
+
+
+def stamp_ns(msg) -> int | None:
+    """``header.stamp`` (or ``clock`` / ``stamp``) of a message object in ns, else None."""
+    for path in (("header", "stamp"), ("clock",), ("stamp",)):
+        obj = msg
+        try:
+            for a in path:
+                obj = getattr(obj, a)
+            return int(obj.sec) * 1_000_000_000 + int(getattr(obj, "nanosec", 0))
+        except AttributeError:
+            continue
+    return None
+
+
+# ------------------------------------------------------------------------------ QoS
+def qos(reliability: str = "reliable", durability: str = "volatile",
+        history: str = "keep_last", depth: int = 10):
+    """A rosbags ``Qos`` (what ``metadata.yaml`` stores as offered_qos_profiles)."""
+    from rosbags.interfaces import (Qos, QosDurability, QosHistory, QosLiveliness,
+                                    QosReliability, QosTime)
+    zero = QosTime(0, 0)
+    return Qos(QosHistory[history.upper()], int(depth), QosReliability[reliability.upper()],
+               QosDurability[durability.upper()], zero, zero, QosLiveliness.AUTOMATIC, zero,
+               False)
+
+
+def sim_offered_qos() -> dict:
+    """The rotor_sim_node publishers' QoS per topic (data: reliable keep-last 100;
+    /diagnostics and /clock: reliable keep-last 10; all volatile)."""
+    data = [qos(depth=100)]
+    return {HUB_WRENCH: data, TIP_STATE: data, BLADE_LOADS: data,
+            DIAGNOSTICS: [qos(depth=10)], CLOCK: [qos(depth=10)]}
+
+
+def qos_summary(profiles) -> str:
+    """``reliable/volatile/keep_last(100)`` of the first profile ('' when none)."""
+    if not profiles:
+        return ""
+    q = profiles[0]
+    return (f"{q.reliability.name.lower()}/{q.durability.name.lower()}/"
+            f"{q.history.name.lower()}({q.depth})")
+
+
+# ------------------------------------------------------------------------------ writing
+class BagWriter:
+    """Writes a rosbag2 bag (version 9). Use as a context manager.
+
+    ``storage``: ``mcap`` (default) or ``sqlite3``; ``compression``: ``zstd`` (MCAP chunk
+    compression, the default for MCAP; for sqlite3 per-message zstd) or ``none``.
+    :meth:`write` takes CDR bytes (e.g. ``rclpy.serialization.serialize_message``) or a
+    rosbags message object; the bag time defaults to the message's stamp. The bag is
+    always closed (index, summary, metadata.yaml) when the ``with`` block ends, also on
+    an exception, so nothing written is lost.
+    """
+
+    def __init__(self, path, *, storage: str = "mcap", compression: str | None = None,
+                 custom_data: dict | None = None):
+        from rosbags.rosbag2 import StoragePlugin, Writer
+        from rosbags.rosbag2.enums import CompressionFormat, CompressionMode
+
+        self.path = Path(path)
+        if storage not in STORAGES:
+            raise BagError(f"unknown storage {storage!r}; valid: {', '.join(STORAGES)}")
+        if compression is None:
+            compression = "zstd" if storage == "mcap" else "none"
+        if compression not in COMPRESSIONS:
+            raise BagError(f"unknown compression {compression!r}; valid: "
+                           + ", ".join(COMPRESSIONS))
+        if self.path.exists():
+            raise BagError(f"{self.path} exists already; choose a new output path")
+        self.storage = storage
+        self.compression = compression
+        self.ts = typestore()
+        plugin = StoragePlugin.MCAP if storage == "mcap" else StoragePlugin.SQLITE3
+        self._w = Writer(self.path, version=9, storage_plugin=plugin)
+        if compression == "zstd":
+            mode = CompressionMode.STORAGE if storage == "mcap" else CompressionMode.MESSAGE
+            self._w.set_compression(mode, CompressionFormat.ZSTD)
+        for k, v in (custom_data or {}).items():
+            self._w.set_custom_data(str(k), str(v))
+        self._conns = {}
+        self._stamped = {}
+        self.counts: dict[str, int] = {}
+        self._open = False
+        self.closed = False
+
+    def open(self):
+        try:
+            self._w.open()
+        except Exception as e:          # noqa: BLE001 - e.g. a parent that is a file
+            raise BagError(f"cannot create bag {self.path}: {e}") from None
+        self._open = True
+        return self
+
+    def __enter__(self):
+        return self.open()
+
+    def __exit__(self, *exc):
+        self.close()
+        return False
+
+    @property
+    def topics(self) -> dict:
+        return {t: c.msgtype for t, c in self._conns.items()}
+
+    def add_topic(self, topic: str, msgtype: str, offered_qos=None):
+        """Declare ``topic`` (once) with its type and offered QoS profiles (a list of
+        rosbags ``Qos``; default: the sim's profile for its topics, else reliable/10)."""
+        if topic in self._conns:
+            return self._conns[topic]
+        if msgtype not in self.ts.fielddefs:
+            raise BagError(f"unknown message type {msgtype!r} for topic {topic}")
+        if offered_qos is None:
+            offered_qos = sim_offered_qos().get(topic, [qos()])
+        conn = self._w.add_connection(topic, msgtype, typestore=self.ts,
+                                      offered_qos_profiles=list(offered_qos))
+        self._conns[topic] = conn
+        self._stamped[topic] = _leading_time(msgtype, self.ts)
+        self.counts[topic] = 0
+        return conn
+
+    def write(self, topic: str, data, t_ns: int | None = None, msgtype: str | None = None):
+        """Write one message: ``data`` CDR bytes or a rosbags message object."""
+        if topic not in self._conns:
+            if msgtype is None:
+                msgtype = RECORD_TOPICS.get(topic) or getattr(data, "__msgtype__", None)
+            if msgtype is None:
+                raise BagError(f"topic {topic} not declared (add_topic) and its type unknown")
+            self.add_topic(topic, msgtype)
+        conn = self._conns[topic]
+        if not isinstance(data, (bytes, bytearray, memoryview)):
+            if t_ns is None:
+                t_ns = stamp_ns(data)
+            data = self.ts.serialize_cdr(data, conn.msgtype)
+        elif t_ns is None and self._stamped[topic]:
+            t_ns = cdr_stamp_ns(data)
+        if t_ns is None:
+            raise BagError(f"no bag time for a {conn.msgtype} message on {topic}: pass t_ns")
+        self._w.write(conn, int(t_ns), bytes(data))
+        self.counts[topic] += 1
+
+    def flush(self):
+        """Push buffered messages to the file (MCAP: close the open chunk). A bag is only
+        readable after :meth:`close`; flushing bounds what a hard kill can take."""
+        st = getattr(self._w, "storage", None)
+        if st is None:
+            return
+        if self.storage == "mcap" and hasattr(st, "close_chunk") and st.chunk.bio.tell():
+            st.close_chunk()
+        bio = getattr(st, "bio", None)
+        if bio is not None:
+            bio.flush()
+
+    def close(self):
+        if self.closed or not self._open:
+            return
+        self.closed = True
+        try:
+            self._w.close()
+        except Exception as e:  # noqa: BLE001
+            raise BagError(f"closing {self.path} failed: {e}") from None
+
+
+# ------------------------------------------------------------------------------ reading
+class BagMessage(NamedTuple):
+    """One message of a bag: topic, type, bag time (ns) and the decoded message (or CDR
+    bytes when read with ``raw=True``)."""
+
+    topic: str
+    msgtype: str
+    t_ns: int
+    msg: object
+
+
+@dataclass(frozen=True)
+class TopicSummary:
+    topic: str
+    msgtype: str
+    count: int
+    offered_qos: tuple = ()
+
+    @property
+    def qos(self) -> str:
+        return qos_summary(self.offered_qos)
+
+
+@dataclass(frozen=True)
+class BagInfo:
+    path: Path
+    storage: str
+    topics: dict                      # topic -> TopicSummary
+    message_count: int
+    start_ns: int                     # first message (0 if empty)
+    end_ns: int                       # last message (0 if empty)
+    custom_data: dict = field(default_factory=dict)
+    files: tuple = ()
+    size_bytes: int = 0
+
+    @property
+    def duration_s(self) -> float:
+        return (self.end_ns - self.start_ns) * 1e-9 if self.message_count else 0.0
+
+    @property
+    def counts(self) -> dict:
+        return {t: s.count for t, s in self.topics.items()}
+
+
+def _one_line(e: BaseException) -> str:
+    text = " ".join(str(e).split())
+    return f"{type(e).__name__}: {text}" if text else type(e).__name__
+
+
+def _resolve(path) -> Path:
+    p = Path(path)
+    if not p.exists():
+        raise BagError(f"no bag at {p}: the path does not exist")
+    if p.is_file() and p.suffix in (".mcap", ".db3") and (p.parent / "metadata.yaml").is_file():
+        return p.parent                      # a storage file of a bag directory
+    if p.is_file() and p.name == "metadata.yaml":
+        return p.parent
+    if p.is_dir() and not (p / "metadata.yaml").is_file():
+        if any(p.glob("*/metadata.yaml")):
+            raise BagError(f"{p} is a directory of bags, not a bag: name one of "
+                           + ", ".join(sorted(d.parent.name for d in p.glob("*/metadata.yaml"))))
+        raise BagError(f"{p} is not a rosbag2 bag: no metadata.yaml in it")
+    if p.is_file() and p.suffix not in (".mcap", ".db3"):
+        raise BagError(f"{p} is not a rosbag2 bag (expected a bag directory, .mcap or .db3)")
+    return p
+
+
+class BagReader:
+    """A rosbag2 bag opened for reading (context manager).
+
+    Raises :class:`BagError` (one line) for a missing path, a truncated or corrupt bag,
+    (``require_rotor_topics``) a bag without any of :data:`ROTOR_TOPICS`, and
+    (``strict_types``) a connection whose type is neither a ROS 2 Jazzy standard type
+    nor a ``sh60_rotor`` record type and is not defined in the bag.
+    """
+
+    def __init__(self, path, *, require_rotor_topics: bool = True, strict_types: bool = True):
+        self.path = _resolve(path)
+        self.require_rotor_topics = require_rotor_topics
+        self.strict_types = strict_types
+        self._reader = None
+        self._stores = {}
+        self.info: BagInfo | None = None
+
+    def __enter__(self):
+        return self.open()
+
+    def __exit__(self, *exc):
+        self.close()
+        return False
+
+    def open(self):
+        from rosbags.rosbag2 import Reader
+
+        try:
+            r = Reader(self.path)
+            r.open()
+        except Exception as e:  # noqa: BLE001 - rosbags raises many kinds here
+            raise BagError(f"{self.path}: not a readable bag (truncated or corrupt?): "
+                           f"{_one_line(e)}") from None
+        self._reader = r
+        try:
+            self._check(r)
+        except BaseException:
+            self.close()
+            raise
+        return self
+
+    def close(self):
+        if self._reader is not None:
+            try:
+                self._reader.close()
+            except Exception:  # noqa: BLE001
+                pass
+            self._reader = None
+
+    def _store_for(self, conn):
+        """The typestore that decodes ``conn`` (ours, or one built from the bag's own
+        definition when ours lacks the type or differs from the recorded one)."""
+        from rosbags.typesys import Stores, get_types_from_idl, get_types_from_msg, get_typestore
+
+        ts = typestore()
+        if conn.msgtype in ts.fielddefs:
+            if not conn.digest or ts.hash_rihs01(conn.msgtype) == conn.digest:
+                return ts
+        fmt = getattr(conn.msgdef.format, "name", "NONE")
+        data = conn.msgdef.data if conn.msgdef else ""
+        if fmt == "NONE" or not data.strip():
+            return None
+        try:
+            own = get_typestore(Stores.EMPTY)
+            if fmt == "MSG":
+                own.register(get_types_from_msg(data, conn.msgtype))
+            else:
+                own.register(get_types_from_idl(data))
+            if conn.msgtype not in own.fielddefs:
+                return None
+            return own
+        except Exception:  # noqa: BLE001 - an unparsable embedded definition
+            return None
+
+    def _check(self, r):
+        conns = r.connections
+        for c in conns:
+            store = self._store_for(c)
+            if store is None and self.strict_types:
+                ours = c.msgtype.startswith(PACKAGE + "/")
+                why = (f"not one of the package's record types ({', '.join(CUSTOM_TYPE_NAMES)})"
+                       if ours else "not a ROS 2 Jazzy standard type nor a sh60_rotor type")
+                raise BagError(f"{self.path}: unknown message type {c.msgtype!r} on topic "
+                               f"{c.topic} ({why}, and the bag carries no definition)")
+            self._stores[c.id] = store
+        topics = {}
+        for c in conns:
+            prev = topics.get(c.topic)
+            q = tuple(getattr(c.ext, "offered_qos_profiles", ()) or ())
+            if prev is None:
+                topics[c.topic] = TopicSummary(c.topic, c.msgtype, c.msgcount, q)
+            else:
+                topics[c.topic] = TopicSummary(c.topic, prev.msgtype, prev.count + c.msgcount,
+                                               prev.offered_qos or q)
+        if self.require_rotor_topics and not set(topics) & set(ROTOR_TOPICS):
+            listed = ", ".join(sorted(topics)) or "none"
+            raise BagError(f"{self.path}: no rotor topics in the bag (expected "
+                           f"{', '.join(ROTOR_TOPICS)}; it has: {listed})")
+        count = r.message_count
+        start = r.start_time if count else 0
+        end = (r.end_time - 1) if count else 0
+        storage = "sqlite3" if any(self.path.glob("*.db3")) or self.path.suffix == ".db3" \
+            else "mcap"
+        files = tuple(sorted(f.name for f in (self.path.iterdir() if self.path.is_dir()
+                                              else [self.path])))
+        size = sum(f.stat().st_size for f in (self.path.iterdir() if self.path.is_dir()
+                                              else [self.path]) if f.is_file())
+        meta = getattr(r.storage, "metadata", None)
+        custom = dict(getattr(meta, "custom", None) or {}) if meta is not None else {}
+        self.info = BagInfo(self.path, storage, topics, count, start, end, custom, files, size)
+
+    @property
+    def topics(self) -> dict:
+        return self.info.topics
+
+    def messages(self, topics: Iterable[str] | None = None, *, raw: bool = False,
+                 start_ns: int | None = None, stop_ns: int | None = None
+                 ) -> Iterator[BagMessage]:
+        """Messages of ``topics`` (default all) in bag-time order: ``BagMessage(topic,
+        msgtype, t_ns, msg)``; ``raw``: ``msg`` is the CDR ``bytes``. ``stop_ns`` excluded."""
+        if self._reader is None:
+            raise BagError(f"{self.path}: bag is not open")
+        wanted = None if topics is None else set(topics)
+        conns = [c for c in self._reader.connections if wanted is None or c.topic in wanted]
+        if not conns:
+            return
+        it = self._reader.messages(connections=conns, start=start_ns, stop=stop_ns)
+        while True:
+            try:
+                conn, t, data = next(it)
+            except StopIteration:
+                return
+            except Exception as e:  # noqa: BLE001 - corrupt chunk, truncated db, ...
+                raise BagError(f"{self.path}: bag is corrupt (reading failed): "
+                               f"{_one_line(e)}") from None
+            if raw:
+                yield BagMessage(conn.topic, conn.msgtype, t, bytes(data))
+                continue
+            store = self._stores.get(conn.id)
+            if store is None:
+                raise BagError(f"{self.path}: cannot decode {conn.msgtype} on {conn.topic}")
+            try:
+                msg = deserialize_cdr(data, conn.msgtype, store)
+            except Exception as e:  # noqa: BLE001
+                raise BagError(f"{self.path}: corrupt {conn.msgtype} message on {conn.topic} "
+                               f"at t={t} ns: {_one_line(e)}") from None
+            yield BagMessage(conn.topic, conn.msgtype, t, msg)
+
+
+def read_bag(path, topics: Iterable[str] | None = None, *, raw: bool = False,
+             require_rotor_topics: bool = True, start_ns: int | None = None,
+             stop_ns: int | None = None) -> Iterator[BagMessage]:
+    """Messages of a bag in bag-time order (see :meth:`BagReader.messages`). The bag is
+    checked (and :class:`BagError` raised) on the first ``next()``."""
+    with BagReader(path, require_rotor_topics=require_rotor_topics) as r:
+        yield from r.messages(topics, raw=raw, start_ns=start_ns, stop_ns=stop_ns)
+
+
+def bag_info(path, *, require_rotor_topics: bool = False) -> BagInfo:
+    """Topics, types, counts, QoS, time span and size of a bag (checks it opens)."""
+    with BagReader(path, require_rotor_topics=require_rotor_topics) as r:
+        return r.info
+
+
+def to_plain(msg):
+    """A rosbags message as plain Python (dicts, lists, numbers, str), e.g. to compare or
+    to export to JSON."""
+    if hasattr(msg, "__dataclass_fields__"):
+        fd = typestore().fielddefs.get(getattr(msg, "__msgtype__", ""))
+        names = [f[0] for f in fd[1]] if fd else [k for k in msg.__dataclass_fields__
+                                                   if k != "__msgtype__"]
+        return {k: to_plain(getattr(msg, k)) for k in names}      # constants left out
+    if hasattr(msg, "tolist"):
+        return msg.tolist()
+    if isinstance(msg, (list, tuple)):
+        return [to_plain(x) for x in msg]
+    return msg
+
+
+# ------------------------------------------------------------------------------ ground truth
+@dataclass(frozen=True)
+class FaultTruth:
+    """One active fault as the sim reported it."""
+
+    kind: str
+    blades: tuple
+    magnitude: float
+    unit: str
+    location_x_over_r: float | None = None
+
+    def to_dict(self) -> dict:
+        return {"kind": self.kind, "blades": list(self.blades), "magnitude": self.magnitude,
+                "unit": self.unit, "location_x_over_r": self.location_x_over_r}
+
+
+@dataclass(frozen=True)
+class TruthSegment:
+    """A stretch of the stream with one configuration: from ``start_ns`` (stamp of the
+    first sample of ``start_revolution``, where the solution switched in) on."""
+
+    start_ns: int
+    start_revolution: int
+    faults: tuple                  # FaultTruth, in the order of the sim's ``faults``
+    configuration: int
+    reported_ns: int               # stamp of the first /diagnostics that reported it
+    advance_ratio: float = math.nan
+    thrust_coefficient_over_solidity: float = math.nan
+
+    @property
+    def healthy(self) -> bool:
+        return not self.faults
+
+    @property
+    def label(self) -> tuple:
+        """``('healthy', ())``, ``(kind, blades)`` for one fault, or a tuple of those."""
+        if not self.faults:
+            return ("healthy", ())
+        if len(self.faults) == 1:
+            return (self.faults[0].kind, self.faults[0].blades)
+        return tuple((f.kind, f.blades) for f in self.faults)
+
+    def to_dict(self) -> dict:
+        return {"start_ns": self.start_ns, "start_revolution": self.start_revolution,
+                "configuration": self.configuration, "reported_ns": self.reported_ns,
+                "advance_ratio": self.advance_ratio,
+                "thrust_coefficient_over_solidity": self.thrust_coefficient_over_solidity,
+                "faults": [f.to_dict() for f in self.faults]}
+
+
+@dataclass(frozen=True)
+class GroundTruth:
+    """The active-faults timeline recorded by the sim (its ``rotor_sim: ground truth``
+    statuses), segments in time order."""
+
+    segments: tuple
+
+    def at(self, t_ns: int) -> TruthSegment | None:
+        """The configuration streamed at bag time ``t_ns`` (None before the first)."""
+        cur = None
+        for s in self.segments:
+            if s.start_ns <= t_ns:
+                cur = s
+            else:
+                break
+        return cur
+
+    @property
+    def final(self) -> TruthSegment | None:
+        return self.segments[-1] if self.segments else None
+
+    @property
+    def label(self) -> tuple:
+        """The final configuration's label (what a HUMS should conclude at the end)."""
+        return self.final.label if self.final else ("unknown", ())
+
+    @property
+    def onset(self) -> TruthSegment | None:
+        """The first faulted segment (None for a healthy bag)."""
+        return next((s for s in self.segments if s.faults), None)
+
+    @property
+    def onset_ns(self) -> int | None:
+        s = self.onset
+        return s.start_ns if s else None
+
+    @property
+    def onset_revolution(self) -> int | None:
+        s = self.onset
+        return s.start_revolution if s else None
+
+    def to_dict(self) -> dict:
+        return {"label": [self.label[0], list(self.label[1])] if len(self.label) == 2
+                and isinstance(self.label[0], str) else [list(x) for x in self.label],
+                "onset_ns": self.onset_ns, "onset_revolution": self.onset_revolution,
+                "segments": [s.to_dict() for s in self.segments]}
+
+
+def _float(v, default=math.nan):
+    try:
+        return float(v)
+    except (TypeError, ValueError):
+        return default
+
+
+def parse_truth_status(status, stamp: int) -> TruthSegment:
+    """One ``rotor_sim: ground truth`` DiagnosticStatus (rosbags or rclpy) -> segment."""
+    kv = {v.key: v.value for v in status.values}
+    names = [k for k in (kv.get("faults", "none") or "none").split(",") if k and k != "none"]
+    faults = []
+    for k in names:
+        blades = tuple(int(b) for b in kv.get(f"{k}.blades", "").split(",") if b.strip())
+        loc = kv.get(f"{k}.location_x_over_r")
+        faults.append(FaultTruth(k, blades, _float(kv.get(f"{k}.magnitude")),
+                                 kv.get(f"{k}.unit", ""), None if loc is None else _float(loc)))
+    return TruthSegment(
+        start_ns=int(kv.get("active_since_stamp_ns", stamp)),
+        start_revolution=int(kv.get("active_since_revolution", 0)),
+        faults=tuple(faults), configuration=int(kv.get("configuration", 0)),
+        reported_ns=int(stamp), advance_ratio=_float(kv.get("advance_ratio")),
+        thrust_coefficient_over_solidity=_float(kv.get("thrust_coefficient_over_solidity")))
+
+
+def truth_from_diagnostics(arrays: Iterable) -> GroundTruth:
+    """Ground truth from DiagnosticArray messages (rosbags or rclpy objects, in time
+    order) or ``BagMessage``s of ``/diagnostics``; statuses other than the sim's truth
+    (e.g. HUMS verdicts) are ignored."""
+    segs = []
+    for a in arrays:
+        if isinstance(a, BagMessage):
+            a = a.msg
+        t = stamp_ns(a) or 0
+        for s in a.status:
+            if s.name != TRUTH_STATUS:
+                continue
+            seg = parse_truth_status(s, t)
+            last = segs[-1] if segs else None
+            if last is not None and (last.configuration, last.start_ns, last.faults) == \
+                    (seg.configuration, seg.start_ns, seg.faults):
+                continue
+            segs.append(seg)
+    segs.sort(key=lambda s: s.start_ns)
+    return GroundTruth(tuple(segs))
+
+
+def ground_truth(source) -> GroundTruth:
+    """The sim's ground truth of a bag (path) or of DiagnosticArray messages.
+
+    Raises :class:`BagError` when a bag has no ``rotor_sim: ground truth`` status."""
+    if isinstance(source, (str, os.PathLike)):
+        truth = truth_from_diagnostics(read_bag(source, [DIAGNOSTICS]))
+        if not truth.segments:
+            raise BagError(f"{source}: no '{TRUTH_STATUS}' status on {DIAGNOSTICS}: "
+                           "not recorded from rotor_sim_node")
+        return truth
+    return truth_from_diagnostics(source)

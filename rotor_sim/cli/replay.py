@@ -1,0 +1,117 @@
+"""``rotor_replay``: publish a bag's messages on their topics with the original timing.
+
+::
+
+    rotor_replay bags/torsion_crack                 # original timing, once
+    rotor_replay bags/torsion_crack --rate 10       # 10x faster
+    rotor_replay bags/healthy --loop                # until Ctrl-C
+    rotor_replay bags/healthy --rate 0              # as fast as possible
+
+Messages are published byte for byte as stored (raw CDR), with each topic's stored
+offered QoS (reliable keep-last 10 when none is stored). ``/clock`` follows the bag time so
+``use_sim_time:=true`` nodes (e.g. ``hums_node``) follow the bag: the bag's own recorded
+``/clock`` is replayed when it has one (``--clock auto``), otherwise ``/clock`` is
+synthesised from the bag time at ``--clock-hz``. The package's record types
+(``sh60_rotor/msg/*``) have no rclpy type support and are skipped. At the end the achieved
+rate is printed against the requested one. A bad bag (missing, truncated, corrupt, no
+rotor topics, unknown type) is a one-line error and exit status 2.
+On a ROS 2 install the same bags play with ``ros2 bag play <bag> [--rate R] [--loop]``
+(add ``--clock`` only for bags without a recorded ``/clock``).
+"""
+from __future__ import annotations
+
+import argparse
+import signal
+import sys
+import threading
+
+from .. import bag_io
+from ..bag_io import BagError
+
+PROG = "rotor_replay"
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog=PROG, description=__doc__.split("\n\n")[0])
+    ap.add_argument("bag", help="bag directory (or its .mcap / .db3 file)")
+    ap.add_argument("--rate", "-r", type=float, default=1.0,
+                    help="playback rate (default 1 = original timing; 0 = as fast as possible)")
+    ap.add_argument("--loop", "-l", action="store_true", help="replay until Ctrl-C")
+    ap.add_argument("--topics", default="", help="comma-separated subset of the bag's topics")
+    ap.add_argument("--clock", choices=("auto", "generate", "off"), default="auto",
+                    help="/clock: auto = the bag's own if recorded, else synthesised (default)")
+    ap.add_argument("--clock-hz", type=float, default=100.0,
+                    help="rate of a synthesised /clock in bag time (default 100 Hz)")
+    ap.add_argument("--delay", type=float, default=0.5,
+                    help="seconds to wait after creating the publishers (discovery; default 0.5)")
+    ap.add_argument("--wait-for-subscribers", type=float, default=0.0, metavar="S",
+                    help="wait up to S seconds for a subscriber on every topic first")
+    ap.add_argument("--quiet", "-q", action="store_true")
+    return ap
+
+
+def main(argv=None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    ros_args = []
+    if "--ros-args" in argv:
+        i = argv.index("--ros-args")
+        argv, ros_args = argv[:i], argv[i:]
+    args = build_parser().parse_args(argv)
+    try:
+        if not (args.rate >= 0 and args.rate < float("inf")):
+            raise BagError(f"--rate must be a finite number >= 0, got {args.rate}")
+        info = bag_io.bag_info(args.bag, require_rotor_topics=True)   # check before ROS
+        topics = [t.strip() for t in args.topics.split(",") if t.strip()] or None
+        import rclpy
+        from rclpy.signals import SignalHandlerOptions
+
+        from ..bag_node import BagReplayer
+    except BagError as e:
+        print(f"{PROG}: error: {e}", file=sys.stderr)
+        return 2
+    stop = threading.Event()
+    old = {s: signal.signal(s, lambda *_: stop.set()) for s in (signal.SIGINT, signal.SIGTERM)}
+    ctx = rclpy.Context()
+    status = 0
+    rep = None
+    try:
+        rclpy.init(context=ctx, args=["rotor_replay", *ros_args],
+                   signal_handler_options=SignalHandlerOptions.NO)
+        rep = BagReplayer(args.bag, context=ctx, rate=args.rate, loop=args.loop, topics=topics,
+                          clock=args.clock, clock_hz=args.clock_hz)
+        for t, why in rep.skipped.items():
+            print(f"{PROG}: skipping {t}: {why}", file=sys.stderr)
+        if args.wait_for_subscribers > 0:
+            rep.wait_for_subscribers(args.wait_for_subscribers)
+        if args.delay > 0:
+            stop.wait(args.delay)
+        if not args.quiet:
+            print(f"{PROG}: replaying {info.path} ({info.message_count} messages, "
+                  f"{info.duration_s:.3f} s) at rate "
+                  f"{'max' if args.rate == 0 else f'{args.rate:g}'}"
+                  f"{', looped' if args.loop else ''}", file=sys.stderr, flush=True)
+        stats = rep.run(stop_event=stop)
+        if not stop.is_set():
+            rep.wait_acked(2.0)
+        print(f"{PROG}: {stats.line()}" + (" (interrupted)" if stats.interrupted else ""),
+              flush=True)
+    except BagError as e:
+        print(f"{PROG}: error: {e}", file=sys.stderr)
+        status = 2
+    except Exception as e:  # noqa: BLE001 - one line, no traceback
+        print(f"{PROG}: error: {type(e).__name__}: {' '.join(str(e).split())}", file=sys.stderr)
+        status = 1
+    finally:
+        if rep is not None:
+            try:
+                rep.destroy()
+            except Exception:  # noqa: BLE001
+                pass
+        rclpy.try_shutdown(context=ctx)
+        for s, h in old.items():
+            signal.signal(s, h)
+    return status
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,424 @@
+"""The reference dataset and the bag tools.
+
+* the committed bags in ``bags/`` decode with an independent reader (``mcap`` +
+  ``mcap-ros2-support``) into the expected types and the manifest's counts;
+* bad input to the CLI tools: one-line error, non-zero exit, no traceback;
+* (node) record -> replay -> record over real rclpy on a private ROS domain: every
+  message arrives, in order, with identical payloads and stamps;
+* (node) an interrupted recorder keeps everything it received; the dataset is
+  deterministic (regenerating a scenario gives the same bytes); replay timing.
+"""
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from rotor_sim import bag_io, dataset
+from rotor_sim.faults import FAULT_KINDS
+
+ROOT = Path(__file__).resolve().parents[1]
+BAGS = ROOT / "bags"
+MANIFEST = json.loads((BAGS / "manifest.json").read_text())
+ENTRIES = MANIFEST["bags"]
+DOMAIN = int(os.environ.get("SH60_TEST_ROS_DOMAIN_BAGS", 110 + os.getpid() % 90))
+NB = 4
+TIP_NAMES = ["rotor/azimuth"] + [f"blade_{k}/{c}" for k in range(1, NB + 1)
+                                 for c in ("tip_flap", "tip_lag", "tip_twist")]
+LOAD_NAMES = [f"blade_{k}/{c}" for k in range(1, NB + 1)
+              for c in ("pitch_link", "lag_damper", "flap_moment_15")]
+
+
+# ------------------------------------------------------------------------------ dataset
+def test_manifest_covers_every_scenario():
+    names = [e["bag"] for e in ENTRIES]
+    assert names == [s.name for s in dataset.scenarios()]
+    assert sorted(e["fault"] for e in ENTRIES) == sorted(["healthy", *FAULT_KINDS])
+    single = [e["blades"] for e in ENTRIES if e["fault"] not in ("healthy", "track_split")]
+    assert {b[0] for b in single} == {1, 2, 3, 4} and all(len(b) == 1 for b in single)
+    ts = next(e for e in ENTRIES if e["fault"] == "track_split")
+    assert ts["blades"] in ([1, 3], [2, 4])
+    assert len({e["seed"] for e in ENTRIES}) == len(ENTRIES)
+    total = sum(p.stat().st_size for p in BAGS.rglob("*") if p.is_file())
+    assert total < 20e6, f"dataset {total / 1e6:.1f} MB"
+    readme = (BAGS / "README.md").read_text()
+    for e in ENTRIES:
+        assert f"`{e['bag']}`" in readme
+    st = MANIFEST["settings"]
+    assert st["sensors"] == dataset.sensor_parameters()
+    assert (st["healthy_revolutions"], st["fault_revolutions"]) == (16, 32)
+
+
+def _decode_independently(bag_dir: Path):
+    """Every message via mcap + mcap_ros2 (not rosbags)."""
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    files = list(bag_dir.glob("*.mcap"))
+    assert len(files) == 1
+    out = defaultdict(list)
+    with files[0].open("rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        for schema, channel, message, ros in reader.iter_decoded_messages(log_time_order=True):
+            out[channel.topic].append((schema.name, message.log_time, ros))
+    return out
+
+
+@pytest.mark.parametrize("entry", ENTRIES, ids=[e["bag"] for e in ENTRIES])
+def test_reference_bag_decodes_with_independent_reader(entry):
+    bag = BAGS / entry["bag"]
+    msgs = _decode_independently(bag)
+    assert {t: len(v) for t, v in msgs.items()} == {t: v["count"] for t, v in entry["topics"].items()}
+    assert set(msgs) == set(bag_io.RECORD_TOPICS)
+    total = 0
+    for topic, items in msgs.items():
+        assert {s for s, _, _ in items} == {entry["topics"][topic]["type"]}
+        assert entry["topics"][topic]["type"] == bag_io.RECORD_TOPICS[topic]
+        times = [t for _, t, _ in items]
+        assert times == sorted(times)
+        total += len(items)
+        for _, t, ros in items:               # bag time = header.stamp (clock: its value)
+            st = ros.clock if topic == bag_io.CLOCK else ros.header.stamp
+            assert st.sec * 1_000_000_000 + st.nanosec == t
+    assert total == entry["message_count"]
+    tip = msgs[bag_io.TIP_STATE][0][2]
+    assert list(tip.name) == TIP_NAMES and len(tip.position) == len(tip.velocity) == 13
+    loads = msgs[bag_io.BLADE_LOADS][0][2]
+    assert list(loads.name) == LOAD_NAMES and len(loads.effort) == 12
+    assert msgs[bag_io.HUB_WRENCH][0][2].header.frame_id == "rotor_hub"
+    # the three data topics carry the same stamps (one instant, one stamp)
+    stamps = [[t for _, t, _ in msgs[k]] for k in bag_io.ROTOR_TOPICS]
+    assert stamps[0] == stamps[1] == stamps[2]
+    # truth: the sim's own status, as the manifest states it
+    truth = bag_io.ground_truth(bag)
+    assert truth.to_dict() == entry["ground_truth"]
+    if entry["fault"] == "healthy":
+        assert truth.onset is None and truth.label == ("healthy", ())
+    else:
+        assert truth.label == (entry["fault"], tuple(entry["blades"]))
+        assert truth.onset_revolution == 16
+        assert truth.final.faults[0].magnitude == pytest.approx(entry["magnitude"], rel=1e-5)
+        # the fault switched in at the first sample of revolution 16 (azimuth wrap)
+        az = [(t, ros.position[0]) for _, t, ros in msgs[bag_io.TIP_STATE]]
+        i = next(k for k, (t, _) in enumerate(az) if t >= truth.onset_ns)
+        assert az[i][1] < az[i - 1][1]          # azimuth wrapped between these samples
+
+
+def test_rosbags_reader_matches_independent_reader():
+    """bag_io.read_bag (rosbags) gives the same values as mcap_ros2, same order."""
+    bag = BAGS / "torsion_crack"
+    ind = _decode_independently(bag)[bag_io.BLADE_LOADS]
+    ours = list(bag_io.read_bag(bag, [bag_io.BLADE_LOADS]))
+    assert [m.t_ns for m in ours] == [t for _, t, _ in ind]
+    a = np.array([m.msg.effort for m in ours])
+    b = np.array([list(r.effort) for _, _, r in ind])
+    np.testing.assert_array_equal(a, b)
+
+
+# ------------------------------------------------------------------------------ bad input
+def _cli(module, *args, env=None, timeout=60):
+    e = dict(os.environ, ROS_DOMAIN_ID=str(DOMAIN), **(env or {}))
+    return subprocess.run([sys.executable, "-m", module, *map(str, args)], cwd=ROOT,
+                          capture_output=True, text=True, timeout=timeout, env=e)
+
+
+def _bad_bags(tmp: Path) -> dict:
+    from test_bag_io import make_unknown_type_bag, verdict, wrench
+    out = {"missing path": tmp / "does_not_exist"}
+    src = BAGS / "healthy"
+    t = tmp / "truncated"
+    t.mkdir()
+    (t / "metadata.yaml").write_bytes((src / "metadata.yaml").read_bytes())
+    data = (src / "healthy.mcap").read_bytes()
+    (t / "healthy.mcap").write_bytes(data[: len(data) // 2])
+    out["truncated bag"] = t
+    c = tmp / "corrupt"
+    c.mkdir()
+    (c / "metadata.yaml").write_bytes((src / "metadata.yaml").read_bytes())
+    b = bytearray(data)
+    mid = len(b) // 2
+    b[mid:mid + 256] = bytes(256)
+    (c / "healthy.mcap").write_bytes(bytes(b))
+    out["corrupt bag"] = c
+    n = tmp / "no_rotor"
+    with bag_io.BagWriter(n) as w:
+        w.add_topic("/hums/verdict", "sh60_rotor/msg/HumsVerdict")
+        w.write("/hums/verdict", verdict(5))
+    out["no rotor topics"] = n
+    out["unknown custom type"] = make_unknown_type_bag(tmp / "unknown")
+    g = tmp / "garbage"
+    g.mkdir()
+    (g / "metadata.yaml").write_text("rosbag2_bagfile_information: [not, a, mapping\n")
+    out["garbage metadata"] = g
+    e = tmp / "empty_dir"
+    e.mkdir()
+    out["not a bag"] = e
+    del wrench
+    return out
+
+
+@pytest.fixture(scope="module")
+def bad_bags(tmp_path_factory):
+    return _bad_bags(tmp_path_factory.mktemp("bad"))
+
+
+BAD_CASES = {"missing path": "does not exist", "truncated bag": "truncated or corrupt",
+             "corrupt bag": "corrupt", "no rotor topics": "no rotor topics",
+             "unknown custom type": "unknown message type", "garbage metadata": "not a readable",
+             "not a bag": "no metadata.yaml"}
+
+
+@pytest.mark.parametrize("case", list(BAD_CASES))
+def test_replay_bad_input_one_line_error(bad_bags, case):
+    r = _cli("rotor_sim.cli.replay", bad_bags[case], "--rate", "0", "--delay", "0", "-q")
+    assert r.returncode == 2, (r.stdout, r.stderr)
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1, r.stderr
+    assert lines[0].startswith("rotor_replay: error: ") and BAD_CASES[case] in lines[0], lines[0]
+    assert "Traceback" not in r.stderr + r.stdout
+
+
+@pytest.mark.parametrize("case", ["missing path", "truncated bag", "no rotor topics",
+                                  "unknown custom type"])
+def test_library_bad_input_is_bagerror(bad_bags, case):
+    with pytest.raises(bag_io.BagError, match=BAD_CASES[case]) as e:
+        for _ in bag_io.read_bag(bad_bags[case]):
+            pass
+    assert "\n" not in str(e.value)
+
+
+def test_record_refuses_existing_output(tmp_path):
+    r = _cli("rotor_sim.cli.record", "-o", tmp_path, "--discovery-wait", "0", "-q")
+    assert r.returncode == 2 and "Traceback" not in r.stderr
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and "exists already" in lines[0], r.stderr
+    r = _cli("rotor_sim.cli.record", "-o", tmp_path / "x", "--topics", "/nope")
+    assert r.returncode == 2 and "cannot record /nope" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_make_dataset_bad_scenario(tmp_path):
+    r = _cli("rotor_sim.cli.make_dataset", "--output", tmp_path, "--scenarios", "bogus")
+    assert r.returncode == 2 and "unknown scenario" in r.stderr and "Traceback" not in r.stderr
+
+
+# ------------------------------------------------------------------------------ over rclpy
+@pytest.fixture(scope="module")
+def ros_context():
+    rclpy = pytest.importorskip("rclpy")
+    from rotor_sim.rotor_sim_node import limit_blas_threads
+    limit_blas_threads(1)
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, args=[], domain_id=DOMAIN)
+    yield ctx
+    rclpy.try_shutdown(context=ctx)
+
+
+def _spin(executor):
+    th = threading.Thread(target=executor.spin, daemon=True)
+    th.start()
+    return th
+
+
+def _wait(cond, timeout):
+    t_end = time.monotonic() + timeout
+    while time.monotonic() < t_end:
+        if cond():
+            return True
+        time.sleep(0.02)
+    return bool(cond())
+
+
+def _by_topic(path):
+    out = defaultdict(list)
+    for m in bag_io.read_bag(path, raw=True):
+        out[m.topic].append((m.t_ns, m.msg))
+    return out
+
+
+@pytest.mark.node
+def test_record_replay_record_round_trip(ros_context, tmp_path):
+    """Live sim -> rotor_record (A) -> rotor_replay (A, 2x) -> rotor_record (B): B holds
+    every message of A, per topic in the same order, byte-identical, same stamps."""
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.qos import ReliabilityPolicy
+
+    from rotor_sim.bag_node import BagRecorder, BagReplayer
+    from rotor_sim.rotor_sim_node import RotorSimNode
+
+    ctx = ros_context
+    ex_a = SingleThreadedExecutor(context=ctx)
+    rec_a = BagRecorder(tmp_path / "A", context=ctx, executor=ex_a, node_name="rec_a",
+                        stop_after_bag_s=1.0)
+    th_a = _spin(ex_a)
+    sim = RotorSimNode({"publish_clock": True, "real_time_factor": 2.0,
+                        "noise.hub_force": 50.0, "seed": 3}, context=ctx, autostart=False,
+                       node_name="rotor_sim_bags")
+    try:
+        assert _wait(lambda: all(s.get_publisher_count() > 0
+                                 for s in rec_a.subscriptions.values()), 10)
+        time.sleep(0.3)
+        sim.start()
+        assert _wait(lambda: rec_a.done, 30), rec_a.received
+    finally:
+        sim.destroy_node()
+    ex_a.shutdown()
+    th_a.join(5)
+    rec_a.destroy()
+    a = _by_topic(tmp_path / "A")
+    assert rec_a.received == rec_a.written
+    assert set(a) == set(bag_io.RECORD_TOPICS) and len(a[bag_io.HUB_WRENCH]) > 200
+    info_a = bag_io.bag_info(tmp_path / "A")
+    q = info_a.topics[bag_io.HUB_WRENCH].offered_qos[0]
+    assert q.reliability.value == int(ReliabilityPolicy.RELIABLE)   # stored from discovery
+
+    ex_b = SingleThreadedExecutor(context=ctx)
+    rec_b = BagRecorder(tmp_path / "B", context=ctx, executor=ex_b, node_name="rec_b")
+    th_b = _spin(ex_b)
+    rep = BagReplayer(tmp_path / "A", context=ctx, rate=2.0, node_name="replay_ab")
+    try:
+        assert rep.wait_for_subscribers(10)
+        assert _wait(lambda: all(s.get_publisher_count() > 0
+                                 for s in rec_b.subscriptions.values()), 10)
+        time.sleep(0.3)
+        stats = rep.run()
+        rep.wait_acked(5)
+        want = {t: len(v) for t, v in a.items()}
+        assert _wait(lambda: rec_b.received == want, 10), (rec_b.received, want)
+    finally:
+        rep.destroy()
+        ex_b.shutdown()
+        th_b.join(5)
+        rec_b.destroy()
+    assert stats.per_topic == want and stats.clock_messages == want[bag_io.CLOCK]
+    assert abs(stats.rate_error) < 0.05, stats.line()
+    b = _by_topic(tmp_path / "B")
+    for topic in a:
+        assert b[topic] == a[topic], topic          # order, stamps and bytes
+    order = [m.t_ns for m in bag_io.read_bag(tmp_path / "B", raw=True)]
+    assert order == sorted(order)
+
+
+@pytest.mark.node
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_interrupted_recorder_keeps_what_it_wrote(ros_context, tmp_path, sig):
+    from geometry_msgs.msg import WrenchStamped
+    from rclpy.duration import Duration
+    from rclpy.node import Node
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+    out = tmp_path / "rec"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "rotor_sim.cli.record", "-o", str(out), "--topics",
+         bag_io.HUB_WRENCH, "--discovery-wait", "0"], cwd=ROOT, stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE, text=True, env=dict(os.environ, ROS_DOMAIN_ID=str(DOMAIN)))
+    node = Node("interrupt_pub", context=ros_context)
+    try:
+        pub = node.create_publisher(WrenchStamped, bag_io.HUB_WRENCH,
+                                    QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE))
+        assert _wait(lambda: pub.get_subscription_count() > 0, 30), "recorder never subscribed"
+        time.sleep(0.5)
+        m = WrenchStamped()
+        m.header.frame_id = "rotor_hub"
+        n = 600
+        for k in range(n):
+            m.header.stamp.sec, m.header.stamp.nanosec = 1000, k * 1000
+            m.wrench.force.z = float(k)
+            pub.publish(m)
+            if k % 50 == 0:
+                time.sleep(0.005)
+        assert pub.wait_for_all_acked(Duration(seconds=10))
+        proc.send_signal(sig)                     # the recorder is still running
+        stdout, stderr = proc.communicate(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+        node.destroy_node()
+    assert proc.returncode == 0, stderr
+    assert "Traceback" not in stderr
+    row = next(line for line in stdout.splitlines() if line.strip().startswith(bag_io.HUB_WRENCH))
+    assert row.split()[-2:] == [str(n), str(n)], stdout        # received == written == n
+    msgs = list(bag_io.read_bag(out))
+    assert [x.msg.wrench.force.z for x in msgs] == [float(k) for k in range(n)]
+    assert [x.t_ns for x in msgs] == [1000 * 10**9 + k * 1000 for k in range(n)]
+
+
+@pytest.mark.node
+def test_replay_loop_synthesised_clock_and_timing(ros_context, tmp_path):
+    from test_bag_io import wrench
+
+    from rotor_sim.bag_node import BagReplayer, measure_replay_timing
+
+    p = tmp_path / "small"
+    t0 = 5 * 10**9
+    with bag_io.BagWriter(p) as w:
+        for k in range(101):                     # 1 s of bag time, no /clock topic
+            w.write(bag_io.HUB_WRENCH, wrench(t0 + k * 10_000_000))
+    rep = BagReplayer(p, context=ros_context, rate=0.0, loop=True, clock_hz=50.0,
+                      node_name="replay_loop")
+    try:
+        assert rep.generate_clock
+        stats = rep.run(max_loops=3)
+    finally:
+        rep.destroy()
+    assert stats.loops == 3 and stats.per_topic == {bag_io.HUB_WRENCH: 303}
+    assert stats.clock_messages == 3 * 51            # 0, 20, ..., 1000 ms of each loop
+    # timing of a reference bag, 2 s of bag time at 4x (the benchmark's figure)
+    s = measure_replay_timing(BAGS / "healthy", rate=4.0, max_bag_s=2.0)
+    assert abs(s.rate_error) < 0.05, s.line()
+    assert s.lateness_p95_ms < 20.0, s.line()
+
+
+def _values(path):
+    """Decoded content per topic: stamps and strings exact, numbers as float arrays."""
+    out = defaultdict(list)
+    for m in bag_io.read_bag(path):
+        if m.topic == bag_io.DIAGNOSTICS:
+            st = {s.name: {kv.key: kv.value for kv in s.values} for s in m.msg.status}
+            out[m.topic].append((m.t_ns, st[bag_io.TRUTH_STATUS], sorted(st)))
+        elif m.topic == bag_io.HUB_WRENCH:
+            f, q = m.msg.wrench.force, m.msg.wrench.torque
+            out[m.topic].append((m.t_ns, m.msg.header.frame_id,
+                                 np.array([f.x, f.y, f.z, q.x, q.y, q.z])))
+        elif m.topic == bag_io.CLOCK:
+            out[m.topic].append((m.t_ns,))
+        else:
+            out[m.topic].append((m.t_ns, list(m.msg.name), np.concatenate(
+                [m.msg.position, m.msg.velocity, m.msg.effort])))
+    return out
+
+
+@pytest.mark.node
+def test_dataset_is_deterministic(tmp_path):
+    """Regenerating a scenario twice gives byte-identical bags, and the same content as
+    the committed one (here byte-identical too; numbers compared to 1e-9 so that another
+    CPU's last-bit BLAS differences in the physics would not fail it)."""
+    from rotor_sim.cli.make_dataset import generate_dataset
+
+    name = "track_split"
+    docs = [generate_dataset(tmp_path / f"run{k}", [name], log=lambda s: None,
+                             domain_id=DOMAIN, write_manifest=False) for k in (1, 2)]
+    one, two, ref = tmp_path / "run1" / name, tmp_path / "run2" / name, BAGS / name
+    for f in ("metadata.yaml", f"{name}.mcap"):
+        assert (one / f).read_bytes() == (two / f).read_bytes(), f
+    assert (one / "metadata.yaml").read_bytes() == (ref / "metadata.yaml").read_bytes()
+    a, b = _values(one), _values(ref)
+    assert {t: len(v) for t, v in a.items()} == {t: len(v) for t, v in b.items()}
+    for topic in a:
+        for x, y in zip(a[topic], b[topic]):
+            assert x[:-1] == y[:-1] if isinstance(x[-1], np.ndarray) else x == y, topic
+            if isinstance(x[-1], np.ndarray):
+                np.testing.assert_allclose(x[-1], y[-1], rtol=1e-9, atol=1e-12)
+    ref_e = next(x for x in ENTRIES if x["bag"] == name)
+    assert docs[0]["bags"][0] == docs[1]["bags"][0]
+    drop = lambda e: {k: v for k, v in e.items() if k != "size_bytes"}  # noqa: E731
+    assert drop(docs[0]["bags"][0]) == drop(ref_e)
