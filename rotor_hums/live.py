@@ -30,7 +30,9 @@ class StatusView:
 class LivePair:
     sim_parameters: dict = field(default_factory=dict)
     hums_parameters: dict = field(default_factory=dict)
-    executor: str = "multi"             # 'multi' (MultiThreadedExecutor) | 'events'
+    #: 'multi': rclpy MultiThreadedExecutor. (The EventsExecutor that ``hums_node`` uses on
+    #: its own hung here with the sim node in the same executor: not offered.)
+    executor: str = "multi"
     domain_id: int | None = None
 
     def __post_init__(self):
@@ -59,25 +61,32 @@ class LivePair:
         self.hums = HumsNode(context=self.context, parameter_overrides=hums)
         self.listener = rclpy.create_node("rotor_demo_listener", context=self.context)
         self.listener.create_subscription(DiagnosticArray, "/diagnostics", self._on_diag, 100)
-        if self.executor == "events":
-            from rclpy.experimental import EventsExecutor
-            ex = EventsExecutor(context=self.context)
-        else:
-            from rclpy.executors import MultiThreadedExecutor
-            ex = MultiThreadedExecutor(num_threads=4, context=self.context)
-        for n in (self.sim, self.hums, self.listener):
-            ex.add_node(n)
-        self._executor = ex
-        self._thread = threading.Thread(target=ex.spin, daemon=True, name="live executor")
-        self._thread.start()
+        if self.executor != "multi":
+            raise ValueError(f"executor must be 'multi', not {self.executor!r}")
+        from rclpy.executors import MultiThreadedExecutor, SingleThreadedExecutor
+        # the sim (parameter service, timers) and the listener share a multi-threaded
+        # executor; the HUMS gets its own single-threaded one in its own thread: its raw
+        # subscriptions then keep up with several times real time, which one executor
+        # serving everything (~3000 callbacks/s here) does not
+        ex = MultiThreadedExecutor(num_threads=3, context=self.context)
+        ex.add_node(self.sim)
+        ex.add_node(self.listener)
+        ex_hums = SingleThreadedExecutor(context=self.context)
+        ex_hums.add_node(self.hums)
+        self._executors = (ex, ex_hums)
+        self._threads = [threading.Thread(target=e.spin, daemon=True, name=f"live executor {i}")
+                         for i, e in enumerate(self._executors)]
+        for t in self._threads:
+            t.start()
         return self
 
     def stop(self):
         import rclpy
-        try:
-            self._executor.shutdown(timeout_sec=2.0)
-        except Exception:                            # noqa: BLE001 - best effort on exit
-            pass
+        for ex in self._executors:
+            try:
+                ex.shutdown(timeout_sec=2.0)
+            except Exception:                        # noqa: BLE001 - best effort on exit
+                pass
         for n in (self.listener, self.hums, self.sim):
             try:
                 n.destroy_node()

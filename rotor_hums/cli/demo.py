@@ -34,8 +34,6 @@ def main(argv=None):
     ap.add_argument("--duration", type=float, default=20.0, help="simulated s (default 20)")
     ap.add_argument("--rate", type=float, default=2.0,
                     help="simulated seconds per wall second (default 2)")
-    ap.add_argument("--executor", default="multi", choices=("multi", "events"),
-                    help="rclpy MultiThreadedExecutor (default) or the EventsExecutor")
     ap.add_argument("--noise", action="store_true",
                     help="sensor noise, speed drift and drops of config/params_noisy_sensors.yaml")
     a = ap.parse_args(argv)
@@ -75,8 +73,7 @@ def main(argv=None):
     if time.monotonic() - t0 > 1.0:
         print()
     print("starting the sim (trims the healthy rotor) and the HUMS ...")
-    pair = live.LivePair(sim_params, {"learn_revs": 16, "average_revs": 8},
-                         executor=a.executor)
+    pair = live.LivePair(sim_params, {"learn_revs": 16, "average_revs": 8})
     injected = False
     t_wall0 = time.monotonic()
     try:
