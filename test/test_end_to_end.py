@@ -75,7 +75,7 @@ def test_healthy_rotor_stays_ok(live_pair):
     iso = live_pair.status("rotor_hums: fault isolation")
     assert iso.level == 0
     data = live_pair.status("rotor_hums: data")
-    assert data.level == 0 and int(data.values.get("skipped_revolutions", "0")) == 0
+    assert data.level == 0 and int(data.values["revolutions_skipped"]) == 0
 
 
 @pytest.mark.parametrize("kind", list(FAULT_KINDS))
