@@ -218,7 +218,16 @@ def time_march_periodic(model: RotorModel, op: OperatingPoint, n_time: int | Non
     """
     n = n_time or model.options.n_time
     if steps_per_sample is None:
-        steps_per_sample = rk4_steps_per_sample(model, n)
+        # the stability estimate is a guide, not a bound: on divergence halve the step
+        steps = rk4_steps_per_sample(model, n)
+        for attempt in range(3):
+            try:
+                with np.errstate(over="ignore", invalid="ignore"):
+                    return time_march_periodic(model, op, n, steps * 2 ** attempt, y0, tol,
+                                               max_iter, transient_revs)
+            except FloatingPointError:
+                if attempt == 2:
+                    raise
     n_steps = n * steps_per_sample
     nb, nm = model.nb, model.n_modes
     ns = 2 * nm
@@ -235,6 +244,8 @@ def time_march_periodic(model: RotorModel, op: OperatingPoint, n_time: int | Non
         copies = np.repeat(y[:, None, :], ns + 1, axis=1)
         copies[:, 1:, :] += eps[:, None, :] * np.eye(ns)[None]
         end, _ = _march(model, op, copies, 0.0, n_steps)
+        if not np.all(np.isfinite(end)):
+            raise FloatingPointError("time marching diverged (RK4 step too large?)")
         r = end[:, 0] - y
         Jm = (end[:, 1:, :] - end[:, :1, :]) / eps[:, :, None]     # d end / d y0 (Nb, j, i)
         J = Jm.transpose(0, 2, 1) - np.eye(ns)[None]

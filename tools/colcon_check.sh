@@ -105,4 +105,19 @@ done
     || fail "installed rotor_fanplot did not run from the install prefix"
 [[ -f "$WS/fanplot/fanplot.csv" ]] || fail "installed rotor_fanplot wrote no fanplot.csv"
 
+# 8. The installed node runs as `ros2 run sh60_rotor rotor_sim_node` would start it, on a
+#    private domain, with an installed example params file, and stops cleanly on Ctrl-C
+#    (job control on: a script's background jobs would otherwise ignore SIGINT).
+params="$PREFIX/share/$PKG/config/fault_track_split.yaml"
+[[ -f "$params" ]] || fail "installed config lacks fault_track_split.yaml"
+log="$WS/rotor_sim_node.log"
+set -m
+ROS_DOMAIN_ID=$(( 30 + $$ % 60 )) "$PREFIX/lib/$PKG/rotor_sim_node" \
+    --ros-args --params-file "$params" >"$log" 2>&1 &
+node_pid=$!
+set +m
+sleep 8
+kill -INT "$node_pid" 2>/dev/null || fail "installed rotor_sim_node exited early: $(tail -3 "$log")"
+wait "$node_pid" || fail "installed rotor_sim_node did not stop cleanly on SIGINT: $(tail -3 "$log")"
+
 echo "colcon-check: PASS ($layout layout; executables: ${scripts[*]})"

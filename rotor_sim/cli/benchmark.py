@@ -68,10 +68,25 @@ def main(argv=None):
             with contextlib.redirect_stdout(io.StringIO()):
                 tables_main(["--out", tmp, "--quiet"])
             print(f"  rotor_tables end to end (solves, tables, 13 plots) {time.perf_counter() - t0:6.2f} s")
+    _hums_figures()
     if not a.skip_ros:
         _ros_figures()
     print(fig5_summary(sol))
     return 0
+
+
+def _hums_figures():
+    """HUMS core throughput next to a bare numpy FFT of the same data (rotor_hums.benchmark)."""
+    try:
+        from rotor_hums.benchmark import benchmark_core
+    except ImportError as exc:
+        print(f"  (HUMS figures skipped: {exc})")
+        return
+    r = benchmark_core()
+    print(f"  HUMS core (fit 0-8/rev, 30 channels, 64 samples/rev): {r['core_revs_per_s']:9.0f} revs/s")
+    print(f"  bare numpy FFT of the same data:                      {r['fft_revs_per_s']:9.0f} revs/s")
+    print(f"  HUMS ingest of serialised messages (batched decode):  "
+          f"{r['serialized_ingest_revs_per_s']:9.0f} revs/s; one verdict {r['evaluate_ms']:.2f} ms")
 
 
 def _ros_figures():
