@@ -4,6 +4,8 @@ Modules: ``channels`` (channel layout, sampling a physics solution), ``harmonic_
 (per-revolution least squares), ``stream`` (buffers, joining, revolution segmentation),
 ``cdr`` (batch decoding of serialised messages), ``averaging``, ``baseline``,
 ``thresholds`` (Table 2 classes), ``feature_map`` (fault signatures from rotor_sim, cached),
-``isolation`` (matching), ``core`` (``HumsCore``), ``synthetic`` (test streams),
-``benchmark``; ``hums_node`` is the only module that imports rclpy.
+``isolation`` (matching), ``core`` (``HumsCore``), ``records`` (HarmonicFeatures /
+HumsVerdict records, feature log, CSV), ``evaluate`` (scoring against bags; its live mode
+imports rclpy inside the function), ``synthetic`` (test streams), ``benchmark``;
+``hums_node`` is the only module that imports rclpy at import time.
 """

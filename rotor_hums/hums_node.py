@@ -13,6 +13,11 @@ numpy (:mod:`rotor_hums.cdr`), then joins, segments and fits; otherwise each mes
 is copied into preallocated buffers. the fault feature map is loaded from the cache or
 built in a child process at start. If ROS time stops (the sim stopped publishing
 ``/clock``) a steady-clock watchdog keeps ``/diagnostics`` going, so STALE is reported.
+
+``feature_log:=<path>`` records the monitor's features and verdicts to a bag
+(:class:`rotor_hums.records.FeatureLog`): one ``HarmonicFeatures`` per fitted revolution
+(written from the processing timer, not the message callbacks) and one ``HumsVerdict`` per
+``/diagnostics`` publication; the bag is closed cleanly by ``destroy_node``.
 """
 from __future__ import annotations
 
@@ -95,6 +100,10 @@ PARAMETERS = {
         description="take serialised messages and decode them in batches with numpy (keeps "
                     "up with a 100x stream); false: one rclpy message object per sample",
         read_only=True)),
+    "feature_log": ("", _str("write per-revolution harmonic features "
+                             "(sh60_rotor/msg/HarmonicFeatures on /hums/features) and the "
+                             "published verdicts (sh60_rotor/msg/HumsVerdict on /hums/verdict) "
+                             "to a new MCAP bag at this path, closed on shutdown ('' = off)")),
 }
 
 
@@ -142,6 +151,15 @@ class HumsNode(Node):
         self._last_publish_mono = time.monotonic()
         self._map_build = None
         self.last_published: DiagnosticArray | None = None
+        self.feature_log = None
+        if p["feature_log"]:
+            from .records import FeatureLog
+            try:
+                self.feature_log = FeatureLog(p["feature_log"], self.core, custom_data={
+                    "recorded_by": "hums_node", "average_revs": str(p["average_revs"]),
+                    "baseline": p["baseline"], "learn_revs": str(p["learn_revs"])})
+            except Exception as exc:                  # noqa: BLE001 - BagError, OSError
+                raise ValueError(f"feature_log: {exc}") from None
         self._start_feature_map(p)
         self.create_timer(1.0 / p["process_rate"], self._process, clock=self._steady)
         self.create_timer(1.0 / p["publish_rate"], self._publish)
@@ -251,7 +269,9 @@ class HumsNode(Node):
         tmo = self.params["stream_timeout"]
         active = tuple(t is not None and now - t < tmo for t in self._rx_time)
         try:
-            self.core.process(active)
+            batch = self.core.process(active)
+            if self.feature_log is not None and batch is not None and batch.rev.size:
+                self._log(self.feature_log.add_batch, batch)
         except Exception as exc:                      # noqa: BLE001 - never die on data
             self.get_logger().error(f"processing failed: {exc!r}", throttle_duration_sec=5.0)
         self._poll_map()
@@ -268,9 +288,13 @@ class HumsNode(Node):
         self._process()
         stale, age = self._stale()
         arr = DiagnosticArray()
-        arr.header.stamp = self.get_clock().now().to_msg()
-        for r in self.core.reports(stale=stale and self._last_data_mono is not None,
-                                   stale_for_s=age):
+        now = self.get_clock().now()
+        arr.header.stamp = now.to_msg()
+        stale = stale and self._last_data_mono is not None
+        verdict = self.core.evaluate()
+        if self.feature_log is not None:
+            self._log(self.feature_log.add_verdict, verdict, now.nanoseconds, stale)
+        for r in self.core.reports(stale=stale, stale_for_s=age, verdict=verdict):
             st = DiagnosticStatus(level=bytes([r.level]), name=r.name, message=r.message,
                                   hardware_id=r.hardware_id)
             st.values = [KeyValue(key=k, value=v) for k, v in r.values]
@@ -284,9 +308,26 @@ class HumsNode(Node):
         if time.monotonic() - self._last_publish_mono > 1.5 / self.params["publish_rate"] + 0.5:
             self._publish()
 
+    def _log(self, fn, *args):
+        """Write to the feature log; a failing log is closed and reported, never fatal."""
+        try:
+            fn(*args)
+        except Exception as exc:                      # noqa: BLE001 - disk full, ...
+            self.get_logger().error(f"feature_log: {exc}; logging stopped")
+            self._close_feature_log()
+
+    def _close_feature_log(self):
+        log, self.feature_log = self.feature_log, None
+        if log is not None:
+            try:
+                log.close()
+            except Exception as exc:                  # noqa: BLE001
+                self.get_logger().error(f"feature_log: {exc}")
+
     def destroy_node(self):
         if self._map_build is not None:
             self._map_build.cancel()
+        self._close_feature_log()
         return super().destroy_node()
 
 

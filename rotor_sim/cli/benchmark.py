@@ -71,6 +71,7 @@ def main(argv=None):
     _hums_figures()
     if not a.skip_ros:
         _ros_figures()
+        _bag_figures()
     print(fig5_summary(sol))
     return 0
 
@@ -87,6 +88,28 @@ def _hums_figures():
     print(f"  bare numpy FFT of the same data:                      {r['fft_revs_per_s']:9.0f} revs/s")
     print(f"  HUMS ingest of serialised messages (batched decode):  "
           f"{r['serialized_ingest_revs_per_s']:9.0f} revs/s; one verdict {r['evaluate_ms']:.2f} ms")
+
+
+def _bag_figures():
+    """Offline evaluation throughput over the dataset and replay timing accuracy."""
+    try:
+        from rotor_hums.evaluate import dataset_throughput
+        from ..bag_node import measure_replay_timing
+        from ..bag_io import BagError
+    except ImportError as exc:
+        print(f"  (bag figures skipped: {exc})")
+        return
+    try:
+        t = dataset_throughput()
+        print(f"  rotor_evaluate offline, {t['bags']} bags: {t['revolutions_per_s']:8.0f} revs/s")
+        from rotor_hums.evaluate import default_dataset
+        healthy = default_dataset() / "healthy"
+        for rate in (1.0, 10.0):
+            r = measure_replay_timing(str(healthy), rate, max_bag_s=3.0)
+            print(f"  rotor_replay at {rate:g}x: achieved {r.achieved_rate:.4f}x, late mean "
+                  f"{r.lateness_mean_ms:.2f} ms, p95 {r.lateness_p95_ms:.2f} ms")
+    except (BagError, OSError, KeyError, AttributeError) as exc:
+        print(f"  (bag figures skipped: {exc})")
 
 
 def _ros_figures():

@@ -1,0 +1,317 @@
+"""rotor_evaluate: the HUMS scored against the reference dataset (the CI check).
+
+* offline: every committed bag gets the right verdict, kind and blade(s), detected after
+  the onset and never before it (fast: the messages go straight into the HUMS core);
+* the CLI: exit 0 on the dataset, 1 when a verdict is wrong (a bag whose recorded truth
+  is relabelled), 2 with a one-line error on bad input;
+* feature exports (CSV, a bag of HarmonicFeatures + HumsVerdict records) decode;
+* (node) live: bags replayed into an in-process hums_node on a private domain, its
+  /diagnostics scored the same way, its feature_log decodes.
+"""
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import hums_support as hs
+from rotor_hums import evaluate as E
+from rotor_hums.cli import evaluate as cli
+from rotor_hums.feature_map import cache_path
+from rotor_hums.records import CSV_COLUMNS
+from rotor_sim import bag_io
+
+ROOT = Path(__file__).resolve().parents[1]
+BAGS = ROOT / "bags"
+MANIFEST = json.loads((BAGS / "manifest.json").read_text())
+ENTRIES = MANIFEST["bags"]
+DOMAIN = int(os.environ.get("SH60_TEST_ROS_DOMAIN_EVALUATE", 20 + (os.getpid() + 37) % 80))
+N_CH, N_H = 30, 9
+
+
+@pytest.fixture(scope="module")
+def fm():
+    return hs.feature_map()
+
+
+@pytest.fixture(scope="module")
+def map_file(fm):
+    p = cache_path(0.3, 0.0726, hs.CACHE_DIR)
+    assert p.is_file()
+    return p
+
+
+@pytest.fixture(scope="module")
+def offline(fm):
+    return E.evaluate_offline(E.expand_inputs([BAGS]), fm)
+
+
+def _label(e):
+    return (e["fault"], tuple(e["blades"]))
+
+
+# ------------------------------------------------------------------------------ offline
+def test_offline_every_reference_bag_is_right(offline):
+    """THE CI check: every scenario's final verdict is right (kind and blade)."""
+    ev = offline
+    assert [r.name for r in ev.results] == [e["bag"] for e in ENTRIES]
+    lines = [E.result_line(r) for r in ev.results]
+    assert ev.ok, "\n".join(lines)
+    for r, e in zip(ev.results, ENTRIES):
+        assert r.truth == _label(e), r.name
+        assert r.verdict == r.truth and r.state == ("healthy" if r.truth == E.HEALTHY
+                                                    else "fault"), r.name
+        assert r.revolutions == 48 and r.skipped == 0, r.name
+        assert r.false_alarms == 0, (r.name, [(s.revolution, s.label) for s in r.steps])
+        if r.truth == E.HEALTHY:
+            assert r.detection_s is None and math.isnan(r.confidence)
+        else:
+            assert r.confidence > 0.9, E.result_line(r)
+            # detected within the faulted section, and stays right to the end
+            assert r.detection_s is not None and 0 <= r.detection_s < 16 * 0.2323, \
+                E.result_line(r)
+            assert 1 <= r.detection_revs <= 16
+    labels, m = ev.confusion()
+    assert len(labels) == len(ENTRIES) and labels[0] == E.HEALTHY
+    assert all(m[i][j] == (i == j) for i in range(len(m)) for j in range(len(m)))
+    assert ev.revs_per_s > 20, E.summary_line(ev)
+
+
+def test_verdict_history_is_per_revolution(offline):
+    r = next(x for x in offline.results if x.name == "torsion_crack")
+    revs = [s.revolution for s in r.steps]
+    assert revs == sorted(revs) and set(range(48)) <= set(revs)
+    states = [s.state for s in r.steps]
+    assert states[0] == "learning" and "averaging" not in states[16:]
+    assert all(s.label == E.UNKNOWN for s in r.steps if s.revolution < 15)
+
+
+def test_score_time_to_detection_and_false_alarms():
+    onset = 10_000
+    truth = bag_io.GroundTruth((
+        bag_io.TruthSegment(0, 0, (), 0, 0),
+        bag_io.TruthSegment(onset, 16, (bag_io.FaultTruth("torsion_crack", (3,), 0.25, ""),),
+                            1, onset)))
+    T = ("torsion_crack", (3,))
+    W = ("compound_crack", (3,))
+    seq = [(5000, 14, "fault", W), (9000, 15, "healthy", E.HEALTHY),
+           (11000, 16, "fault", T), (12000, 17, "fault", W), (13000, 18, "fault", T),
+           (14000, 19, "fault", T)]
+    res = E.BagResult("x", "x", "offline", truth.label, onset, 16, 0,
+                      steps=[E.Step(t, rv, st, lab, 0.9) for t, rv, st, lab in seq])
+    E.score(res, truth)
+    assert res.ok and res.false_alarms == 1
+    assert res.detection_s == pytest.approx(3000e-9) and res.detection_revs == 3
+    res.steps.append(E.Step(15000, 20, "poor_match", T, 0.9))   # a poor match is not right
+    res.detection_s = res.detection_revs = None
+    E.score(res, truth)
+    assert not res.ok and res.detection_s is None
+
+
+# ------------------------------------------------------------------------------ CLI
+def _run(args, timeout=120):
+    return subprocess.run([sys.executable, "-m", "rotor_hums.cli.evaluate", *map(str, args)],
+                          cwd=ROOT, capture_output=True, text=True, timeout=timeout,
+                          env=dict(os.environ, ROS_DOMAIN_ID=str(DOMAIN)))
+
+
+def test_cli_exit_0_on_the_dataset(map_file):
+    r = _run(["--feature-map", map_file])                 # default input: the repo's bags/
+    assert r.returncode == 0, r.stdout + r.stderr
+    out = r.stdout.splitlines()
+    assert sum(line.rstrip().endswith(" ok") for line in out) == len(ENTRIES)
+    assert "WRONG" not in r.stdout and r.stderr.strip() == ""
+    assert any(line.startswith("confusion matrix") for line in out)
+    assert f"offline: {len(ENTRIES)}/{len(ENTRIES)} verdicts right" in out[-1]
+    assert "revolutions/s" in out[-1]
+
+
+def relabel(src: Path, dst: Path, key: str, value: str) -> Path:
+    """Copy of a bag whose recorded ground truth has ``key`` set to ``value``."""
+    ts = bag_io.typestore()
+    with bag_io.BagReader(src) as r, bag_io.BagWriter(dst) as w:
+        for t, s in r.info.topics.items():
+            w.add_topic(t, s.msgtype, list(s.offered_qos))
+        for m in r.messages(raw=True):
+            data = m.msg
+            if m.topic == bag_io.DIAGNOSTICS:
+                arr = bag_io.deserialize_cdr(data, m.msgtype)
+                for st in arr.status:
+                    if st.name == bag_io.TRUTH_STATUS:
+                        for kv in st.values:
+                            if kv.key == key:
+                                kv.value = value
+                data = ts.serialize_cdr(arr, m.msgtype)
+            w.write(m.topic, data, m.t_ns)
+    return dst
+
+
+def test_cli_exit_1_when_a_verdict_is_wrong(tmp_path, map_file, capsys):
+    bad = relabel(BAGS / "torsion_crack", tmp_path / "torsion_crack", "torsion_crack.blades", "1")
+    assert bag_io.ground_truth(bad).label == ("torsion_crack", (1,))
+    rc = cli.main([str(bad), str(BAGS / "healthy"), "--feature-map", str(map_file)])
+    cap = capsys.readouterr()
+    assert rc == 1, cap.out + cap.err
+    line = next(x for x in cap.out.splitlines() if x.startswith("torsion_crack "))
+    assert "truth torsion_crack:1" in line and "verdict torsion_crack:3" in line
+    assert line.rstrip().endswith("WRONG")
+    assert "offline: 1/2 verdicts right" in cap.out
+    assert cap.err.strip().splitlines() == ["rotor_evaluate: WRONG verdict for torsion_crack"]
+
+
+@pytest.fixture(scope="module")
+def bad_inputs(tmp_path_factory):
+    from test_bag_io import wrench
+    from test_bags import _bad_bags
+    tmp = tmp_path_factory.mktemp("bad_eval")
+    out = _bad_bags(tmp)
+    nt = tmp / "no_truth"
+    with bag_io.BagWriter(nt) as w:
+        for k in range(10):
+            w.write(bag_io.HUB_WRENCH, wrench(10**9 + k * 10**6))
+    out["no ground truth"] = nt
+    return out
+
+
+BAD = {"missing path": "does not exist", "truncated bag": "truncated or corrupt",
+       "corrupt bag": "corrupt", "no rotor topics": "no rotor topics",
+       "unknown custom type": "unknown message type", "garbage metadata": "not a readable",
+       "not a bag": "no metadata.yaml", "no ground truth": "no ground truth"}
+
+
+@pytest.mark.parametrize("case", list(BAD))
+def test_cli_bad_input_one_line_exit_2(bad_inputs, case, map_file, capsys):
+    rc = cli.main([str(bad_inputs[case]), "--feature-map", str(map_file)])
+    cap = capsys.readouterr()
+    assert rc == 2, cap.out + cap.err
+    lines = cap.err.strip().splitlines()
+    assert len(lines) == 1, cap.err
+    assert lines[0].startswith("rotor_evaluate: error: ") and BAD[case] in lines[0], lines[0]
+    assert "Traceback" not in cap.out + cap.err
+
+
+def test_cli_bad_input_subprocess_no_traceback(bad_inputs, tmp_path):
+    r = _run([bad_inputs["truncated bag"], "--features-csv", tmp_path / "f.csv"])
+    assert r.returncode == 2 and "Traceback" not in r.stdout + r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1, r.stderr
+    r = _run([BAGS / "healthy", "--features-bag", BAGS / "torsion_crack"])   # exists
+    assert r.returncode == 2 and "exists already" in r.stderr and "Traceback" not in r.stderr
+
+
+# ------------------------------------------------------------------------------ exports
+def _read_records(path):
+    """Every record of a feature bag via rosbags' AnyReader (our typestore) and, as an
+    independent check, via mcap + mcap_ros2 (the definitions embedded in the bag)."""
+    from rosbags.highlevel import AnyReader
+    out = {}
+    with AnyReader([Path(path)], default_typestore=bag_io.typestore()) as r:
+        for conn, t, data in r.messages():
+            msg = r.deserialize(data, conn.msgtype)
+            assert bag_io.stamp_ns(msg) == t
+            out.setdefault(conn.topic, []).append((conn.msgtype, msg))
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+    (f,) = Path(path).glob("*.mcap")
+    n = {}
+    with f.open("rb") as fh:
+        for schema, channel, _, ros in make_reader(
+                fh, decoder_factories=[DecoderFactory()]).iter_decoded_messages():
+            n[channel.topic] = n.get(channel.topic, 0) + 1
+            if schema.name == bag_io.HUMS_VERDICT:
+                assert isinstance(ros.kind, str)
+    assert n == {t: len(v) for t, v in out.items()}
+    return out
+
+
+def test_features_csv_and_bag_export(tmp_path, map_file, capsys):
+    csv_p, bag_p = tmp_path / "features.csv", tmp_path / "features"
+    rc = cli.main([str(BAGS / "torsion_crack"), "--feature-map", str(map_file), "-q",
+                   "--features-csv", str(csv_p), "--features-bag", str(bag_p)])
+    assert rc == 0, capsys.readouterr()
+    truth = bag_io.ground_truth(BAGS / "torsion_crack")
+    with csv_p.open(newline="") as f:
+        rows = list(csv.DictReader(f))
+    assert tuple(rows[0]) == CSV_COLUMNS
+    assert len(rows) == 48 * N_CH * N_H
+    revs = sorted({int(r["revolution"]) for r in rows})
+    assert revs == list(range(48))
+    assert {r["bag"] for r in rows} == {"torsion_crack"}
+    assert {r["bag_truth"] for r in rows} == {"torsion_crack:3"}
+    for r in rows:
+        active = int(r["stamp_ns"]) >= truth.onset_ns
+        assert r["truth"] == ("torsion_crack:3" if active else "healthy")
+        assert r["fault_active"] == str(int(active))
+    ready = [r for r in rows if r["baseline_ready"] == "1"]
+    assert ready and all(r["delta_magnitude"] != "" and r["magnitude_class"] in "012"
+                         for r in ready)
+    assert all(r["delta_magnitude"] == "" for r in rows if r["baseline_ready"] == "0")
+    flap = [float(r["magnitude"]) for r in rows if r["channel"] == "blade_1/tip_flap"
+            and r["harmonic"] == "1"]
+    assert len(flap) == 48 and all(0.01 < x < 1.0 for x in flap)     # m, plausible
+    recs = _read_records(bag_p)
+    feats = [m for _, m in recs[bag_io.FEATURES_TOPIC]]
+    verds = [m for _, m in recs[bag_io.VERDICT_TOPIC]]
+    assert len(feats) == 48 and [f.revolution for f in feats] == list(range(48))
+    f = feats[-1]
+    assert len(f.channels) == N_CH and list(f.harmonics) == list(range(N_H))
+    assert f.magnitudes.shape == (N_CH * N_H,) and f.revolutions_averaged == 8
+    assert f.baseline_ready and f.baseline_source == "learned"
+    assert f.magnitude_classes.dtype == np.int8 and len(f.phase_classes) == N_CH * N_H
+    # the CSV holds the same numbers as the bag
+    last = [r for r in rows if r["revolution"] == "47"]
+    np.testing.assert_allclose([float(r["magnitude"]) for r in last], f.magnitudes)
+    assert verds[-1].kind == "torsion_crack" and list(verds[-1].blades) == [3]
+    assert verds[-1].state == "fault" and verds[-1].confidence > 0.9
+    assert verds[0].kind == "unknown" and verds[0].state == "learning"
+
+
+def test_features_bag_of_several_bags_is_a_directory(tmp_path, map_file, capsys):
+    out = tmp_path / "records"
+    rc = cli.main([str(BAGS / "healthy"), str(BAGS / "track_split"), "-q",
+                   "--feature-map", str(map_file), "--features-bag", str(out)])
+    assert rc == 0, capsys.readouterr()
+    assert sorted(p.name for p in out.iterdir()) == ["healthy", "track_split"]
+    recs = _read_records(out / "track_split")
+    v = recs[bag_io.VERDICT_TOPIC][-1][1]
+    assert (v.kind, list(v.blades)) == ("track_split", [1, 3])
+
+
+def test_feature_log_parameter_is_declared():
+    pytest.importorskip("rclpy")
+    from rotor_hums.hums_node import PARAMETERS
+    default, desc = PARAMETERS["feature_log"]
+    assert default == "" and desc.read_only and "HarmonicFeatures" in desc.description
+
+
+# ------------------------------------------------------------------------------ live
+@pytest.mark.node
+def test_live_two_bags_right_and_feature_log(tmp_path, map_file):
+    pytest.importorskip("rclpy")
+    paths = [BAGS / "compound_crack", BAGS / "healthy"]
+    ev = E.evaluate_live(paths, map_file, rate=5.0, domain_id=DOMAIN,
+                         feature_log_for=lambda name: str(tmp_path / name))
+    lines = "\n".join(E.result_line(r) + f" {r.replay} {r.notes}" for r in ev.results)
+    assert ev.ok, lines
+    for r in ev.results:
+        rp = r.replay
+        assert rp["received"] == {t: n for t, n in rp["sent"].items()
+                                  if t in bag_io.ROTOR_TOPICS}, lines   # kept up: nothing lost
+        assert rp["achieved_rate"] > 2.5, lines           # (timing is test_bags.py's job)
+        assert r.revolutions >= 46 and r.skipped == 0 and r.false_alarms == 0, lines
+        assert rp["statuses"] > 40, lines            # ~10 Hz of bag time
+        recs = _read_records(tmp_path / r.name)     # the node's feature_log
+        feats = recs[bag_io.FEATURES_TOPIC]
+        verds = [m for _, m in recs[bag_io.VERDICT_TOPIC]]
+        assert len(feats) == r.revolutions
+        assert len(verds) >= rp["statuses"]
+        want = r.truth[0]
+        assert verds[-1].kind == want and tuple(verds[-1].blades) == r.truth[1]
+    cc = ev.results[0]
+    assert cc.truth == ("compound_crack", (2,)) and cc.detection_s is not None
