@@ -343,6 +343,12 @@ def make_executor():
 
 
 def main(args=None):
+    """Console script / ``ros2 run sh60_rotor hums_node``. Returns 2 with a one-line reason
+    on an invalid start-up configuration (bad parameter, unreadable baseline file, an
+    existing feature_log path), 0 otherwise."""
+    import sys
+
+    from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
     rclpy.init(args=args)
     node = None
     try:
@@ -352,11 +358,16 @@ def main(args=None):
         executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except (ValueError, OSError, InvalidParameterValueException,
+            InvalidParameterTypeException) as e:
+        print(f"hums_node: invalid configuration: {e}", file=sys.stderr)
+        return 2
     finally:
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())

@@ -221,3 +221,16 @@ def test_main_runs_and_stops_cleanly_on_sigint():
     finally:
         if proc.poll() is None:
             proc.kill()
+
+
+def test_bad_start_up_configuration_is_one_clear_line(tmp_path):
+    """An unreadable baseline file: exit status 2 and a one-line reason, no traceback."""
+    import subprocess
+    import sys
+    env = dict(os.environ, ROS_DOMAIN_ID=str(60 + os.getpid() % 30))
+    r = subprocess.run([sys.executable, "-m", "rotor_hums.hums_node", "--ros-args", "-p",
+                        f"baseline:={tmp_path / 'missing.json'}"],
+                       capture_output=True, text=True, timeout=60, env=env)
+    assert r.returncode == 2
+    lines = [ln for ln in r.stderr.splitlines() if ln.strip() and "RTPS_TRANSPORT_SHM" not in ln]
+    assert len(lines) == 1 and "invalid configuration" in lines[0] and "Traceback" not in r.stderr
