@@ -30,6 +30,7 @@ import tempfile
 from pathlib import Path
 
 from rotor_sim.bag_io import BagError
+from rotor_sim.cli.errors import report_error
 
 PROG = "rotor_evaluate"
 
@@ -233,15 +234,8 @@ def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return run(args)
-    except BagError as e:
-        print(f"{PROG}: error: {e}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print(f"{PROG}: interrupted", file=sys.stderr)
-        return 130
-    except Exception as e:  # noqa: BLE001 - one line, no traceback
-        print(f"{PROG}: error: {type(e).__name__}: {' '.join(str(e).split())}", file=sys.stderr)
-        return 1
+    except (KeyboardInterrupt, Exception) as e:  # noqa: BLE001 - one line, no traceback
+        return report_error(PROG, e)
 
 
 if __name__ == "__main__":

@@ -23,6 +23,7 @@ from pathlib import Path
 
 from .. import bag_io, dataset
 from ..bag_io import BagError
+from .errors import report_error
 
 PROG = "rotor_make_dataset"
 
@@ -167,15 +168,8 @@ def main(argv=None) -> int:
                          fault_revs=args.fault_revs, seed_base=args.seed_base,
                          storage=args.storage, compression=args.compression,
                          force=args.force, domain_id=args.domain_id)
-    except BagError as e:
-        print(f"{PROG}: error: {e}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print(f"{PROG}: interrupted", file=sys.stderr)
-        return 130
-    except Exception as e:  # noqa: BLE001 - one line, no traceback
-        print(f"{PROG}: error: {type(e).__name__}: {' '.join(str(e).split())}", file=sys.stderr)
-        return 1
+    except (KeyboardInterrupt, Exception) as e:  # noqa: BLE001 - one line, no traceback
+        return report_error(PROG, e)
     return 0
 
 

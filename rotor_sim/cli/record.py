@@ -25,6 +25,7 @@ import time
 
 from .. import bag_io
 from ..bag_io import BagError
+from .errors import report_error
 
 PROG = "rotor_record"
 
@@ -133,12 +134,8 @@ def main(argv=None) -> int:
         record(rec, executor, stop, duration=args.duration,
                log=None if args.quiet else (lambda s: print(f"{PROG}: {s}", file=sys.stderr,
                                                            flush=True)))
-    except BagError as e:
-        print(f"{PROG}: error: {e}", file=sys.stderr)
-        status = 2
     except Exception as e:  # noqa: BLE001 - one line, no traceback
-        print(f"{PROG}: error: {type(e).__name__}: {' '.join(str(e).split())}", file=sys.stderr)
-        status = 1
+        status = report_error(PROG, e)
     finally:
         if rec is not None:
             try:

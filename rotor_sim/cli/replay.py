@@ -27,6 +27,7 @@ import threading
 
 from .. import bag_io
 from ..bag_io import BagError
+from .errors import report_error
 
 PROG = "rotor_replay"
 
@@ -95,12 +96,8 @@ def main(argv=None) -> int:
             rep.wait_acked(2.0)
         print(f"{PROG}: {stats.line()}" + (" (interrupted)" if stats.interrupted else ""),
               flush=True)
-    except BagError as e:
-        print(f"{PROG}: error: {e}", file=sys.stderr)
-        status = 2
     except Exception as e:  # noqa: BLE001 - one line, no traceback
-        print(f"{PROG}: error: {type(e).__name__}: {' '.join(str(e).split())}", file=sys.stderr)
-        status = 1
+        status = report_error(PROG, e)
     finally:
         if rep is not None:
             try:

@@ -1,0 +1,18 @@
+"""One-line error reporting shared by the command-line tools (never a traceback)."""
+from __future__ import annotations
+
+import sys
+
+
+def report_error(prog: str, exc: BaseException) -> int:
+    """Print ``exc`` as one line on stderr and return the exit status: 2 for bad input
+    (:class:`~rotor_sim.bag_io.BagError`), 130 for Ctrl-C, 1 for anything else."""
+    from ..bag_io import BagError
+    if isinstance(exc, KeyboardInterrupt):
+        print(f"{prog}: interrupted", file=sys.stderr)
+        return 130
+    if isinstance(exc, BagError):
+        print(f"{prog}: error: {exc}", file=sys.stderr)
+        return 2
+    print(f"{prog}: error: {type(exc).__name__}: {' '.join(str(exc).split())}", file=sys.stderr)
+    return 1
