@@ -82,11 +82,14 @@ class LivePair:
 
     def stop(self):
         import rclpy
+        self.sim.stop()                              # no more samples while tearing down
         for ex in self._executors:
             try:
                 ex.shutdown(timeout_sec=2.0)
             except Exception:                        # noqa: BLE001 - best effort on exit
                 pass
+        for t in self._threads:                      # let running callbacks finish first
+            t.join(timeout=2.0)
         for n in (self.listener, self.hums, self.sim):
             try:
                 n.destroy_node()
