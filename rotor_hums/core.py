@@ -1,6 +1,6 @@
 """``HumsCore``: samples in; per-revolution harmonics, averaged changes, classes, verdict out.
 
-ROS-free; the node (:mod:`rotor_hums.hums_node`), the offline bag evaluator and the
+ROS-free; the node (:mod:`rotor_hums.ros.hums_node`), the offline bag evaluator and the
 benchmark drive it the same way::
 
     core = HumsCore(HumsConfig(baseline="learn"), feature_map=fm)

@@ -7,8 +7,8 @@ chunks of ``chunk`` sample instants; after every chunk that completes a revoluti
 verdict is taken, so the verdict history has (at least) one entry per revolution.
 
 **Live** (:func:`evaluate_live`, imports rclpy): the bag is replayed with
-:class:`rotor_sim.bag_node.BagReplayer` (``rate`` x real time, its ``/clock``) into a
-:class:`~rotor_hums.hums_node.HumsNode` running in the same process with
+:class:`rotor_sim.ros.bag_node.BagReplayer` (``rate`` x real time, its ``/clock``) into a
+:class:`~rotor_hums.ros.hums_node.HumsNode` running in the same process with
 ``use_sim_time`` on a private ROS domain; its ``/diagnostics`` fault-isolation statuses
 are captured and scored the same way.
 
@@ -505,7 +505,7 @@ def evaluate_live(paths, feature_map_path, config: HumsConfig | None = None, *,
                   rate: float = 4.0, domain_id: int | None = None, publish_rate: float = 10.0,
                   feature_log_for=None, on_result=None, settle_timeout_s: float = 20.0,
                   log=None) -> Evaluation:
-    """Replay each bag into an in-process :class:`~rotor_hums.hums_node.HumsNode` and score
+    """Replay each bag into an in-process :class:`~rotor_hums.ros.hums_node.HumsNode` and score
     its ``/diagnostics`` (see the module docstring).
 
     ``feature_map_path``: the map ``.npz`` the node loads at start (no build in the loop);
@@ -519,9 +519,9 @@ def evaluate_live(paths, feature_map_path, config: HumsConfig | None = None, *,
         from rclpy.executors import SingleThreadedExecutor
         from rclpy.parameter import Parameter
 
-        from rotor_sim.bag_node import BagReplayer
+        from rotor_sim.ros.bag_node import BagReplayer
 
-        from .hums_node import HumsNode
+        from .ros.hums_node import HumsNode
     except ImportError as e:
         raise BagError(f"live mode needs rclpy ({e})") from None
     import threading

@@ -11,7 +11,7 @@ at the boundary of revolution ``healthy_revs``, and ``fault_revs`` faulted revol
 follow. The fault's blade(s) and magnitude come from ``config/fault_<kind>.yaml`` (paper
 magnitudes; blades spread over 1-4). Each scenario has its own fixed seed.
 
-:mod:`rotor_sim.bag_node` streams a scenario through the real :class:`RotorSimNode` code
+:mod:`rotor_sim.ros.bag_node` streams a scenario through the real :class:`RotorSimNode` code
 (its publishing loop with capturing publishers, in simulated time, flat out) and
 :mod:`rotor_sim.cli.make_dataset` writes the bags and this module's manifest.
 """

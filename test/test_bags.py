@@ -214,7 +214,7 @@ def test_make_dataset_bad_scenario(tmp_path):
 @pytest.fixture(scope="module")
 def ros_context():
     rclpy = pytest.importorskip("rclpy")
-    from rotor_sim.rotor_sim_node import limit_blas_threads
+    from rotor_sim.ros.rotor_sim_node import limit_blas_threads
     limit_blas_threads(1)
     ctx = rclpy.Context()
     rclpy.init(context=ctx, args=[], domain_id=DOMAIN)
@@ -251,8 +251,8 @@ def test_record_replay_record_round_trip(ros_context, tmp_path):
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.qos import ReliabilityPolicy
 
-    from rotor_sim.bag_node import BagRecorder, BagReplayer
-    from rotor_sim.rotor_sim_node import RotorSimNode
+    from rotor_sim.ros.bag_node import BagRecorder, BagReplayer
+    from rotor_sim.ros.rotor_sim_node import RotorSimNode
 
     ctx = ros_context
     ex_a = SingleThreadedExecutor(context=ctx)
@@ -356,7 +356,7 @@ def test_interrupted_recorder_keeps_what_it_wrote(ros_context, tmp_path, sig):
 def test_replay_loop_synthesised_clock_and_timing(ros_context, tmp_path):
     from test_bag_io import wrench
 
-    from rotor_sim.bag_node import BagReplayer, measure_replay_timing
+    from rotor_sim.ros.bag_node import BagReplayer, measure_replay_timing
 
     p = tmp_path / "small"
     t0 = 5 * 10**9

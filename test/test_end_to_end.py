@@ -56,7 +56,7 @@ def _wait_verdict(pair, kind, blades, timeout_s):
 
 @pytest.fixture(scope="module")
 def live_pair(feature_map_ready):
-    from rotor_hums.live import LivePair
+    from rotor_hums.ros.live import LivePair
     pair = LivePair({"real_time_factor": 4.0}, {"learn_revs": 16, "average_revs": 8},
                     domain_id=DOMAIN).start()
     try:
@@ -108,7 +108,7 @@ def test_verdict_survives_sensor_noise(feature_map_ready):
     component loads ~5 % of vibratory, 0.2 % speed drift, 1 % dropped samples) on the faults
     whose signatures stand well above it; 16 averaged revolutions."""
     from rotor_hums.cli.demo import noisy_sensor_parameters
-    from rotor_hums.live import LivePair
+    from rotor_hums.ros.live import LivePair
     sim = {"real_time_factor": 4.0}
     sim.update(noisy_sensor_parameters())
     with LivePair(sim, {"learn_revs": 16, "average_revs": 16},

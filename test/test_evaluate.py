@@ -285,7 +285,7 @@ def test_features_bag_of_several_bags_is_a_directory(tmp_path, map_file, capsys)
 
 def test_feature_log_parameter_is_declared():
     pytest.importorskip("rclpy")
-    from rotor_hums.hums_node import PARAMETERS
+    from rotor_hums.ros.hums_node import PARAMETERS
     default, desc = PARAMETERS["feature_log"]
     assert default == "" and desc.read_only and "HarmonicFeatures" in desc.description
 

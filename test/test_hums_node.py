@@ -21,7 +21,7 @@ from sensor_msgs.msg import JointState
 
 import hums_support as hs
 from rotor_hums.channels import DEFAULT_LAYOUT as L
-from rotor_hums.hums_node import HumsNode
+from rotor_hums.ros.hums_node import HumsNode
 from rotor_hums.synthetic import synthetic_stream
 
 pytestmark = pytest.mark.node
@@ -203,7 +203,7 @@ def test_main_runs_and_stops_cleanly_on_sigint():
     import subprocess
     import sys
     env = dict(os.environ, ROS_DOMAIN_ID=str(100 + (os.getpid() + 1) % 100))
-    proc = subprocess.Popen([sys.executable, "-m", "rotor_hums.hums_node", "--ros-args",
+    proc = subprocess.Popen([sys.executable, "-m", "rotor_hums.ros.hums_node", "--ros-args",
                              "-p", "feature_map:=none", "-p", "average_revs:=4"],
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env)
     try:
@@ -228,7 +228,7 @@ def test_bad_start_up_configuration_is_one_clear_line(tmp_path):
     import subprocess
     import sys
     env = dict(os.environ, ROS_DOMAIN_ID=str(60 + os.getpid() % 30))
-    r = subprocess.run([sys.executable, "-m", "rotor_hums.hums_node", "--ros-args", "-p",
+    r = subprocess.run([sys.executable, "-m", "rotor_hums.ros.hums_node", "--ros-args", "-p",
                         f"baseline:={tmp_path / 'missing.json'}"],
                        capture_output=True, text=True, timeout=60, env=env)
     assert r.returncode == 2

@@ -32,7 +32,7 @@ from sensor_msgs.msg import JointState  # noqa: E402
 from rotor_sim import api  # noqa: E402
 from rotor_sim.faults import FAULT_KINDS, FaultSpec  # noqa: E402
 from rotor_sim.harmonics import harmonics  # noqa: E402
-from rotor_sim.rotor_sim_node import (HARDWARE_ID, STATUS_SOLVER, STATUS_STREAM,  # noqa: E402
+from rotor_sim.ros.rotor_sim_node import (HARDWARE_ID, STATUS_SOLVER, STATUS_STREAM,  # noqa: E402
                                       STATUS_TRUTH, RotorSimNode, limit_blas_threads,
                                       to_parameters)
 from rotor_sim.sim_params import validate_parameters  # noqa: E402

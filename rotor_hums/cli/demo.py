@@ -47,7 +47,7 @@ def main(argv=None):
     if a.magnitude is not None and not kind.magnitude_range[0] <= a.magnitude <= kind.magnitude_range[1]:
         ap.error(f"--magnitude for {a.fault} must be within {kind.magnitude_range} ({kind.unit})")
 
-    from .. import live
+    from ..ros import live
     sim_params = {"real_time_factor": a.rate}
     if a.noise:
         sim_params.update(noisy_sensor_parameters())

@@ -94,7 +94,7 @@ def _bag_figures():
     """Offline evaluation throughput over the dataset and replay timing accuracy."""
     try:
         from rotor_hums.evaluate import dataset_throughput
-        from ..bag_node import measure_replay_timing
+        from ..ros.bag_node import measure_replay_timing
         from ..bag_io import BagError
     except ImportError as exc:
         print(f"  (bag figures skipped: {exc})")
@@ -113,9 +113,9 @@ def _bag_figures():
 
 
 def _ros_figures():
-    """Live-stream figures (rclpy on a private domain); see rotor_sim.stream_benchmark."""
+    """Live-stream figures (rclpy on a private domain); see rotor_sim.ros.stream_benchmark."""
     try:
-        from ..stream_benchmark import stream_benchmark
+        from ..ros.stream_benchmark import stream_benchmark
     except ImportError as exc:       # rclpy missing: the physics figures still stand
         print(f"  (stream figures skipped: {exc})")
         return

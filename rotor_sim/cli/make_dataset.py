@@ -3,7 +3,7 @@
 One bag per scenario (healthy + the twelve fault kinds, :mod:`rotor_sim.dataset`),
 generated deterministically (fixed seeds, fixed start stamp, canonical CDR bytes) by
 running RotorSimNode's own publishing loop in simulated time with capturing publishers
-(:func:`rotor_sim.bag_node.capture_scenario`), plus ``README.md`` and ``manifest.json``::
+(:func:`rotor_sim.ros.bag_node.capture_scenario`), plus ``README.md`` and ``manifest.json``::
 
     rotor_make_dataset                         # -> ./bags (refuses to overwrite)
     rotor_make_dataset --output bags --force   # regenerate in place
@@ -33,7 +33,7 @@ def generate_bag(s: dataset.Scenario, path: Path, *, context, healthy_revs: int,
                  cfg: Path | None = None):
     """Generate one scenario's bag at ``path`` (must not exist). Returns (CaptureResult
     without records, BagInfo, GroundTruth)."""
-    from ..bag_node import capture_scenario
+    from ..ros.bag_node import capture_scenario
 
     params = dataset.node_parameters(s, cfg)
     h, f = (healthy_revs, fault_revs) if s.kind else (healthy_revs + fault_revs, 0)
@@ -65,7 +65,7 @@ def generate_dataset(out_dir, names=None, *, healthy_revs: int = dataset.HEALTHY
     the manifest document. Existing bags are replaced only with ``force``."""
     import rclpy
 
-    from ..rotor_sim_node import limit_blas_threads
+    from ..ros.rotor_sim_node import limit_blas_threads
 
     limit_blas_threads(1)                  # deterministic, and faster on a small machine
     out_dir = Path(out_dir)

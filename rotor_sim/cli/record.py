@@ -113,7 +113,7 @@ def main(argv=None) -> int:
         from rclpy.executors import SingleThreadedExecutor
         from rclpy.signals import SignalHandlerOptions
 
-        from ..bag_node import BagRecorder
+        from ..ros.bag_node import BagRecorder
     except BagError as e:
         print(f"{PROG}: error: {e}", file=sys.stderr)
         return 2

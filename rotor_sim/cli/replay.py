@@ -66,7 +66,7 @@ def main(argv=None) -> int:
         import rclpy
         from rclpy.signals import SignalHandlerOptions
 
-        from ..bag_node import BagReplayer
+        from ..ros.bag_node import BagReplayer
     except BagError as e:
         print(f"{PROG}: error: {e}", file=sys.stderr)
         return 2

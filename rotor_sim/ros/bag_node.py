@@ -6,7 +6,7 @@
 * :class:`BagReplayer` -- publishes a bag's messages (raw CDR, byte-identical) on their
   topics with the original timing, ``rate`` times faster, optionally looped, and
   ``/clock`` so ``use_sim_time`` nodes follow the bag's time.
-* :func:`capture_scenario` -- runs :class:`rotor_sim.rotor_sim_node.RotorSimNode`'s own
+* :func:`capture_scenario` -- runs :class:`rotor_sim.ros.rotor_sim_node.RotorSimNode`'s own
   publishing loop in simulated time with capturing publishers (no DDS transport) to
   generate one reference-dataset bag deterministically.
 
@@ -31,8 +31,8 @@ from rclpy.qos import (DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSPro
                        ReliabilityPolicy)
 from rclpy.serialization import serialize_message
 
-from . import bag_io
-from .bag_io import BagError
+from .. import bag_io
+from ..bag_io import BagError
 
 # ------------------------------------------------------------------------------ types, QoS
 

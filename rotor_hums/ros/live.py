@@ -1,7 +1,7 @@
 """Both nodes in one process: the live demo and the end-to-end tests share this harness.
 
-:class:`LivePair` starts a :class:`~rotor_sim.rotor_sim_node.RotorSimNode` in simulated
-time (it publishes ``/clock``), a :class:`~rotor_hums.hums_node.HumsNode` following it with
+:class:`LivePair` starts a :class:`~rotor_sim.ros.rotor_sim_node.RotorSimNode` in simulated
+time (it publishes ``/clock``), a :class:`~rotor_hums.ros.hums_node.HumsNode` following it with
 ``use_sim_time``, and a small listener of ``/diagnostics`` — all in one executor spun in a
 background thread. rclpy is imported inside the functions (this module is not a node).
 """
@@ -46,7 +46,7 @@ class LivePair:
         from diagnostic_msgs.msg import DiagnosticArray
         from rclpy.parameter import Parameter
 
-        from rotor_sim.rotor_sim_node import RotorSimNode, limit_blas_threads
+        from rotor_sim.ros.rotor_sim_node import RotorSimNode, limit_blas_threads
 
         from .hums_node import HumsNode
         limit_blas_threads(1)
@@ -127,7 +127,7 @@ class LivePair:
 
     def set_faults(self, faults: dict) -> tuple:
         """Set sim parameters, e.g. ``{'faults': ['track_split']}``; returns (ok, reason)."""
-        from rotor_sim.rotor_sim_node import to_parameters
+        from rotor_sim.ros.rotor_sim_node import to_parameters
         res = self.sim.set_parameters(to_parameters(faults))
         bad = [r.reason for r in res if not r.successful]
         return (not bad, "; ".join(bad))

@@ -88,7 +88,7 @@ def bare_publisher_rate(n_instants: int = 50_000, samples_per_rev: int = 64,
     from sensor_msgs.msg import JointState
 
     from .rotor_sim_node import DATA_QOS
-    from .stream import TWO_PI
+    from ..stream import TWO_PI
     node = Node("bare_publisher_benchmark", context=ctx)
     try:
         pw = node.create_publisher(WrenchStamped, "/rotor/hub_wrench", DATA_QOS).publish
@@ -124,7 +124,7 @@ def bare_publisher_rate(n_instants: int = 50_000, samples_per_rev: int = 64,
             pt(tip)
             pl(loads)
         wall, cpu = time.perf_counter() - t0, time.thread_time() - c0
-        from .baseline import baseline_rotor
+        from ..baseline import baseline_rotor
         omega = baseline_rotor().rotor_speed_rad_s
         rate = n_instants / wall
         return {"instants_per_s": rate, "instants_per_cpu_s": n_instants / cpu,
@@ -138,8 +138,8 @@ def bare_publisher_rate(n_instants: int = 50_000, samples_per_rev: int = 64,
 
 def stream_synthesis_rate(n_revs: int = 2000, samples_per_rev: int = 64) -> dict:
     """ROS-free: samples per second of :class:`~rotor_sim.stream.PeriodicStream`."""
-    from .api import solve_rotor
-    from .stream import PeriodicStream
+    from ..api import solve_rotor
+    from ..stream import PeriodicStream
     st = PeriodicStream(solve_rotor(), samples_per_rev)
     t0 = time.perf_counter()
     for _ in range(n_revs):

@@ -40,18 +40,18 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import WrenchStamped
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 ParameterType, SetParametersResult)
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
-from . import api
-from .fault_params import describe_faults
-from .sim_params import all_parameter_specs, validate_parameters
-from .stream import NOISE_CHANNELS, PeriodicStream
-from .trim import FlightCondition
+from .. import api
+from . import runtime
+from ..fault_params import describe_faults
+from ..sim_params import all_parameter_specs, validate_parameters
+from ..stream import NOISE_CHANNELS, PeriodicStream
+from ..trim import FlightCondition
 
 NODE_NAME = "rotor_sim_node"
 HARDWARE_ID = "main_rotor"
@@ -154,37 +154,7 @@ def _finite_solution(sol) -> bool:
     return all(np.all(np.isfinite(a)) for a in arrays) and np.all(np.isfinite(sol.trim.x))
 
 
-def limit_blas_threads(n: int = 1) -> list:
-    """Cap the thread pools of the OpenBLAS copies loaded by numpy and scipy at ``n``.
-
-    The trims are many small dense solves; on a small shared machine OpenBLAS's own
-    threads oversubscribe the cores and make a fault re-trim 3-7x slower (seen here on 2
-    cores: 1.6-2.9 s instead of 0.4 s). Same effect as ``OPENBLAS_NUM_THREADS=1`` set
-    before numpy is imported. Returns the libraries changed. Linux only (no-op elsewhere).
-    """
-    import ctypes
-    done, seen = [], set()
-    try:
-        maps = open("/proc/self/maps").read().splitlines()
-    except OSError:
-        return done
-    for line in maps:
-        path = line.split()[-1] if line.split() else ""
-        if "openblas" not in path.lower() or ".so" not in path or path in seen:
-            continue
-        seen.add(path)
-        try:
-            lib = ctypes.CDLL(path)
-        except OSError:
-            continue
-        for sym in ("scipy_openblas_set_num_threads64_", "scipy_openblas_set_num_threads",
-                    "openblas_set_num_threads64_", "openblas_set_num_threads"):
-            fn = getattr(lib, sym, None)
-            if fn is not None:
-                fn(ctypes.c_int(int(n)))
-                done.append(path)
-                break
-    return done
+limit_blas_threads = runtime.limit_blas_threads
 
 
 _BASELINES: dict = {}
@@ -421,7 +391,7 @@ class RotorSimNode(Node):
             self._pace = (self.stream.next_index, time.monotonic())
             self._pub_thread.start()
 
-    def stop(self, timeout: float = 5.0):
+    def stop(self, timeout: float = 0.5):
         self._stop.set()
         for t in (self._pub_thread, self._solver_thread):
             if t.is_alive() and t is not threading.current_thread():
@@ -621,29 +591,9 @@ class RotorSimNode(Node):
 
 
 def main(args=None):
-    """Console script / ``ros2 run sh60_rotor rotor_sim_node``. Returns 2 on an invalid
-    start-up configuration (the reason is printed), 0 otherwise."""
-    import sys
-
-    from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
-    limit_blas_threads(1)
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = RotorSimNode()
-        executor = MultiThreadedExecutor()
-        executor.add_node(node)
-        executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except (ValueError, InvalidParameterValueException, InvalidParameterTypeException) as e:
-        print(f"{NODE_NAME}: invalid configuration: {e}", file=sys.stderr)
-        return 2
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    """Console script / ``ros2 run sh60_rotor rotor_sim_node``. Exit 0 on SIGINT/SIGTERM, 2
+    on an invalid start-up configuration (the reason is printed)."""
+    return runtime.run(lambda stop: RotorSimNode(), NODE_NAME, args)
 
 
 if __name__ == "__main__":

@@ -29,15 +29,17 @@ from geometry_msgs.msg import WrenchStamped
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 SetParametersResult)
 from rclpy.clock import Clock, ClockType
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, qos_profile_sensor_data
 from sensor_msgs.msg import JointState
 
-from .core import HumsConfig, HumsCore
-from .feature_map import BackgroundBuild, FeatureMap
-from .harmonic_fit import FitSettings
-from .isolation import IsolationSettings
+from rotor_sim.ros import runtime
+from rotor_sim.wire import HUMS_NODE
+
+from ..core import HumsConfig, HumsCore
+from ..feature_map import BackgroundBuild, FeatureMap
+from ..harmonic_fit import FitSettings
+from ..isolation import IsolationSettings
 
 #: parameters that may change while running (the others are read-only)
 RUNTIME = ("detection_threshold", "detection_sigma", "detection_chi2", "noise_floor",
@@ -153,7 +155,7 @@ class HumsNode(Node):
         self.last_published: DiagnosticArray | None = None
         self.feature_log = None
         if p["feature_log"]:
-            from .records import FeatureLog
+            from ..records import FeatureLog
             try:
                 self.feature_log = FeatureLog(p["feature_log"], self.core, custom_data={
                     "recorded_by": "hums_node", "average_revs": str(p["average_revs"]),
@@ -331,42 +333,11 @@ class HumsNode(Node):
         return super().destroy_node()
 
 
-def make_executor():
-    """The executor ``main`` spins: rclpy's EventsExecutor when available (its per-callback
-    cost lets a 100x stream through; SingleThreadedExecutor takes about a fifth of it)."""
-    try:
-        from rclpy.experimental import EventsExecutor
-        return EventsExecutor()
-    except ImportError:                              # older rclpy
-        from rclpy.executors import SingleThreadedExecutor
-        return SingleThreadedExecutor()
-
-
 def main(args=None):
-    """Console script / ``ros2 run sh60_rotor hums_node``. Returns 2 with a one-line reason
-    on an invalid start-up configuration (bad parameter, unreadable baseline file, an
-    existing feature_log path), 0 otherwise."""
-    import sys
-
-    from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = HumsNode()
-        executor = make_executor()
-        executor.add_node(node)
-        executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except (ValueError, OSError, InvalidParameterValueException,
-            InvalidParameterTypeException) as e:
-        print(f"hums_node: invalid configuration: {e}", file=sys.stderr)
-        return 2
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    """Console script / ``ros2 run sh60_rotor hums_node``. Exit 0 on SIGINT/SIGTERM, 2 with
+    a one-line reason on an invalid start-up configuration (bad parameter, unreadable
+    baseline file, an existing feature_log path)."""
+    return runtime.run(lambda stop: HumsNode(), HUMS_NODE, args, blas_threads=1)
 
 
 if __name__ == "__main__":

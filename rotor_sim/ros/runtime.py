@@ -1,0 +1,176 @@
+"""What every node and ROS tool of the package shares: start, spin, stop, exit status.
+
+One function, :func:`run`, is the body of each console script's ``main(args=None)``:
+
+* ``rclpy.init`` **without** rclpy's own signal handlers; SIGINT and SIGTERM set a stop
+  flag instead. The executor is spun with ``spin_once(timeout_sec=SPIN_PERIOD_S)``, so the
+  flag is seen within a tenth of a second, and a second signal during shutdown (what
+  ``ros2 launch`` sends after the user's Ctrl-C) only sets the flag again: no
+  ``KeyboardInterrupt`` traceback from inside ``destroy_node``.
+* A supported executor: ``SingleThreadedExecutor`` (default) or ``MultiThreadedExecutor``.
+  ``rclpy.experimental.EventsExecutor`` deadlocks in the ros-jazzy-rclpy 7.1.6 wheel (a
+  node with one timer gets no ticks and ignores SIGINT; PLATFORM-NOTES), so it is never used.
+* A bounded shutdown: the node's ``destroy_node`` runs on the main thread; a watchdog
+  thread ends the process with :data:`EXIT_FORCED` if shutdown takes longer than
+  ``shutdown_timeout_s`` (a stuck DDS call or thread must not leave a process that only
+  SIGKILL stops).
+* Exit status: 0 on a signal or a normal end, 2 with a one-line reason on an invalid
+  start-up configuration (``ValueError``, ``OSError``, rclpy's parameter exceptions),
+  :data:`EXIT_FORCED` when the shutdown watchdog fired.
+
+:func:`limit_blas_threads` caps BLAS threads (threadpoolctl): the trims are many small
+dense solves that OpenBLAS threads only oversubscribe on a small machine.
+"""
+from __future__ import annotations
+
+import os
+import signal
+import sys
+import threading
+import time
+from typing import Callable
+
+#: how long the executor waits for work before it looks at the stop flag (s)
+SPIN_PERIOD_S = 0.1
+#: default bound on destroy_node + rclpy shutdown (s); the issue's contract is exit in 2 s
+SHUTDOWN_TIMEOUT_S = 1.5
+EXIT_OK = 0
+EXIT_CONFIG = 2
+#: exit status when the shutdown watchdog had to end the process
+EXIT_FORCED = 3
+
+
+def limit_blas_threads(n: int = 1):
+    """Cap the BLAS thread pools of this process at ``n`` threads (threadpoolctl).
+
+    Measured on 2 cores: a fault re-trim is 3-7x slower with OpenBLAS's own threads on
+    (1.6-2.9 s instead of 0.4 s). Returns the threadpoolctl limiter (keep it alive for the
+    limit to hold; it is global anyway) or ``None`` when threadpoolctl is missing.
+    """
+    try:
+        from threadpoolctl import threadpool_limits
+    except ImportError:                     # optional: the limit is a speed matter only
+        return None
+    return threadpool_limits(limits=int(n), user_api="blas")
+
+
+class StopFlag:
+    """Set by SIGINT / SIGTERM (any number of times); ``wait`` for it from any thread."""
+
+    def __init__(self):
+        self._event = threading.Event()
+        self.signals: list[int] = []
+
+    def set(self, signum: int | None = None, _frame=None):
+        if signum is not None:
+            self.signals.append(signum)
+        self._event.set()
+
+    def is_set(self) -> bool:
+        return self._event.is_set()
+
+    def wait(self, timeout: float | None = None) -> bool:
+        return self._event.wait(timeout)
+
+    def install(self):
+        """Route SIGINT and SIGTERM to this flag (main thread only)."""
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, self.set)
+        return self
+
+
+def make_executor(kind: str = "single", num_threads: int | None = None):
+    """A supported rclpy executor: ``'single'`` or ``'multi'`` (never EventsExecutor)."""
+    from rclpy.executors import MultiThreadedExecutor, SingleThreadedExecutor
+    if kind == "multi":
+        return MultiThreadedExecutor(num_threads=num_threads)
+    if kind == "single":
+        return SingleThreadedExecutor()
+    raise ValueError(f"executor must be 'single' or 'multi', not {kind!r}")
+
+
+def _force_exit_after(seconds: float, who: str):
+    def fire():
+        print(f"{who}: shutdown took longer than {seconds:g} s; exiting", file=sys.stderr,
+              flush=True)
+        os._exit(EXIT_FORCED)
+    t = threading.Timer(seconds, fire)
+    t.daemon = True
+    t.start()
+    return t
+
+
+def config_errors() -> tuple:
+    """Exceptions that mean "invalid start-up configuration" (exit 2)."""
+    from rclpy.exceptions import (InvalidParameterTypeException,
+                                  InvalidParameterValueException,
+                                  ParameterAlreadyDeclaredException)
+    return (ValueError, OSError, InvalidParameterValueException,
+            InvalidParameterTypeException, ParameterAlreadyDeclaredException)
+
+
+def run(make_node: Callable, who: str, args=None, *, executor: str = "single",
+        num_threads: int | None = None, until: Callable[[], bool] | None = None,
+        shutdown_timeout_s: float = SHUTDOWN_TIMEOUT_S, blas_threads: int | None = 1) -> int:
+    """Init rclpy, build the node(s), spin until a signal (or ``until()``), shut down.
+
+    Parameters
+    ----------
+    make_node : callable
+        ``make_node(stop)`` -> a Node or a list of Nodes; ``stop`` is the :class:`StopFlag`
+        (a tool that ends by itself sets it).
+    who : str
+        Name used in the one-line messages (the executable's name).
+    args : list of str, optional
+        Command line for ``rclpy.init`` (``None`` = ``sys.argv``).
+    until : callable, optional
+        Also stop when it returns true (polled every :data:`SPIN_PERIOD_S`).
+
+    Returns
+    -------
+    int
+        The process exit status (see the module docstring).
+    """
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+    from rclpy.signals import SignalHandlerOptions
+
+    if blas_threads:
+        limit_blas_threads(blas_threads)
+    stop = StopFlag()
+    if threading.current_thread() is threading.main_thread():
+        stop.install()
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    context = rclpy.get_default_context()
+    nodes: list = []
+    status = EXIT_OK
+    ex = None
+    try:
+        made = make_node(stop)
+        nodes = list(made) if isinstance(made, (list, tuple)) else [made]
+        ex = make_executor(executor, num_threads)
+        for n in nodes:
+            ex.add_node(n)
+        while not stop.is_set() and context.ok():
+            ex.spin_once(timeout_sec=SPIN_PERIOD_S)
+            if until is not None and until():
+                break
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except config_errors() as e:
+        if not stop.is_set():
+            print(f"{who}: invalid configuration: {' '.join(str(e).split())}", file=sys.stderr)
+            status = EXIT_CONFIG
+    finally:
+        watchdog = _force_exit_after(shutdown_timeout_s, who)
+        t0 = time.monotonic()
+        for n in reversed(nodes):
+            try:
+                n.destroy_node()
+            except Exception as e:          # noqa: BLE001 - report, keep shutting down
+                print(f"{who}: error while stopping {n.get_name()}: {e!r}", file=sys.stderr)
+        if ex is not None:
+            ex.shutdown(timeout_sec=max(0.0, shutdown_timeout_s - (time.monotonic() - t0)))
+        rclpy.try_shutdown(context=context)
+        watchdog.cancel()
+    return status

@@ -1,0 +1,106 @@
+"""The wire contract of the rotor graph, written once (no ROS imports).
+
+Topic names and types, frame ids, joint names of the two JointState streams, node names,
+``/diagnostics`` task names and hardware ids. The nodes, the bag tools, the HUMS, the
+benchmarks and the tests import these; nothing else spells them.
+
+Diagnostic status names follow ``diagnostic_updater``: ``"<node name>: <task>"`` (the node's
+own name, so two instances renamed with ``__node:=`` are told apart); readers match a
+status by its task with :func:`task_of`, so a renamed node and bags recorded before the
+rename (``rotor_sim: ground truth``) read the same.
+"""
+from __future__ import annotations
+
+# ---------------------------------------------------------------- nodes
+SIM_NODE = "rotor_sim_node"
+HUMS_NODE = "hums_node"
+PACKAGE = "sh60_rotor"
+
+# ---------------------------------------------------------------- topics (absolute)
+HUB_WRENCH = "/rotor/hub_wrench"
+TIP_STATE = "/rotor/blade_tip_state"
+BLADE_LOADS = "/rotor/blade_loads"
+DIAGNOSTICS = "/diagnostics"
+CLOCK = "/clock"
+
+WRENCH_TYPE = "geometry_msgs/msg/WrenchStamped"
+JOINT_STATE_TYPE = "sensor_msgs/msg/JointState"
+DIAGNOSTIC_ARRAY_TYPE = "diagnostic_msgs/msg/DiagnosticArray"
+CLOCK_TYPE = "rosgraph_msgs/msg/Clock"
+
+#: the sim's data topics -> type (a bag must hold at least one of them)
+ROTOR_TOPICS = {
+    HUB_WRENCH: WRENCH_TYPE,
+    TIP_STATE: JOINT_STATE_TYPE,
+    BLADE_LOADS: JOINT_STATE_TYPE,
+}
+#: what ``rotor_record`` records by default
+RECORD_TOPICS = {**ROTOR_TOPICS, DIAGNOSTICS: DIAGNOSTIC_ARRAY_TYPE, CLOCK: CLOCK_TYPE}
+
+# ---------------------------------------------------------------- frames
+#: non-rotating hub frame of the WrenchStamped (REP-103: x forward, y left, z up)
+HUB_FRAME = "rotor_hub"
+
+# ---------------------------------------------------------------- joint names
+AZIMUTH_JOINT = "rotor/azimuth"
+#: per-blade channels of /rotor/blade_tip_state (position m/rad, velocity m/s, rad/s)
+TIP_CHANNELS = ("tip_flap", "tip_lag", "tip_twist")
+#: per-blade channels of /rotor/blade_loads (effort N, N, N m)
+LOAD_CHANNELS = ("pitch_link", "lag_damper", "flap_moment_15")
+#: WrenchStamped field order of the hub columns
+HUB_FIELDS = (("force", "x"), ("force", "y"), ("force", "z"),
+              ("torque", "x"), ("torque", "y"), ("torque", "z"))
+
+
+def blade_joint(blade: int, channel: str) -> str:
+    """``blade_<k>/<channel>`` (``blade`` 1-based)."""
+    return f"blade_{int(blade)}/{channel}"
+
+
+def tip_joint_names(n_blades: int) -> list[str]:
+    """Joint names of ``/rotor/blade_tip_state``: the azimuth, then per blade the tip
+    channels, ``(1 + 3 n_blades,)``."""
+    return [AZIMUTH_JOINT] + [blade_joint(k, c) for k in range(1, n_blades + 1)
+                              for c in TIP_CHANNELS]
+
+
+def load_joint_names(n_blades: int) -> list[str]:
+    """Joint names of ``/rotor/blade_loads``, ``(3 n_blades,)``."""
+    return [blade_joint(k, c) for k in range(1, n_blades + 1) for c in LOAD_CHANNELS]
+
+
+# ---------------------------------------------------------------- /diagnostics
+#: tasks of the sim
+TASK_TRUTH = "ground truth"
+TASK_SOLVER = "solver"
+TASK_STREAM = "stream"
+#: tasks of the HUMS
+TASK_ISOLATION = "fault isolation"
+TASK_TRACK = "track and balance"
+TASK_DATA = "data"
+
+
+def task_blade(blade: int) -> str:
+    """HUMS task of one blade's health."""
+    return f"blade {int(blade)}"
+
+
+def status_name(node_name: str, task: str) -> str:
+    """``"<node name>: <task>"`` as diagnostic_updater names a status."""
+    return f"{node_name}: {task}"
+
+
+def task_of(name: str) -> str:
+    """The task part of a status name (the whole name when it has no ``": "``)."""
+    return name.split(": ", 1)[1] if ": " in name else name
+
+
+#: hardware ids: the rotor as a whole (hub loads, solver, stream, isolation)
+HW_ROTOR = "main_rotor"
+#: the data acquisition (the HUMS inputs)
+HW_SENSORS = "main_rotor/sensors"
+
+
+def hw_blade(blade: int) -> str:
+    """hardware_id of one blade."""
+    return f"main_rotor/blade_{int(blade)}"
