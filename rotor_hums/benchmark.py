@@ -83,7 +83,7 @@ def benchmark_core(n_revs: int = 4000, samples_per_rev: int = 64, chunk_revs: in
             core.process()
     core.process()
     out["ingest_revs_per_s"] = core.revolutions / (time.perf_counter() - t0)
-    out["serialized_ingest_revs_per_s"] = _serialized_ingest(
+    out["serialized_ingest_revs_per_s"] = _ros_serialized_ingest(
         s, tip_names, load_names, ti, li, hi, min(len(s), 4 * m), step)
     # bare FFT of the same data
     X = s.values[: (len(s) // samples_per_rev) * samples_per_rev].reshape(
@@ -97,40 +97,13 @@ def benchmark_core(n_revs: int = 4000, samples_per_rev: int = 64, chunk_revs: in
     return out
 
 
-def _serialized_ingest(s, tip_names, load_names, ti, li, hi, m, step):
+def _ros_serialized_ingest(*args):
+    """The serialised-message ingest figure (needs rclpy; NaN without it)."""
     try:
-        from geometry_msgs.msg import WrenchStamped
-        from rclpy.serialization import serialize_message
-        from sensor_msgs.msg import JointState
+        from .ros.ingest_benchmark import serialized_ingest
     except ImportError:
         return float("nan")
-    tip, loads, hub = [], [], []
-    for j in range(m):
-        sec, ns = divmod(int(s.stamp_ns[j]), 1_000_000_000)
-        a = JointState()
-        a.header.stamp.sec, a.header.stamp.nanosec = sec, ns
-        a.name = tip_names
-        a.position = [float(s.azimuth[j])] + [float(x) for x in s.values[j, ti]]
-        a.velocity = [s.omega] + [0.0] * len(ti)
-        b = JointState()
-        b.header.stamp = a.header.stamp
-        b.name = load_names
-        b.effort = [float(x) for x in s.values[j, li]]
-        w = WrenchStamped()
-        w.header.stamp = a.header.stamp
-        w.header.frame_id = "rotor_hub"
-        f = [float(x) for x in s.values[j, hi]]
-        w.wrench.force.x, w.wrench.force.y, w.wrench.force.z = f[:3]
-        w.wrench.torque.x, w.wrench.torque.y, w.wrench.torque.z = f[3:]
-        tip.append(serialize_message(a))
-        loads.append(serialize_message(b))
-        hub.append(serialize_message(w))
-    core = HumsCore(HumsConfig())
-    t0 = time.perf_counter()
-    for i in range(0, m, step):
-        core.add_serialized(tip[i:i + step], loads[i:i + step], hub[i:i + step])
-        core.process()
-    return core.revolutions / (time.perf_counter() - t0)
+    return serialized_ingest(*args)
 
 
 def main(argv=None) -> int:

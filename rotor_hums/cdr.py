@@ -8,6 +8,10 @@ the same joint-name block share one byte layout, so one Python parse of the firs
 the offsets and the rest are sliced as a ``(n, length)`` byte matrix. Anything that does
 not match a layout (other names, big-endian CDR) is parsed one by one in Python.
 
+Malformed input never raises: a message that cannot be parsed (truncated, wrong type,
+garbage) is left out and counted in ``problems['malformed']`` when the caller passes a
+``problems`` dict (:data:`DECODE_ERRORS` are the exceptions a bad buffer can cause).
+
 Layouts (XCDR1, ROS 2 / Fast DDS; offsets after the 4-byte encapsulation header, primitives
 aligned to their size): ``std_msgs/Header`` (int32 sec, uint32 nanosec, string frame_id),
 then JointState ``string[] name, float64[] position, float64[] velocity, float64[] effort``,
@@ -18,6 +22,15 @@ from __future__ import annotations
 import struct
 
 import numpy as np
+
+#: what parsing a malformed buffer can raise
+DECODE_ERRORS = (struct.error, ValueError, IndexError, UnicodeDecodeError, OverflowError,
+                 TypeError)
+
+
+def _count(problems, key: str, n: int = 1) -> None:
+    if problems is not None:
+        problems[key] = problems.get(key, 0) + n
 
 
 class _Reader:
@@ -120,14 +133,31 @@ def _groups(msgs):
         yield int(L), np.flatnonzero(lens == L)
 
 
-def decode_joint_states(msgs, field: str):
+def _parse_each(msgs, idx, field, problems, out):
+    """Parse messages one by one in Python; malformed ones are counted and left out."""
+    for i in idx:
+        try:
+            t, nm, p, v, e, _ = parse_joint_state(msgs[i])
+        except DECODE_ERRORS:
+            _count(problems, "malformed")
+            continue
+        vals = p if field == "position" else e
+        out.append((np.array([t]), nm, vals[None, :].astype(float),
+                    v[None, :].astype(float) if field == "position" else None))
+
+
+def decode_joint_states(msgs, field: str, problems: dict | None = None):
     """Batch of serialised JointState -> list of ``(stamp_ns (n,), names, values (n, m),
     velocity (n, m) or None)`` groups, one per distinct layout. ``field`` is 'position'
-    (tip state; velocity returned too) or 'effort' (loads)."""
+    (tip state; velocity returned too) or 'effort' (loads). Malformed messages are left out
+    and counted in ``problems['malformed']``."""
     out = []
     for L, idx in _groups(msgs):
-        first = msgs[idx[0]]
-        _, names, _, _, _, lay = parse_joint_state(first)
+        try:
+            _, names, _, _, _, lay = parse_joint_state(msgs[idx[0]])
+        except DECODE_ERRORS:
+            _parse_each(msgs, idx, field, problems, out)    # the others may still be fine
+            continue
         if lay["little"]:
             M = np.frombuffer(b"".join(msgs[i] for i in idx), dtype=np.uint8).reshape(-1, L)
             # frame_id, names and the three sequence lengths must match the first message
@@ -147,26 +177,30 @@ def decode_joint_states(msgs, field: str):
             rest = idx[~same]
         else:
             rest = idx
-        for i in rest:                                    # odd ones: parse in Python
-            t, nm, p, v, e, _ = parse_joint_state(msgs[i])
-            vals = p if field == "position" else e
-            out.append((np.array([t]), nm, vals[None, :].astype(float),
-                        v[None, :].astype(float) if field == "position" else None))
+        _parse_each(msgs, rest, field, problems, out)      # odd ones: parse in Python
     return out
 
 
-def decode_wrench_stampeds(msgs):
-    """Batch of serialised WrenchStamped -> ``(stamp_ns (n,), values (n, 6))`` (N, N m)."""
+def decode_wrench_stampeds(msgs, problems: dict | None = None):
+    """Batch of serialised WrenchStamped -> ``(stamp_ns (n,), values (n, 6))`` (N, N m).
+    Malformed messages are left out and counted in ``problems['malformed']``."""
     stamps, vals = [], []
     for L, idx in _groups(msgs):
-        _, _, lay = parse_wrench_stamped(msgs[idx[0]])
+        try:
+            _, _, lay = parse_wrench_stamped(msgs[idx[0]])
+        except DECODE_ERRORS:
+            lay = {"little": False}                      # parse each: some may be fine
         if lay["little"]:
             M = np.frombuffer(b"".join(msgs[i] for i in idx), dtype=np.uint8).reshape(-1, L)
             stamps.append(_stamps(M))
             vals.append(_doubles(M, lay["wrench"], 6))
         else:
             for i in idx:
-                t, v, _ = parse_wrench_stamped(msgs[i])
+                try:
+                    t, v, _ = parse_wrench_stamped(msgs[i])
+                except DECODE_ERRORS:
+                    _count(problems, "malformed")
+                    continue
                 stamps.append(np.array([t]))
                 vals.append(v[None, :].astype(float))
     if not stamps:

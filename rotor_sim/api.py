@@ -47,7 +47,7 @@ class RotorSolution:
     mode_kinds: tuple
     method: str
     solve_time_s: float
-    model: RotorModel = field(repr=False, default=None)
+    model: RotorModel | None = field(repr=False, default=None)
 
     # -- trim ---------------------------------------------------------------------------
     @property
@@ -92,6 +92,8 @@ class RotorSolution:
     def root_coordinates(self) -> dict:
         """Hinge angles/rates and root twist/rate of every blade, ``(Nb, N)`` each (rad, rad/s)."""
         r = self.trim.response
+        if self.model is None:
+            raise ValueError("this solution carries no rotor model")
         return self.model.root.coordinates(r.q, r.qd)
 
     @property

@@ -67,7 +67,7 @@ def load_yeo_table(path: Path) -> dict:
     """Read the UH-60A sectional-property CSV (comment lines start with ``#``)."""
     text = "".join(line for line in open(path) if not line.startswith("#"))
     data = np.genfromtxt(io.StringIO(text), delimiter=",", names=True)
-    return {name: np.asarray(data[name], dtype=float) for name in data.dtype.names}
+    return {name: np.asarray(data[name], dtype=float) for name in data.dtype.names or ()}
 
 
 @dataclass(frozen=True)

@@ -236,6 +236,7 @@ def readme_text(doc: dict) -> str:
     first = entries[0]["topics"] if entries else {}
     for t in topics:
         ti = next((e["topics"][t] for e in entries if t in e["topics"]), first.get(t))
-        lines.append(f"* `{t}`: `{ti['type']}`, {ti['qos']}")
+        if ti is not None:
+            lines.append(f"* `{t}`: `{ti['type']}`, {ti['qos']}")
     lines.append("")
     return "\n".join(lines)

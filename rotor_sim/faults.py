@@ -30,6 +30,8 @@ class FaultKind:
     magnitude_range: tuple
     default_blades: tuple = (1,)
     default_location: float | None = None   # x/R
+    #: why ``magnitude_range`` ends where it does, when not a physical bound
+    range_note: str = ""
 
 
 FAULT_KINDS = {k.name: k for k in (
@@ -59,6 +61,8 @@ FAULT_KINDS = {k.name: k for k in (
               300.0, (0.0, 5000.0)),
 )}
 
+#: x/R band of the centre of a located fault (cracks, the local stiffness defect)
+LOCATION_RANGE = (0.1, 0.95)
 CRACK_LENGTH_OVER_R = 0.01
 DEFECT_LENGTH_OVER_R = 0.077
 #: regularisation of sign(qdot) for Coulomb friction and of the freeplay corners
@@ -85,8 +89,9 @@ class FaultSpec:
             raise ValueError(f"{self.kind}.magnitude must be within [{lo}, {hi}] ({k.unit}), got {mag}")
         blades = tuple(self.blades) or k.default_blades
         loc = k.default_location if self.location is None else float(self.location)
-        if k.default_location is not None and not (np.isfinite(loc) and 0.1 <= loc <= 0.95):
-            raise ValueError(f"{self.kind}.location must be x/R within [0.1, 0.95], got {loc}")
+        lo, hi = LOCATION_RANGE
+        if k.default_location is not None and not (np.isfinite(loc) and lo <= loc <= hi):
+            raise ValueError(f"{self.kind}.location must be x/R within [{lo}, {hi}], got {loc}")
         return FaultSpec(self.kind, blades, mag, loc)
 
 

@@ -66,7 +66,7 @@ class HarmonicBalance:
         D1, D2 = spectral_derivative_matrices(self.n)
         O = model.omega
         self.D1, self.D2 = O * D1, O * O * D2            # d/dt, d2/dt2
-        self._lu = None
+        self._lu: list | None = None
 
     def rates(self, q):
         return (np.einsum("nm,bmi->bni", self.D1, q), np.einsum("nm,bmi->bni", self.D2, q))
@@ -132,7 +132,9 @@ class HarmonicBalance:
             R, J = self.residual(q, op, jacobian=need_j, alpha_lag=alpha_lag)
             if need_j:
                 self._lu = [scipy.linalg.lu_factor(J[b]) for b in range(nb)]
-            dq = np.stack([scipy.linalg.lu_solve(self._lu[b], -R[b].ravel()) for b in range(nb)])
+            lu = self._lu
+            assert lu is not None
+            dq = np.stack([scipy.linalg.lu_solve(lu[b], -R[b].ravel()) for b in range(nb)])
             dq = dq.reshape(nb, n, nm)
             if not m.root.is_linear:
                 dq = self._backtrack(q, dq, R, op, alpha_lag)
@@ -228,6 +230,7 @@ def time_march_periodic(model: RotorModel, op: OperatingPoint, n_time: int | Non
             except FloatingPointError:
                 if attempt == 2:
                     raise
+        raise AssertionError("unreachable: the last attempt returns or raises")
     n_steps = n * steps_per_sample
     nb, nm = model.nb, model.n_modes
     ns = 2 * nm

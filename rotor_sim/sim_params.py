@@ -65,11 +65,57 @@ SIM_PARAMETERS = [
 
 
 def all_parameter_specs(n_blades: int = N_BLADES) -> list[ParamSpec]:
+    """Every parameter the node declares: the sim's own, then the fault parameters.
+
+    Parameters
+    ----------
+    n_blades : int
+        Blades of the rotor.
+
+    Returns
+    -------
+    list of ParamSpec
+    """
     return SIM_PARAMETERS + fault_parameter_specs(n_blades)
 
 
 def parameter_defaults(n_blades: int = N_BLADES) -> dict:
+    """``{name: default}`` of every declared parameter."""
     return {p.name: p.default for p in all_parameter_specs(n_blades)}
+
+
+def unknown_parameter_reason(names, node_name: str = "rotor_sim_node",
+                             n_blades: int = N_BLADES) -> str:
+    """Refusal reason for parameters the node does not declare: names them, suggests the
+    nearest declared names and points at the list (``ros2 param list``).
+
+    Parameters
+    ----------
+    names : iterable of str
+        The undeclared names.
+    node_name : str
+        The node's name, for the ``ros2 param list`` hint.
+    n_blades : int
+        Blades of the rotor.
+
+    Returns
+    -------
+    str
+        One line.
+    """
+    import difflib
+    valid = [s.name for s in all_parameter_specs(n_blades)]
+    names = sorted(set(names))
+    hints = []
+    for n in names:
+        close = difflib.get_close_matches(n, valid, n=2)
+        if close:
+            hints.append(f"{n!r}: did you mean {' or '.join(repr(c) for c in close)}?")
+    return (f"undeclared parameter(s) {', '.join(repr(n) for n in names)}: {node_name} has "
+            f"no such parameter and does not accept new ones. "
+            + (" ".join(hints) + " " if hints else "")
+            + f"Its {len(valid)} parameters: `ros2 param list /{node_name}` (README "
+            "parameter table); valid: " + ", ".join(valid))
 
 
 @dataclass(frozen=True)
@@ -97,17 +143,33 @@ def _number(name, v, spec: ParamSpec):
 
 def validate_parameters(params: Mapping[str, Any], n_blades: int = N_BLADES,
                         strict: bool = True) -> SimConfig:
-    """A full, checked configuration from a (partial) parameter dict; ValueError otherwise.
+    """A full, checked configuration from a (partial) parameter dict.
 
-    ``strict``: names outside the schema are an error (rclpy's own ``use_sim_time`` and
-    ``start_type_description_service`` are accepted).
+    Parameters
+    ----------
+    params : mapping
+        Parameter name -> value (missing names take their defaults).
+    n_blades : int
+        Blades of the rotor.
+    strict : bool
+        Names outside the schema are an error (rclpy's own ``use_sim_time`` and
+        ``start_type_description_service`` are accepted).
+
+    Returns
+    -------
+    SimConfig
+
+    Raises
+    ------
+    ValueError
+        With a reason naming the offending parameter and its valid values.
     """
     specs = {s.name: s for s in all_parameter_specs(n_blades)}
     if strict:
         unknown = sorted(set(params) - set(specs) - RCLPY_BUILTIN_PARAMETERS)
         if unknown:
-            raise ValueError(f"unknown parameter(s) {', '.join(unknown)}; valid: "
-                             + ", ".join(specs))
+            raise ValueError("unknown parameter(s) " + ", ".join(unknown) + "; "
+                             + unknown_parameter_reason(unknown, n_blades=n_blades))
     p = {n: s.default for n, s in specs.items()}
     p.update({k: v for k, v in params.items() if k in specs})
     for s in SIM_PARAMETERS:

@@ -351,12 +351,12 @@ class PeriodicStream:
         for c, std in self.realism.noise.items():
             if std > 0.0:
                 out[c] = out[c] + self._rng_noise.normal(0.0, std, out[c].shape)
-        keep = slice(None)
+        keep: slice | np.ndarray = slice(None)
         p = self.realism.drop_probability
         if p > 0.0:
-            keep = self._rng_drop.random(n_samples) >= p
-            self.samples_dropped += int(n_samples - keep.sum())
-            tags = [g for g, k in zip(tags, keep) if k]
+            keep = mask = self._rng_drop.random(n_samples) >= p
+            self.samples_dropped += int(n_samples - mask.sum())
+            tags = [g for g, k in zip(tags, mask) if k]
         return SampleBlock(
             index=idx[keep], time_s=t[keep], revolution=rev[keep], azimuth=az[keep],
             omega=omega[keep], **{c: out[c][keep] for c in NOISE_CHANNELS},

@@ -48,16 +48,16 @@ def build_mesh(blade: BladeDefinition, n_elements: int = 20) -> np.ndarray:
                 if e < x < R:
                     forced.append(x)
         protect.append(length)
-    nodes = np.array(sorted(set(nodes)))
-    forced = np.array(sorted(set(forced)))
-    if forced.size:
+    node_x = np.array(sorted(set(nodes)))
+    forced_x = np.array(sorted(set(forced)))
+    if forced_x.size:
         min_len = 0.3 * min([(R - e) / n_elements] + protect)
-        keep = [x for x in nodes
-                if x in (e, R) or np.min(np.abs(forced - x)) > min_len]
-        nodes = np.array(sorted(set(keep) | set(forced.tolist())))
+        keep = [x for x in node_x
+                if x in (e, R) or np.min(np.abs(forced_x - x)) > min_len]
+        node_x = np.array(sorted(set(keep) | set(forced_x.tolist())))
     # merge nodes closer than a tiny tolerance
-    out = [nodes[0]]
-    for x in nodes[1:]:
+    out = [node_x[0]]
+    for x in node_x[1:]:
         if x - out[-1] > 1e-9 * R:
             out.append(x)
     return np.array(out)
@@ -251,12 +251,14 @@ class ModalBasis:
     tip_v: np.ndarray
     tip_phi: np.ndarray
     #: the FE eigenvectors (n_free_dof, n_modes) and the structure they belong to
-    fe_vectors: np.ndarray = None
-    structure: "BladeStructure" = None
+    fe_vectors: np.ndarray | None = None
+    structure: BladeStructure | None = None
 
     def shape_at(self, radius_m) -> dict:
         """Mode shapes (w, w1, v, v1, p) at arbitrary radii, each (n_points, n_modes)."""
         st = self.structure
+        if st is None or self.fe_vectors is None:
+            raise ValueError("this modal basis was built without its FE model (no shapes)")
         rows = _shape_rows(st.nodes, np.atleast_1d(np.asarray(radius_m, dtype=float)))
         return {k: rows[k][:, st.free] @ self.fe_vectors for k in ("w", "w1", "v", "v1", "p")}
 
@@ -334,8 +336,8 @@ class BladeStructure:
             Mg = np.zeros_like(self.M)
             Mg[np.ix_(mask, mask)] = self.M[np.ix_(mask, mask)]
             energy.append(np.einsum("im,ij,jm->m", vec, Mg, vec))
-        energy = np.array(energy)
-        return [MODE_KINDS[i] for i in np.argmax(energy, axis=0)], energy / energy.sum(axis=0)
+        e = np.array(energy)
+        return [MODE_KINDS[i] for i in np.argmax(e, axis=0)], e / e.sum(axis=0)
 
     def modal_basis(self, n_flap: int = 4, n_lag: int = 2, n_torsion: int = 1) -> ModalBasis:
         freq, vec = self.eigen()
@@ -348,8 +350,7 @@ class BladeStructure:
                 want[k] -= 1
         if any(v > 0 for v in want.values()):
             raise ValueError(f"not enough modes of each kind in the FE model: missing {want}")
-        pick = np.array(pick)
-        Phi = vec[:, pick]
+        Phi = vec[:, np.array(pick)]
         r = self.rows
         zeta = self.blade.structural_damping_ratio
         damping = Phi.T @ self.C @ Phi + np.diag(2 * zeta * freq[pick])

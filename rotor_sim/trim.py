@@ -79,7 +79,7 @@ class Trim:
         self.hb = HarmonicBalance(model)
         self.fs = ForceSummation(model)
         self.rotor_solves = 0
-        self._q = None
+        self._q: np.ndarray | None = None
         self.mu = flight.advance_ratio
 
     # ---------------------------------------------------------------------------------

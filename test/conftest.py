@@ -9,15 +9,64 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import json
+import os
 
 import numpy as np
 import pytest
+
+import graph_support
 
 from rotor_sim import api, baseline
 from rotor_sim.blade import StiffnessChange
 from rotor_sim.response import HarmonicBalance, time_march_periodic
 from rotor_sim.rotor_model import ModelOptions, RotorModel
 from rotor_sim.trim import FlightCondition
+
+# ---------------------------------------------------------------- ROS graph isolation
+# Every ROS test talks over a private DDS domain reserved through domain_coordinator
+# (ids 1..100, never handed to another coordinator user on the machine: parallel pytest
+# sessions in other checkouts), with discovery limited to this host. Module-level domain
+# constants of the test files come from graph_support.reserve_domain(key, env) (the env
+# variable still pins an id by hand); new tests take the ``ros_domain_id`` fixture.
+os.environ.pop("ROS_LOCALHOST_ONLY", None)
+os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+
+
+@pytest.fixture
+def ros_domain_id(request):
+    """A ROS domain id of this test alone (reserved until the session ends)."""
+    return graph_support.reserve_domain(f"test:{request.node.nodeid}")
+
+
+@pytest.fixture(scope="module")
+def module_ros_domain_id(request):
+    """A ROS domain id shared by the tests of one module."""
+    return graph_support.reserve_domain(f"module:{request.module.__name__}")
+
+
+def pytest_sessionfinish(session, exitstatus):
+    if graph_support.TIMINGS:
+        try:
+            base = session.config._tmp_path_factory.getbasetemp()
+            path = base / "graph_timings.json"
+            path.write_text(json.dumps(graph_support.TIMINGS, indent=2, sort_keys=True))
+            graph_support.TIMINGS["_written_to"] = str(path)
+        except Exception:                       # noqa: BLE001 - figures are a report only
+            pass
+    graph_support.release_domains()
+
+
+def pytest_terminal_summary(terminalreporter):
+    t = graph_support.TIMINGS
+    if not t:
+        return
+    terminalreporter.section("multi-process graph: measured figures")
+    for k in sorted(t):
+        if not k.startswith("_"):
+            terminalreporter.write_line(f"{k}: {t[k]}")
+    if "_written_to" in t:
+        terminalreporter.write_line(f"(also in {t['_written_to']})")
 
 
 

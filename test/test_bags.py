@@ -20,6 +20,7 @@ import time
 from collections import defaultdict
 from pathlib import Path
 
+import graph_support
 import numpy as np
 import pytest
 
@@ -30,7 +31,7 @@ ROOT = Path(__file__).resolve().parents[1]
 BAGS = ROOT / "bags"
 MANIFEST = json.loads((BAGS / "manifest.json").read_text())
 ENTRIES = MANIFEST["bags"]
-DOMAIN = int(os.environ.get("SH60_TEST_ROS_DOMAIN_BAGS", 110 + os.getpid() % 90))
+DOMAIN = graph_support.reserve_domain("test_bags", env="SH60_TEST_ROS_DOMAIN_BAGS")
 NB = 4
 TIP_NAMES = ["rotor/azimuth"] + [f"blade_{k}/{c}" for k in range(1, NB + 1)
                                  for c in ("tip_flap", "tip_lag", "tip_twist")]
@@ -402,7 +403,7 @@ def test_dataset_is_deterministic(tmp_path):
     """Regenerating a scenario twice gives byte-identical bags, and the same content as
     the committed one (here byte-identical too; numbers compared to 1e-9 so that another
     CPU's last-bit BLAS differences in the physics would not fail it)."""
-    from rotor_sim.cli.make_dataset import generate_dataset
+    from rotor_sim.ros.dataset_capture import generate_dataset
 
     name = "track_split"
     docs = [generate_dataset(tmp_path / f"run{k}", [name], log=lambda s: None,

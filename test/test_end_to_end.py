@@ -11,6 +11,7 @@ import os
 import time
 from pathlib import Path
 
+import graph_support
 import pytest
 import yaml
 
@@ -19,7 +20,7 @@ from rotor_sim.faults import FAULT_KINDS
 pytestmark = pytest.mark.node
 
 CONFIG = Path(__file__).resolve().parents[1] / "config"
-DOMAIN = int(os.environ.get("SH60_TEST_ROS_DOMAIN_E2E", 10 + (os.getpid() + 45) % 90))
+DOMAIN = graph_support.reserve_domain("test_end_to_end", env="SH60_TEST_ROS_DOMAIN_E2E")
 
 
 def fault_settings(kind: str) -> dict:
@@ -112,7 +113,7 @@ def test_verdict_survives_sensor_noise(feature_map_ready):
     sim = {"real_time_factor": 4.0}
     sim.update(noisy_sensor_parameters())
     with LivePair(sim, {"learn_revs": 16, "average_revs": 16},
-                  domain_id=(DOMAIN + 1) % 100 + 1) as pair:
+                  domain_id=graph_support.reserve_domain("test_end_to_end:2")) as pair:
         _wait_learned(pair)
         for kind in ("chordwise_imbalance", "track_split", "freeplay_pitch_control"):
             settings = fault_settings(kind)

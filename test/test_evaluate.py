@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+import graph_support
 import hums_support as hs
 from rotor_hums import evaluate as E
 from rotor_hums.cli import evaluate as cli
@@ -32,7 +33,7 @@ ROOT = Path(__file__).resolve().parents[1]
 BAGS = ROOT / "bags"
 MANIFEST = json.loads((BAGS / "manifest.json").read_text())
 ENTRIES = MANIFEST["bags"]
-DOMAIN = int(os.environ.get("SH60_TEST_ROS_DOMAIN_EVALUATE", 20 + (os.getpid() + 37) % 80))
+DOMAIN = graph_support.reserve_domain("test_evaluate", env="SH60_TEST_ROS_DOMAIN_EVALUATE")
 N_CH, N_H = 30, 9
 
 
@@ -294,9 +295,10 @@ def test_feature_log_parameter_is_declared():
 @pytest.mark.node
 def test_live_two_bags_right_and_feature_log(tmp_path, map_file):
     pytest.importorskip("rclpy")
+    from rotor_hums.ros.live_evaluate import evaluate_live
     paths = [BAGS / "compound_crack", BAGS / "healthy"]
-    ev = E.evaluate_live(paths, map_file, rate=5.0, domain_id=DOMAIN,
-                         feature_log_for=lambda name: str(tmp_path / name))
+    ev = evaluate_live(paths, map_file, rate=5.0, domain_id=DOMAIN,
+                       feature_log_for=lambda name: str(tmp_path / name))
     lines = "\n".join(E.result_line(r) + f" {r.replay} {r.notes}" for r in ev.results)
     assert ev.ok, lines
     for r in ev.results:

@@ -19,6 +19,7 @@ from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
+import graph_support
 import hums_support as hs
 from rotor_hums.channels import DEFAULT_LAYOUT as L
 from rotor_hums.ros.hums_node import HumsNode
@@ -37,7 +38,7 @@ LI = [L.index[n] for n in LOADS]
 @pytest.fixture(scope="module")
 def ctx():
     c = rclpy.Context()
-    rclpy.init(context=c, domain_id=100 + os.getpid() % 100)
+    rclpy.init(context=c, domain_id=graph_support.reserve_domain("test_hums_node"))
     yield c
     rclpy.try_shutdown(context=c)
 
@@ -202,7 +203,7 @@ def test_main_runs_and_stops_cleanly_on_sigint():
     import signal
     import subprocess
     import sys
-    env = dict(os.environ, ROS_DOMAIN_ID=str(100 + (os.getpid() + 1) % 100))
+    env = dict(os.environ, ROS_DOMAIN_ID=str(graph_support.reserve_domain("test_hums_node:sigint")))
     proc = subprocess.Popen([sys.executable, "-m", "rotor_hums.ros.hums_node", "--ros-args",
                              "-p", "feature_map:=none", "-p", "average_revs:=4"],
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env)
@@ -227,7 +228,7 @@ def test_bad_start_up_configuration_is_one_clear_line(tmp_path):
     """An unreadable baseline file: exit status 2 and a one-line reason, no traceback."""
     import subprocess
     import sys
-    env = dict(os.environ, ROS_DOMAIN_ID=str(60 + os.getpid() % 30))
+    env = dict(os.environ, ROS_DOMAIN_ID=str(graph_support.reserve_domain("test_hums_node:bad_config")))
     r = subprocess.run([sys.executable, "-m", "rotor_hums.ros.hums_node", "--ros-args", "-p",
                         f"baseline:={tmp_path / 'missing.json'}"],
                        capture_output=True, text=True, timeout=60, env=env)

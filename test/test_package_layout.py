@@ -116,13 +116,15 @@ def test_every_python_package_is_listed_in_setup_py():
                                f'listed but absent: {sorted(listed - on_disk)}')
 
 
-def test_package_data_covers_data_files():
-    data = ROOT / 'rotor_sim' / 'data'
-    patterns = SETUP.get('package_data', {}).get('rotor_sim', [])
-    for f in (data.iterdir() if data.is_dir() else []):
-        if f.suffix in ('.csv', '.yaml'):
-            rel = f.relative_to(ROOT / 'rotor_sim').as_posix()
-            assert any(fnmatch.fnmatch(rel, p) for p in patterns), f'{rel} would not ship'
+def test_data_files_install_every_shipped_file():
+    """Every file of config/, msg/ and launch/ is installed under share/<pkg>/ (a new file
+    missing from setup.py's data_files would be absent from colcon and pip installs)."""
+    installed = {f for files in dict(SETUP['data_files']).values() for f in files}
+    shipped = [f.relative_to(ROOT).as_posix() for d in ('config', 'msg', 'launch')
+               for f in sorted((ROOT / d).glob('*')) if f.is_file() and f.name != 'README.md']
+    assert any(f.startswith('config/') for f in shipped) and any(f.startswith('msg/') for f in shipped)
+    missing = sorted(set(shipped) - installed)
+    assert not missing, f'not installed by setup.py data_files: {missing}'
 
 
 @pytest.mark.parametrize('script', sorted(CONSOLE_SCRIPTS))
@@ -145,6 +147,58 @@ def test_installed_console_scripts_match_setup_py():
         assert (bindir / name).is_file(), f'{name} not installed in {bindir}'
 
 
+# ---------------------------------------------------------------- the ROS wing rule
+# ROS code lives under <package>/ros/; everything else is ROS-free: no rclpy, no message or
+# service packages, at any import level. The console tools in cli/ reach ROS only through
+# the package's own ros/ wing (imported inside main()). rosbags/mcap (pure-Python bag
+# libraries) are allowed only in the bag modules and the wing.
+
+ROS_MODULE_ROOTS = ('rclpy', 'rosidl_runtime_py', 'rosgraph_msgs', 'builtin_interfaces',
+                    'rcl_interfaces', 'std_srvs', 'std_msgs', 'sensor_msgs', 'geometry_msgs',
+                    'diagnostic_msgs', 'domain_coordinator', 'launch', 'launch_ros')
+BAG_MODULE_ROOTS = ('rosbags', 'mcap', 'mcap_ros2')
+#: ROS-free modules that may use the bag libraries (bag files, feature logs, datasets)
+BAG_MODULES = {'rotor_sim.bag_io', 'rotor_hums.records'}
+
+
+def _imports(module: str):
+    """(line, imported module root) of every import statement of ``module``, any level."""
+    import ast
+    path = ROOT.joinpath(*module.split('.'))
+    path = path / '__init__.py' if path.is_dir() else path.with_suffix('.py')
+    tree = ast.parse(path.read_text(), str(path))
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            for a in node.names:
+                yield node.lineno, a.name, 0
+        elif isinstance(node, ast.ImportFrom):
+            yield node.lineno, node.module or '', node.level
+
+
+def test_ros_wing_rule_by_folder():
+    """Outside <package>/ros/, no module imports ROS (checked statically, at any level)."""
+    bad = []
+    for m in _modules():
+        if m.split('.')[1:2] == ['ros']:
+            continue
+        for line, name, level in _imports(m):
+            root = name.split('.')[0]
+            if level == 0 and (root in ROS_MODULE_ROOTS or root.endswith('_msgs')
+                               or root.endswith('_srvs')):
+                bad.append(f'{m}:{line} imports {name}')
+            if level == 0 and root in BAG_MODULE_ROOTS and m not in BAG_MODULES:
+                bad.append(f'{m}:{line} imports {name} (bag libraries: bag modules only)')
+    assert not bad, 'ROS imports outside the ros/ wing:\n' + '\n'.join(bad)
+
+
+def test_ros_wing_folders_exist_and_hold_the_nodes():
+    for top in PYTHON_PACKAGES:
+        assert (ROOT / top / 'ros' / '__init__.py').is_file(), f'{top}/ros/ missing'
+    for script in ('rotor_sim_node', 'hums_node'):
+        module = CONSOLE_SCRIPTS[script].partition(':')[0]
+        assert module.split('.')[1] == 'ros', f'{script} is not in a ros/ wing: {module}'
+
+
 # ---------------------------------------------------------------- ROS-free cores
 
 ROS_FREE_PROBE = r'''
@@ -156,7 +210,7 @@ for name in json.loads(sys.argv[1]):
     except Exception:
         report["errors"][name] = traceback.format_exc(limit=-3)
         continue
-    if "rclpy" in sys.modules:
+    if any(m == "rclpy" or m.startswith("rclpy.") or m.endswith("_msgs") for m in sys.modules):
         report["imported_rclpy"] = name
         break
 print(json.dumps(report))
@@ -164,7 +218,7 @@ print(json.dumps(report))
 
 
 def test_cores_import_without_rclpy():
-    modules = [m for m in _modules() if not m.rsplit('.', 1)[-1].endswith('node')]
+    modules = [m for m in _modules() if m.split('.')[1:2] != ['ros']]
     assert 'rotor_sim' in modules and 'rotor_hums' in modules
     proc = subprocess.run(
         [sys.executable, '-c', ROS_FREE_PROBE, json.dumps(modules)],
@@ -173,5 +227,5 @@ def test_cores_import_without_rclpy():
     report = json.loads(proc.stdout.strip().splitlines()[-1])
     assert not report['errors'], '\n'.join(f'{k}:\n{v}' for k, v in report['errors'].items())
     assert report['imported_rclpy'] is None, (
-        f"importing {report['imported_rclpy']} imports rclpy; only *node modules may "
-        "(CLI tools import rclpy inside main())")
+        f"importing {report['imported_rclpy']} imports rclpy; only modules under ros/ may "
+        "(CLI tools import the ros/ wing inside main())")

@@ -14,6 +14,7 @@ import threading
 import time
 from pathlib import Path
 
+import graph_support
 import numpy as np
 import pytest
 
@@ -42,7 +43,7 @@ pytestmark = pytest.mark.node
 RTF = 5.0
 N = 64
 NB = 4
-DOMAIN = int(os.environ.get("SH60_TEST_ROS_DOMAIN", 10 + os.getpid() % 90))
+DOMAIN = graph_support.reserve_domain("test_sim_node", env="SH60_TEST_ROS_DOMAIN")
 CONFIG = Path(__file__).resolve().parents[1] / "config"
 TIP_NAMES = ["rotor/azimuth"] + [f"blade_{k}/{c}" for k in range(1, NB + 1)
                                  for c in ("tip_flap", "tip_lag", "tip_twist")]

@@ -168,9 +168,10 @@ def run(args) -> int:
                 log_for = None
             say(f"live: replay at {args.rate:g}x into hums_node (use_sim_time, "
                 f"average_revs {config.average_revs}, learn_revs {config.learn_revs})")
-            ev = ev_mod.evaluate_live(paths, map_file, config, rate=args.rate,
-                                      domain_id=args.domain_id, publish_rate=args.publish_rate,
-                                      feature_log_for=log_for, on_result=on_result)
+            from ..ros.live_evaluate import evaluate_live
+            ev = evaluate_live(paths, map_file, config, rate=args.rate,
+                               domain_id=args.domain_id, publish_rate=args.publish_rate,
+                               feature_log_for=log_for, on_result=on_result)
             if csv_out is not None:
                 for p, name in zip(paths, names):
                     truth = bag_io.ground_truth(p)

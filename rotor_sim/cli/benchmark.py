@@ -12,6 +12,7 @@ from ..report import fig5_summary
 from ..response import HarmonicBalance, time_march_periodic
 from ..rotor_model import ModelOptions, RotorModel
 from ..trim import FlightCondition, Trim, density_for
+from ..blas import limit_blas_threads
 
 
 def _best(fn, repeat):
@@ -25,6 +26,7 @@ def _best(fn, repeat):
 
 
 def main(argv=None):
+    limit_blas_threads(1)
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--skip-time-marching", action="store_true")

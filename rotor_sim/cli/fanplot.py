@@ -12,9 +12,11 @@ import numpy as np
 
 from ..baseline import baseline_rotor
 from ..structure import fan_plot
+from ..blas import limit_blas_threads
 
 
 def main(argv=None):
+    limit_blas_threads(1)
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--out", default="out/fanplot", help="output folder")
     ap.add_argument("--elements", type=int, default=20)

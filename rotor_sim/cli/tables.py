@@ -18,6 +18,7 @@ from ..faults import FAULT_KINDS, FaultSpec
 from ..rotor_model import ModelOptions
 from ..tables import TABLES, markdown_report, markdown_table, raw_csv, raw_json
 from ..trim import FlightCondition
+from ..blas import limit_blas_threads
 
 
 def _progress(stream):
@@ -32,6 +33,7 @@ def _progress(stream):
 
 
 def main(argv=None):
+    limit_blas_threads(1)
     ap = argparse.ArgumentParser(description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--out", default="docs", help="output folder (default: docs)")

@@ -7,9 +7,11 @@ from ..api import solve_rotor
 from ..report import component_report, fig5_summary, frequency_report, harmonic_table, trim_report
 from ..rotor_model import ModelOptions
 from ..trim import FlightCondition
+from ..blas import limit_blas_threads
 
 
 def main(argv=None):
+    limit_blas_threads(1)
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--mu", type=float, default=0.3, help="advance ratio (0..0.4)")
     ap.add_argument("--ct-sigma", type=float, default=0.0726, help="weight C_T/sigma")

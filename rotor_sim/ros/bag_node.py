@@ -104,14 +104,18 @@ class BagRecorder:
     publishers then known (the sim's profile when none is visible). ``stop_after_bag_s``:
     messages stamped at or after the first stamp + that are not recorded (a duration in
     bag time); :attr:`done` turns true when one arrives. The writer is flushed every
-    ``flush_s`` of wall time. Call :meth:`close` (idempotent) to finish the bag.
+    ``flush_s`` of wall time (a timer, and on a message when the timer is late): the open
+    MCAP chunk goes to the file, so a recorder killed with SIGKILL loses at most about
+    ``flush_s`` of messages once the bag is rebuilt with :func:`rotor_sim.bag_io.reindex`.
+    ``stop_event`` (anything with ``is_set()``) ends the discovery wait early. Call
+    :meth:`close` (idempotent) to finish the bag.
     """
 
     def __init__(self, path, topics: dict | None = None, *, context=None,
                  storage: str = "mcap", compression: str | None = None,
                  node_name: str = "rotor_record", discovery_s: float = 0.0,
                  depth: int = 1000, stop_after_bag_s: float | None = None,
-                 flush_s: float = 1.0, executor=None):
+                 flush_s: float = 1.0, executor=None, stop_event=None):
         self.topics = dict(topics or bag_io.RECORD_TOPICS)
         self.writer = bag_io.BagWriter(path, storage=storage, compression=compression,
                                        custom_data={"recorded_by": "rotor_record"})
@@ -130,6 +134,8 @@ class BagRecorder:
             t_end = time.monotonic() + discovery_s
             while time.monotonic() < t_end and not all(
                     self.node.get_publishers_info_by_topic(t) for t in self.topics):
+                if stop_event is not None and stop_event.is_set():
+                    break
                 time.sleep(0.05)
         self.writer.open()
         self.subscriptions = {}
@@ -139,6 +145,8 @@ class BagRecorder:
                 classes[t], t, self._callback(t), q, raw=True)
         self._next_flush = time.monotonic() + flush_s
         self._flush_s = flush_s
+        self.flushes = 0
+        self.flush_timer = self.node.create_timer(flush_s, self.flush) if flush_s > 0 else None
         if executor is not None:
             executor.add_node(self.node)
 
@@ -177,11 +185,23 @@ class BagRecorder:
                     self.error = f"{topic}: {e}"
                     return
                 self.last_ns = t_ns if self.last_ns is None else max(self.last_ns, t_ns)
-                now = time.monotonic()
-                if now >= self._next_flush:
-                    self._next_flush = now + self._flush_s
-                    self.writer.flush()
+                if self._flush_s > 0 and time.monotonic() >= self._next_flush + 0.5 * self._flush_s:
+                    self._flush_locked()          # the timer is late (a busy executor)
         return cb
+
+    def _flush_locked(self):
+        self._next_flush = time.monotonic() + self._flush_s
+        try:
+            self.writer.flush()
+            self.flushes += 1
+        except Exception as e:  # noqa: BLE001 - report it, keep recording
+            self.error = f"flush: {e}"
+
+    def flush(self):
+        """Write what was recorded so far to the file (see :meth:`BagWriter.flush`)."""
+        with self._lock:
+            if not self._closed:
+                self._flush_locked()
 
     @property
     def written(self) -> dict:

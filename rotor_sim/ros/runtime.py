@@ -18,8 +18,7 @@ One function, :func:`run`, is the body of each console script's ``main(args=None
   start-up configuration (``ValueError``, ``OSError``, rclpy's parameter exceptions),
   :data:`EXIT_FORCED` when the shutdown watchdog fired.
 
-:func:`limit_blas_threads` caps BLAS threads (threadpoolctl): the trims are many small
-dense solves that OpenBLAS threads only oversubscribe on a small machine.
+:func:`run` caps BLAS at one thread (:func:`rotor_sim.blas.limit_blas_threads`).
 """
 from __future__ import annotations
 
@@ -30,6 +29,8 @@ import threading
 import time
 from typing import Callable
 
+from ..blas import limit_blas_threads
+
 #: how long the executor waits for work before it looks at the stop flag (s)
 SPIN_PERIOD_S = 0.1
 #: default bound on destroy_node + rclpy shutdown (s); the issue's contract is exit in 2 s
@@ -38,20 +39,6 @@ EXIT_OK = 0
 EXIT_CONFIG = 2
 #: exit status when the shutdown watchdog had to end the process
 EXIT_FORCED = 3
-
-
-def limit_blas_threads(n: int = 1):
-    """Cap the BLAS thread pools of this process at ``n`` threads (threadpoolctl).
-
-    Measured on 2 cores: a fault re-trim is 3-7x slower with OpenBLAS's own threads on
-    (1.6-2.9 s instead of 0.4 s). Returns the threadpoolctl limiter (keep it alive for the
-    limit to hold; it is global anyway) or ``None`` when threadpoolctl is missing.
-    """
-    try:
-        from threadpoolctl import threadpool_limits
-    except ImportError:                     # optional: the limit is a speed matter only
-        return None
-    return threadpool_limits(limits=int(n), user_api="blas")
 
 
 class StopFlag:

@@ -1,0 +1,126 @@
+"""Dataset capture: run the sim node's own publishing loop into bags (the ROS half of
+``rotor_make_dataset``).
+
+One bag per scenario (healthy + the twelve fault kinds, :mod:`rotor_sim.dataset`),
+generated deterministically (fixed seeds, fixed start stamp, canonical CDR bytes) by
+running RotorSimNode's own publishing loop in simulated time with capturing publishers
+(:func:`rotor_sim.ros.bag_node.capture_scenario`). rclpy is needed (the node is real;
+nothing is sent over DDS): it runs on a private domain with parameter services and rosout
+off.
+"""
+from __future__ import annotations
+
+import os
+import shutil
+import time
+from pathlib import Path
+
+import rclpy
+
+from .. import bag_io, dataset
+from ..bag_io import BagError
+from .bag_node import capture_scenario
+from .runtime import limit_blas_threads
+
+PROG = "rotor_make_dataset"
+
+
+def generate_bag(s: dataset.Scenario, path: Path, *, context, healthy_revs: int,
+                 fault_revs: int, storage: str = "mcap", compression: str | None = None,
+                 cfg: Path | None = None):
+    """Generate one scenario's bag at ``path`` (must not exist). Returns (CaptureResult
+    without records, BagInfo, GroundTruth)."""
+    params = dataset.node_parameters(s, cfg)
+    h, f = (healthy_revs, fault_revs) if s.kind else (healthy_revs + fault_revs, 0)
+    res = capture_scenario(params, h, f, s.kind, context=context, start_ns=dataset.EPOCH_NS,
+                           node_name="rotor_sim_node", start_parameter_services=False,
+                           enable_rosout=False)
+    custom = {"generator": PROG, "scenario": s.name, "fault": s.kind or dataset.HEALTHY,
+              "blades": ",".join(str(b) for b in s.blades), "seed": str(s.seed),
+              "healthy_revolutions": str(healthy_revs if s.kind else healthy_revs + fault_revs),
+              "fault_revolutions": str(fault_revs if s.kind else 0)}
+    with bag_io.BagWriter(path, storage=storage, compression=compression,
+                          custom_data=custom) as w:
+        for topic in bag_io.RECORD_TOPICS:       # fixed connection order
+            w.add_topic(topic, bag_io.RECORD_TOPICS[topic])
+        for t, topic, data in res.records:
+            w.write(topic, data, t)
+    info = bag_io.bag_info(path, require_rotor_topics=True)
+    truth = bag_io.ground_truth(path)
+    res.records = []
+    return res, info, truth
+
+
+def generate_dataset(out_dir, names=None, *, healthy_revs: int = dataset.HEALTHY_REVS,
+                     fault_revs: int = dataset.FAULT_REVS, seed_base: int = dataset.SEED_BASE,
+                     storage: str = "mcap", compression: str | None = None,
+                     force: bool = False, domain_id: int | None = None, log=print,
+                     write_manifest: bool = True) -> dict:
+    """Generate the bags of ``names`` (default all scenarios) into ``out_dir``; returns
+    the manifest document. Existing bags are replaced only with ``force``."""
+    limit_blas_threads(1)                  # deterministic, and faster on a small machine
+    out_dir = Path(out_dir)
+    all_sc = dataset.scenarios(seed_base=seed_base)
+    if names:
+        known = {s.name: s for s in all_sc}
+        bad = [n for n in names if n not in known]
+        if bad:
+            raise BagError(f"unknown scenario(s) {', '.join(bad)}; valid: "
+                           + ", ".join(known))
+        chosen = [known[n] for n in names]
+    else:
+        chosen = all_sc
+    if healthy_revs < 1 or fault_revs < 1:
+        raise BagError("--healthy-revs and --fault-revs must be >= 1")
+    out_dir.mkdir(parents=True, exist_ok=True)
+    for s in chosen:
+        p = out_dir / s.name
+        if p.exists():
+            if not force:
+                raise BagError(f"{p} exists; pass --force to regenerate")
+            if not (p / "metadata.yaml").is_file():
+                raise BagError(f"{p} exists and is not a bag; not removing it")
+    ctx = rclpy.Context()
+    dom = domain_id if domain_id is not None else 100 + os.getpid() % 100
+    rclpy.init(context=ctx, args=[], domain_id=dom)
+    entries = []
+    settings = None
+    try:
+        for s in chosen:
+            p = out_dir / s.name
+            if p.exists():
+                shutil.rmtree(p)
+            t0 = time.perf_counter()
+            res, info, truth = generate_bag(s, p, context=ctx, healthy_revs=healthy_revs,
+                                            fault_revs=fault_revs, storage=storage,
+                                            compression=compression)
+            entries.append(dataset.manifest_entry(s, p, info, truth, healthy_revs, fault_revs,
+                                                  res.samples_per_rev))
+            if settings is None:
+                flight = truth.segments[0]
+                settings = {
+                    "advance_ratio": flight.advance_ratio,
+                    "thrust_coefficient_over_solidity": flight.thrust_coefficient_over_solidity,
+                    "samples_per_rev": res.samples_per_rev,
+                    "sample_rate_hz": res.sample_rate_hz,
+                    "rotor_speed_rad_s": res.rotor_speed_rad_s,
+                    "sensors": dataset.sensor_parameters(),
+                    "healthy_revolutions": healthy_revs, "fault_revolutions": fault_revs,
+                    "seed_base": seed_base, "epoch_ns": dataset.EPOCH_NS,
+                    "storage": info.storage,
+                    "compression": compression or ("zstd" if storage == "mcap" else "none"),
+                }
+            log(f"{s.name:<24} {info.message_count:>6} messages {info.duration_s:7.3f} s "
+                f"{info.size_bytes / 1e3:7.0f} kB  truth {truth.label[0]} "
+                f"{list(truth.label[1])} from rev {truth.onset_revolution}  "
+                f"({time.perf_counter() - t0:.1f} s)")
+    finally:
+        rclpy.try_shutdown(context=ctx)
+    doc = {"settings": settings, "bags": entries}
+    if write_manifest:
+        jpath, rpath = dataset.write_manifest(out_dir, entries, settings)
+        log(f"wrote {jpath} and {rpath}: {len(entries)} bags, "
+            f"{sum(e['size_bytes'] for e in entries) / 1e6:.2f} MB")
+    return doc
+
+
