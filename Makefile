@@ -6,7 +6,7 @@ BIN    := $(VENV)/bin
 export MPLBACKEND = Agg
 export OPENBLAS_NUM_THREADS ?= 1
 
-.PHONY: venv demo test bench colcon-check clean
+.PHONY: venv demo test test-fast lint types check bench colcon-check clean
 
 venv: $(VENV)/.stamp
 
@@ -19,8 +19,22 @@ $(VENV)/.stamp: requirements.txt setup.py
 demo: $(VENV)/.stamp
 	$(BIN)/rotor_demo
 
+# the full suite (what CI runs)
 test: $(VENV)/.stamp
 	$(BIN)/python -m pytest -q
+
+# everyday tier (under a minute): no slow physics, no ROS graph
+test-fast: $(VENV)/.stamp
+	$(BIN)/python -m pytest -q -m "not slow and not node"
+
+lint: $(VENV)/.stamp
+	$(BIN)/ruff check .
+
+# static types of the ROS-free packages (mypy.ini)
+types: $(VENV)/.stamp
+	$(BIN)/mypy
+
+check: lint types test
 
 bench: $(VENV)/.stamp
 	$(BIN)/rotor_benchmark

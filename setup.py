@@ -34,7 +34,7 @@ setup(
             'rotor_replay = rotor_sim.cli.replay:main',
             'rotor_make_dataset = rotor_sim.cli.make_dataset:main',
             'rotor_evaluate = rotor_hums.cli.evaluate:main',
-            'rotor_benchmark = rotor_sim.cli.benchmark:main',
+            'rotor_benchmark = rotor_hums.cli.benchmark:main',
             'rotor_fanplot = rotor_sim.cli.fanplot:main',
             'rotor_tables = rotor_sim.cli.tables:main',
             'rotor_sim_node = rotor_sim.ros.rotor_sim_node:main',

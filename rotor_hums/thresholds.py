@@ -1,6 +1,6 @@
 """Table 2 classes of every harmonic change, vectorised over channels and harmonics.
 
-Same definitions as :class:`rotor_sim.diagnostics.HarmonicChange` (its thresholds, phase
+Same definitions as :class:`rotor_sim.change_classes.HarmonicChange` (its thresholds, phase
 thresholds, phase-presence rule, symbols are reused, not restated):
 
 * magnitude change ``|z_n|(now) - |z_n|(baseline)``; the steady part by the signed means;
@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from rotor_sim.diagnostics import (CLASS_NAMES, MODERATE, NEGLIGIBLE, NOT_APPLICABLE,
+from rotor_sim.change_classes import (CLASS_NAMES, MODERATE, NEGLIGIBLE, NOT_APPLICABLE,
                                    PHASE_PRESENCE_FRACTION, PHASE_THRESHOLDS_DEG,
                                    SIGNIFICANT, SYMBOLS, classify, wrap_deg)
 

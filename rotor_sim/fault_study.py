@@ -2,7 +2,7 @@
 
 :func:`run_fault_study` solves the undamaged rotor and each fault of a list at one flight
 condition (each fault re-trimmed: the pilot flies the damaged aircraft) and returns a
-:class:`FaultStudy` holding, per fault, the :class:`~rotor_sim.diagnostics.HarmonicChange`
+:class:`FaultStudy` holding, per fault, the :class:`~rotor_sim.change_classes.HarmonicChange`
 of the damaged blade's tip response, the hub forces and moments and the damaged blade's
 component loads. :mod:`rotor_sim.tables` turns it into the paper's Tables 3-5.
 """
@@ -12,7 +12,7 @@ import time
 from dataclasses import dataclass, field
 
 from .api import BLADE_CHANNELS, HUB_CHANNELS, RotorSolution, solve_rotor, solve_with_faults
-from .diagnostics import HarmonicChange, harmonic_change
+from .change_classes import HarmonicChange, harmonic_change
 from .faults import FAULT_KINDS, FaultSpec
 from .rotor_model import ModelOptions
 from .trim import FlightCondition
@@ -95,7 +95,7 @@ def change_norm(changes: dict, channels=TIP_CHANNELS + HUB_CHANNELS) -> float:
     """Size of a change: RMS over channels and harmonics 0-8 of the phasor differences,
     each normalised by its Table 2 'moderate' threshold (dimensionless)."""
     import numpy as np
-    from .diagnostics import thresholds_si
+    from .change_classes import thresholds_si
     vals = [changes[ch].delta_complex_mag / thresholds_si(changes[ch].kind)[0] for ch in channels]
     return float(np.sqrt(np.mean(np.square(np.concatenate(vals)))))
 

@@ -10,7 +10,7 @@ import numpy as np
 
 from . import units
 from .api import HUB_CHANNELS
-from .diagnostics import thresholds_si
+from .change_classes import thresholds_si
 from .fault_study import FaultCase, FaultStudy
 
 _TIP = (("tip_flap", "tip flap w (in)"), ("tip_lag", "tip lag v (in)"),

@@ -10,7 +10,7 @@ import json
 import numpy as np
 
 from . import units
-from .diagnostics import (CLASS_NAMES, PHASE_PRESENCE_FRACTION, PHASE_THRESHOLDS_DEG,
+from .change_classes import (CLASS_NAMES, PHASE_PRESENCE_FRACTION, PHASE_THRESHOLDS_DEG,
                           THRESHOLDS_PAPER)
 from .fault_study import TIP_CHANNELS, FaultStudy
 

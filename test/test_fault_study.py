@@ -17,7 +17,7 @@ import pytest
 from rotor_sim import units
 from rotor_sim.api import HUB_CHANNELS, solve_with_faults
 from rotor_sim.baseline import baseline_rotor
-from rotor_sim.diagnostics import thresholds_si
+from rotor_sim.change_classes import thresholds_si
 from rotor_sim.fault_study import NONLINEAR_KINDS, TIP_CHANNELS, change_norm, changes_for
 from rotor_sim.faults import FAULT_KINDS, FaultSpec, apply_faults
 from rotor_sim.harmonics import harmonics
@@ -212,8 +212,7 @@ def _resolve(rotor, base):
 # ---- harmonic balance vs time marching on the change ---------------------------------------
 
 @pytest.mark.slow
-@pytest.mark.parametrize("kind", [k for k in NONLINEAR_KINDS if k != "friction_pitch_control"]
-                         + ["chordwise_imbalance"])
+@pytest.mark.parametrize("kind", list(NONLINEAR_KINDS) + ["chordwise_imbalance"])
 def test_harmonic_balance_and_time_marching_agree_on_the_change(kind, baseline_solution,
                                                                 baseline_time_march):
     """Same trimmed controls, both periodic methods: the fault-induced change of the damaged
@@ -273,6 +272,9 @@ def test_mesh_refinement_alone_puts_no_1_per_rev_into_the_hub(baseline_solution)
     lb = units.LBF_N
     for ch in ("hub_fx", "hub_fy", "hub_fz"):
         assert sol.harmonics(ch)[0][1] < 1.0 * lb, ch
+    # and the refined blade's own response moves by < 0.1 %
+    a, b = sol.channel("tip_flap")[0], baseline_solution.channel("tip_flap")[0]
+    assert np.max(np.abs(a - b)) < 1e-3 * np.max(np.abs(b))
 
 
 def test_section_integrals_are_exact_on_any_mesh():

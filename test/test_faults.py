@@ -51,36 +51,8 @@ def test_chordwise_imbalance_keeps_the_blade_mass():
     assert len(offsets) == 1 and offsets[0] > 0
 
 
-@pytest.fixture(scope="module")
-def baseline_solution():
-    return solve_rotor()
-
-
-def test_zero_magnitude_reproduces_the_baseline(baseline_solution):
-    sol = solve_rotor(apply_faults(baseline_rotor(), [FaultSpec("stiffness_defect", magnitude=0.0)]))
-    for ch in ("tip_flap", "hub_fz", "hub_mx"):
-        a, b = sol.channel(ch), baseline_solution.channel(ch)
-        assert np.max(np.abs(a - b)) <= 1e-6 * np.max(np.abs(b))
-
-
-def test_mesh_refined_around_a_segment_changes_the_baseline_little(baseline_solution):
-    """A factor-1 'crack' only refines the mesh: the solution moves by < 0.1 %."""
-    import dataclasses
-    from rotor_sim.blade import StiffnessChange
-    base = baseline_rotor()
-    R = base.radius_m
-    b1 = dataclasses.replace(base.blades[0], stiffness_changes=(
-        StiffnessChange(0.495 * R, 0.505 * R, 1.0, 1.0, 1.0),))
-    sol = solve_rotor(base.with_blades([b1] + list(base.blades[1:])))
-    a, b = sol.channel("tip_flap")[0], baseline_solution.channel("tip_flap")[0]
-    assert np.max(np.abs(a - b)) < 1e-3 * np.max(np.abs(b))
-
-
-def test_single_blade_fault_puts_1_per_rev_into_the_hub(baseline_solution):
-    sol = solve_rotor(apply_faults(baseline_rotor(), [FaultSpec("chordwise_imbalance", blades=(2,))]))
-    mag4 = sol.harmonics("hub_fz")[0][4]
-    assert sol.harmonics("hub_fz")[0][1] > 0.05 * mag4
-    assert baseline_solution.harmonics("hub_fz")[0][1] < 1e-6 * mag4
+# zero magnitude, mesh refinement alone, 1/rev from a single-blade fault and HB vs TM for
+# every nonlinear kind: test_fault_study.py (every kind, against the same baseline)
 
 
 def test_track_split_on_opposite_blades_has_no_odd_harmonics():
@@ -90,18 +62,3 @@ def test_track_split_on_opposite_blades_has_no_odd_harmonics():
         ref = max(mag[2], mag[4])
         assert np.all(mag[[1, 3, 5, 7]] < 1e-6 * ref), ch
     assert max(sol.harmonics(ch)[0][2] for ch in ("hub_fz", "hub_mx", "hub_my")) > 0
-
-
-def test_friction_fault_harmonic_balance_agrees_with_time_marching():
-    """The nonlinear (regularised Coulomb) pitch friction: both periodic methods agree."""
-    from rotor_sim.harmonics import harmonics
-    from rotor_sim.response import time_march_periodic
-    sol = solve_rotor(apply_faults(baseline_rotor(), [FaultSpec("friction_pitch_control")]))
-    assert sol.converged
-    model, op = sol.model, sol.trim.op
-    tm = time_march_periodic(model, op)
-    for key in ("w", "phi"):
-        a = np.einsum("bnm,bm->bn", sol.trim.response.q, model.tip[key])[0]
-        b = np.einsum("bnm,bm->bn", tm.q, model.tip[key])[0]
-        ha, hb = harmonics(a, 4)[0], harmonics(b, 4)[0]
-        assert np.max(np.abs(ha - hb)) < 0.01 * np.max(ha), key

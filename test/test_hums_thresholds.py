@@ -1,4 +1,4 @@
-"""Table 2 classification of harmonic changes (reuses rotor_sim.diagnostics)."""
+"""Table 2 classification of harmonic changes (reuses rotor_sim.change_classes)."""
 import numpy as np
 import pytest
 
@@ -8,7 +8,7 @@ from rotor_hums.channels import solution_phasors
 from rotor_hums.thresholds import (MODERATE, NEGLIGIBLE, NOT_APPLICABLE, SIGNIFICANT,
                                    classify_changes)
 from rotor_sim import units
-from rotor_sim.diagnostics import harmonic_change
+from rotor_sim.change_classes import harmonic_change
 
 
 def _one(kind_col, delta, base=0.0):

@@ -22,8 +22,17 @@ from rotor_sim.ros.bag_node import BagReplayer
 from rotor_sim.wire import TASK_DATA, TASK_ISOLATION, task_of
 
 from ..core import HumsConfig
-from ..evaluate import (HEALTHY, UNKNOWN, BagResult, Evaluation, Step, _check_flight,
-                        _config_dict, bag_name, score)
+from ..evaluate import (
+    HEALTHY,
+    UNKNOWN,
+    BagResult,
+    Evaluation,
+    Step,
+    _check_flight,
+    _config_dict,
+    bag_name,
+    score,
+)
 from ..records import FAULT_STATES
 from .hums_node import HumsNode
 

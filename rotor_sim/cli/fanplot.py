@@ -11,8 +11,8 @@ from pathlib import Path
 import numpy as np
 
 from ..baseline import baseline_rotor
-from ..structure import fan_plot
 from ..blas import limit_blas_threads
+from ..structure import fan_plot
 
 
 def main(argv=None):

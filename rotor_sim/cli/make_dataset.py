@@ -15,9 +15,10 @@ domain (``--domain-id``) with parameter services and rosout off.
 from __future__ import annotations
 
 import argparse
+
 from .. import bag_io, dataset
-from .errors import report_error
 from ..blas import limit_blas_threads
+from .errors import report_error
 
 PROG = "rotor_make_dataset"
 

@@ -6,21 +6,30 @@
     rotor_record -o run1 --duration 30        # 30 s of wall-clock time
     rotor_record -o run1 --bag-duration 10    # 10 s of bag time (stamps; sim time too)
     rotor_record -o run1 --storage sqlite3 --topics /rotor/hub_wrench,/diagnostics
+    rotor_record --reindex run1               # rebuild a bag whose recorder was killed
 
 Subscriptions are raw (messages are written byte for byte as received, no
 deserialisation) with a QoS matching the publishers found at start-up (reliable, as the
 sim's, when none is visible yet); each topic's offered QoS is stored in the bag. Bag time
-is each message's ``header.stamp`` (``/clock``: its value). On Ctrl-C, SIGTERM or the
-duration the recorder drains what already arrived, closes the bag cleanly (MCAP index and
-summary, metadata.yaml) and prints, per topic, the messages received and written (equal).
-Exit status: 0 ok, 1 a write failed, 2 bad arguments / output (one-line error).
+is each message's ``header.stamp`` (``/clock``: its value).
+
+Surviving a kill: every second (``--flush-period``) the open MCAP chunk is written to the
+file (sqlite3: committed). A recorder killed hard (SIGKILL, power cut, OOM) leaves a bag
+without ``metadata.yaml`` and without MCAP summary; ``rotor_record --reindex BAG`` (as
+``ros2 bag reindex``) rebuilds it from every complete record, so at most the last second
+is lost. Readers (``rotor_evaluate``, ``rotor_replay``) refuse such a bag with a one-line
+hint to reindex it.
+
+Stopping: on Ctrl-C, SIGTERM (a second signal too) or the duration the recorder takes the
+messages already queued (at most 0.3 s), closes the bag cleanly (MCAP index and summary,
+metadata.yaml) and prints, per topic, the messages received and written (equal).
+Exit status: 0 ok (also on a signal), 1 a write failed, 2 bad arguments / output
+(one-line error).
 """
 from __future__ import annotations
 
 import argparse
-import signal
 import sys
-import threading
 import time
 
 from .. import bag_io
@@ -28,11 +37,19 @@ from ..bag_io import BagError
 from .errors import report_error
 
 PROG = "rotor_record"
+#: after a stop, take what is already queued for at most this long (s)
+DRAIN_S = 0.3
+#: ... and stop taking when nothing arrived for this long (s)
+DRAIN_QUIET_S = 0.05
 
 
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog=PROG, description=__doc__.split("\n\n")[0])
-    ap.add_argument("-o", "--output", required=True, help="bag directory to create (must not exist)")
+    ap.add_argument("-o", "--output", default=None,
+                    help="bag directory to create (must not exist)")
+    ap.add_argument("--reindex", default=None, metavar="BAG",
+                    help="rebuild metadata.yaml and the MCAP index of BAG (a recording that "
+                         "did not end cleanly) and exit")
     ap.add_argument("--topics", default="",
                     help="comma-separated topics (default: " + ", ".join(bag_io.RECORD_TOPICS) + ")")
     ap.add_argument("--duration", type=float, default=None,
@@ -46,6 +63,9 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--discovery-wait", type=float, default=1.0,
                     help="seconds to wait for the publishers before subscribing, to match "
                          "their QoS (default 1)")
+    ap.add_argument("--flush-period", type=float, default=1.0, metavar="S",
+                    help="write the recorded messages to the file every S seconds (default "
+                         "1): what a hard kill can lose")
     ap.add_argument("--quiet", "-q", action="store_true", help="only the final summary")
     return ap
 
@@ -64,10 +84,24 @@ def _topics(arg: str) -> dict:
     return out
 
 
-def record(recorder, executor, stop: threading.Event, *, duration: float | None = None,
-           drain_s: float = 0.3, log=None) -> None:
-    """Spin ``executor`` until ``stop``, ``duration`` (wall s) or the recorder's bag
-    duration; then drain the messages still arriving (up to ``drain_s`` of quiet)."""
+def drain(recorder, executor, *, max_s: float = DRAIN_S, quiet_s: float = DRAIN_QUIET_S):
+    """Take the messages already queued: spin until nothing arrived for ``quiet_s`` or
+    ``max_s`` passed (bounded, so a stop takes effect even while the sim streams)."""
+    t_end = time.monotonic() + max_s
+    last = -1
+    quiet_since = time.monotonic()
+    while time.monotonic() < t_end:
+        executor.spin_once(timeout_sec=0.01)
+        n = sum(recorder.received.values()) + sum(recorder.ignored.values())
+        if n != last:
+            last, quiet_since = n, time.monotonic()
+        elif time.monotonic() - quiet_since >= quiet_s:
+            break
+
+
+def record(recorder, executor, stop, *, duration: float | None = None, log=None) -> None:
+    """Spin ``executor`` until ``stop`` (anything with ``is_set()``), ``duration`` (wall s)
+    or the recorder's bag duration; then :func:`drain`."""
     t_end = None if duration is None else time.monotonic() + duration
     next_log = time.monotonic() + 5.0
     while not stop.is_set() and not recorder.done:
@@ -78,37 +112,50 @@ def record(recorder, executor, stop: threading.Event, *, duration: float | None 
         if log and now >= next_log:
             next_log = now + 5.0
             log(f"{sum(recorder.written.values())} messages written")
-    # drain: whatever is queued already
-    last = -1
-    quiet_since = time.monotonic()
-    hard_end = time.monotonic() + 5.0
-    while time.monotonic() < hard_end:
-        executor.spin_once(timeout_sec=0.02)
-        n = sum(recorder.received.values())
-        if n != last:
-            last = n
-            quiet_since = time.monotonic()
-        elif time.monotonic() - quiet_since >= drain_s:
-            break
+    drain(recorder, executor)
+
+
+def _split_ros_args(argv: list) -> list:
+    if "--ros-args" not in argv:
+        return argv
+    from rclpy.utilities import remove_ros_args
+    return remove_ros_args([PROG, *argv])[1:]
+
+
+def reindex_main(path: str) -> int:
+    try:
+        res = bag_io.reindex(path)
+    except BagError as e:
+        print(f"{PROG}: error: {e}", file=sys.stderr)
+        return 2
+    print(res.line(), flush=True)
+    for t, n in sorted(res.counts.items()):
+        print(f"  {t:<26} {n:>9}")
+    return 0
 
 
 def main(argv=None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
-    ros_args = []
-    if "--ros-args" in argv:
-        i = argv.index("--ros-args")
-        argv, ros_args = argv[:i], argv[i:]
-    args = build_parser().parse_args(argv)
-    stop = threading.Event()
-
-    def on_signal(signum, frame):
-        stop.set()
-
+    ap = build_parser()
+    args = ap.parse_args(_split_ros_args(argv))
+    if args.reindex is not None:
+        if args.output is not None:
+            ap.error("--reindex and -o/--output exclude each other")
+        return reindex_main(args.reindex)
+    if args.output is None:
+        ap.error("the following arguments are required: -o/--output (or --reindex BAG)")
+    from ..ros.runtime import SHUTDOWN_TIMEOUT_S, StopFlag, _force_exit_after
+    stop = StopFlag().install()              # before anything slow: a signal only sets it
     try:
         topics = _topics(args.topics)
         for name, v in (("--duration", args.duration), ("--bag-duration", args.bag_duration)):
             if v is not None and not v > 0:
                 raise BagError(f"{name} must be > 0 s, got {v}")
+        if not args.flush_period > 0:
+            raise BagError(f"--flush-period must be > 0 s, got {args.flush_period}")
+        from pathlib import Path
+        if Path(args.output).exists():
+            raise BagError(f"{args.output} exists already; choose a new output path")
         import rclpy
         from rclpy.executors import SingleThreadedExecutor
         from rclpy.signals import SignalHandlerOptions
@@ -117,17 +164,18 @@ def main(argv=None) -> int:
     except BagError as e:
         print(f"{PROG}: error: {e}", file=sys.stderr)
         return 2
-    old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
     ctx = rclpy.Context()
     rec = None
     status = 0
+    t_stop = None
     try:
-        rclpy.init(context=ctx, args=["rotor_record", *ros_args],
+        rclpy.init(context=ctx, args=[PROG, *argv],
                    signal_handler_options=SignalHandlerOptions.NO)
         executor = SingleThreadedExecutor(context=ctx)
         rec = BagRecorder(args.output, topics, context=ctx, storage=args.storage,
                           compression=args.compression, discovery_s=args.discovery_wait,
-                          stop_after_bag_s=args.bag_duration, executor=executor)
+                          stop_after_bag_s=args.bag_duration, executor=executor,
+                          flush_s=args.flush_period, stop_event=stop)
         if not args.quiet:
             print(f"{PROG}: recording {', '.join(topics)} to {args.output} "
                   "(Ctrl-C to stop)", file=sys.stderr, flush=True)
@@ -137,6 +185,9 @@ def main(argv=None) -> int:
     except Exception as e:  # noqa: BLE001 - one line, no traceback
         status = report_error(PROG, e)
     finally:
+        # bounded shutdown: a second signal only sets the flag again
+        watchdog = _force_exit_after(SHUTDOWN_TIMEOUT_S, PROG)
+        t_stop = time.monotonic()
         if rec is not None:
             try:
                 rec.close()
@@ -155,8 +206,10 @@ def main(argv=None) -> int:
             except Exception:  # noqa: BLE001
                 pass
         rclpy.try_shutdown(context=ctx)
-        for s, h in old.items():
-            signal.signal(s, h)
+        watchdog.cancel()
+        if stop.is_set() and not args.quiet:
+            print(f"{PROG}: stopped by signal; bag closed in "
+                  f"{time.monotonic() - t_stop:.3f} s", file=sys.stderr, flush=True)
     return status
 
 

@@ -13,17 +13,17 @@ offered QoS (reliable keep-last 10 when none is stored). ``/clock`` follows the 
 ``/clock`` is replayed when it has one (``--clock auto``), otherwise ``/clock`` is
 synthesised from the bag time at ``--clock-hz``. The package's record types
 (``sh60_rotor/msg/*``) have no rclpy type support and are skipped. At the end the achieved
-rate is printed against the requested one. A bad bag (missing, truncated, corrupt, no
-rotor topics, unknown type) is a one-line error and exit status 2.
+rate is printed against the requested one. A bad bag (missing, truncated, corrupt, not
+closed -- rebuild it with ``rotor_record --reindex`` --, no rotor topics, a rotor topic of
+the wrong message type, unknown type) is a one-line error and exit status 2. SIGINT,
+SIGTERM (and a second one) stop the replay: exit status 0.
 On a ROS 2 install the same bags play with ``ros2 bag play <bag> [--rate R] [--loop]``
 (add ``--clock`` only for bags without a recorded ``/clock``).
 """
 from __future__ import annotations
 
 import argparse
-import signal
 import sys
-import threading
 
 from .. import bag_io
 from ..bag_io import BagError
@@ -51,17 +51,23 @@ def build_parser() -> argparse.ArgumentParser:
     return ap
 
 
+def _split_ros_args(argv: list) -> list:
+    if "--ros-args" not in argv:
+        return argv
+    from rclpy.utilities import remove_ros_args
+    return remove_ros_args([PROG, *argv])[1:]
+
+
 def main(argv=None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
-    ros_args = []
-    if "--ros-args" in argv:
-        i = argv.index("--ros-args")
-        argv, ros_args = argv[:i], argv[i:]
-    args = build_parser().parse_args(argv)
+    args = build_parser().parse_args(_split_ros_args(argv))
+    from ..ros.runtime import SHUTDOWN_TIMEOUT_S, StopFlag, _force_exit_after
+    stop = StopFlag().install()              # SIGINT/SIGTERM (any number) only set it
     try:
         if not (args.rate >= 0 and args.rate < float("inf")):
             raise BagError(f"--rate must be a finite number >= 0, got {args.rate}")
-        info = bag_io.bag_info(args.bag, require_rotor_topics=True)   # check before ROS
+        # check before ROS: missing/corrupt/unreindexed bag, no rotor topics, wrong types
+        info = bag_io.bag_info(args.bag, require_rotor_topics=True)
         topics = [t.strip() for t in args.topics.split(",") if t.strip()] or None
         import rclpy
         from rclpy.signals import SignalHandlerOptions
@@ -70,20 +76,18 @@ def main(argv=None) -> int:
     except BagError as e:
         print(f"{PROG}: error: {e}", file=sys.stderr)
         return 2
-    stop = threading.Event()
-    old = {s: signal.signal(s, lambda *_: stop.set()) for s in (signal.SIGINT, signal.SIGTERM)}
     ctx = rclpy.Context()
     status = 0
     rep = None
     try:
-        rclpy.init(context=ctx, args=["rotor_replay", *ros_args],
+        rclpy.init(context=ctx, args=[PROG, *argv],
                    signal_handler_options=SignalHandlerOptions.NO)
         rep = BagReplayer(args.bag, context=ctx, rate=args.rate, loop=args.loop, topics=topics,
                           clock=args.clock, clock_hz=args.clock_hz)
         for t, why in rep.skipped.items():
             print(f"{PROG}: skipping {t}: {why}", file=sys.stderr)
         if args.wait_for_subscribers > 0:
-            rep.wait_for_subscribers(args.wait_for_subscribers)
+            rep.wait_for_subscribers(args.wait_for_subscribers, stop_event=stop)
         if args.delay > 0:
             stop.wait(args.delay)
         if not args.quiet:
@@ -99,14 +103,14 @@ def main(argv=None) -> int:
     except Exception as e:  # noqa: BLE001 - one line, no traceback
         status = report_error(PROG, e)
     finally:
+        watchdog = _force_exit_after(SHUTDOWN_TIMEOUT_S, PROG)   # bounded shutdown
         if rep is not None:
             try:
                 rep.destroy()
             except Exception:  # noqa: BLE001
                 pass
         rclpy.try_shutdown(context=ctx)
-        for s, h in old.items():
-            signal.signal(s, h)
+        watchdog.cancel()
     return status
 
 

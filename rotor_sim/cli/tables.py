@@ -13,12 +13,12 @@ import sys
 import time
 from pathlib import Path
 
+from ..blas import limit_blas_threads
 from ..fault_study import NONLINEAR_KINDS, run_fault_study
 from ..faults import FAULT_KINDS, FaultSpec
 from ..rotor_model import ModelOptions
 from ..tables import TABLES, markdown_report, markdown_table, raw_csv, raw_json
 from ..trim import FlightCondition
-from ..blas import limit_blas_threads
 
 
 def _progress(stream):
@@ -77,6 +77,7 @@ def main(argv=None):
         if not a.quiet:
             sys.stderr.write("\r" + " " * 60 + "\r")
         import numpy as np
+
         from ..fault_study import crack_frequency_trend
         from ..plots import crack_figure
         d, ratios = crack_frequency_trend(np.r_[np.linspace(0, 0.9, 10), 0.95, 0.98, 0.99, 0.995])

@@ -4,10 +4,10 @@ from __future__ import annotations
 import argparse
 
 from ..api import solve_rotor
+from ..blas import limit_blas_threads
 from ..report import component_report, fig5_summary, frequency_report, harmonic_table, trim_report
 from ..rotor_model import ModelOptions
 from ..trim import FlightCondition
-from ..blas import limit_blas_threads
 
 
 def main(argv=None):

@@ -89,9 +89,11 @@ def _force_exit_after(seconds: float, who: str):
 
 def config_errors() -> tuple:
     """Exceptions that mean "invalid start-up configuration" (exit 2)."""
-    from rclpy.exceptions import (InvalidParameterTypeException,
-                                  InvalidParameterValueException,
-                                  ParameterAlreadyDeclaredException)
+    from rclpy.exceptions import (
+        InvalidParameterTypeException,
+        InvalidParameterValueException,
+        ParameterAlreadyDeclaredException,
+    )
     return (ValueError, OSError, InvalidParameterValueException,
             InvalidParameterTypeException, ParameterAlreadyDeclaredException)
 

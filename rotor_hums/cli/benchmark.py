@@ -6,13 +6,13 @@ import time
 
 import numpy as np
 
-from ..api import solve_rotor
-from ..baseline import baseline_aircraft, baseline_rotor
-from ..report import fig5_summary
-from ..response import HarmonicBalance, time_march_periodic
-from ..rotor_model import ModelOptions, RotorModel
-from ..trim import FlightCondition, Trim, density_for
-from ..blas import limit_blas_threads
+from rotor_sim.api import solve_rotor
+from rotor_sim.baseline import baseline_aircraft, baseline_rotor
+from rotor_sim.blas import limit_blas_threads
+from rotor_sim.report import fig5_summary
+from rotor_sim.response import HarmonicBalance, time_march_periodic
+from rotor_sim.rotor_model import ModelOptions, RotorModel
+from rotor_sim.trim import FlightCondition, Trim, density_for
 
 
 def _best(fn, repeat):
@@ -57,8 +57,9 @@ def main(argv=None):
         print(f"  time-marching periodic solve (RK4 shooting, {tm.iterations} it.) {t_tm:6.2f} s")
     if not a.skip_tables:
         import tempfile
-        from .tables import main as tables_main
-        from ..fault_study import run_fault_study
+
+        from rotor_sim.cli.tables import main as tables_main
+        from rotor_sim.fault_study import run_fault_study
         t_study, _, study = _best(lambda: run_fault_study(), 2)
         slow = max(study.cases, key=lambda c: c.solve_time_s)
         print(f"  fault study: baseline + 12 faults re-trimmed {t_study:6.2f} s "
@@ -81,7 +82,7 @@ def main(argv=None):
 def _hums_figures():
     """HUMS core throughput next to a bare numpy FFT of the same data (rotor_hums.benchmark)."""
     try:
-        from rotor_hums.benchmark import benchmark_core
+        from ..benchmark import benchmark_core
     except ImportError as exc:
         print(f"  (HUMS figures skipped: {exc})")
         return
@@ -95,16 +96,17 @@ def _hums_figures():
 def _bag_figures():
     """Offline evaluation throughput over the dataset and replay timing accuracy."""
     try:
-        from rotor_hums.evaluate import dataset_throughput
-        from ..ros.bag_node import measure_replay_timing
-        from ..bag_io import BagError
+        from rotor_sim.bag_io import BagError
+        from rotor_sim.ros.bag_node import measure_replay_timing
+
+        from ..evaluate import dataset_throughput
     except ImportError as exc:
         print(f"  (bag figures skipped: {exc})")
         return
     try:
         t = dataset_throughput()
         print(f"  rotor_evaluate offline, {t['bags']} bags: {t['revolutions_per_s']:8.0f} revs/s")
-        from rotor_hums.evaluate import default_dataset
+        from ..evaluate import default_dataset
         healthy = default_dataset() / "healthy"
         for rate in (1.0, 10.0):
             r = measure_replay_timing(str(healthy), rate, max_bag_s=3.0)
@@ -117,7 +119,7 @@ def _bag_figures():
 def _ros_figures():
     """Live-stream figures (rclpy on a private domain); see rotor_sim.ros.stream_benchmark."""
     try:
-        from ..ros.stream_benchmark import stream_benchmark
+        from rotor_sim.ros.stream_benchmark import stream_benchmark
     except ImportError as exc:       # rclpy missing: the physics figures still stand
         print(f"  (stream figures skipped: {exc})")
         return

@@ -1,4 +1,4 @@
-"""Rotor-system diagnostics: harmonic changes against the undamaged rotor, Table 2 classes.
+"""Change classes (the paper's Table 2): harmonic changes against the undamaged rotor, graded.
 
 The paper's Table 2 grades a change as negligible (``~``), moderate (``○``) or
 significant (``●``):
