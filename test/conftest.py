@@ -12,10 +12,9 @@ import functools
 import json
 import os
 
+import graph_support
 import numpy as np
 import pytest
-
-import graph_support
 
 from rotor_sim import api, baseline
 from rotor_sim.blade import StiffnessChange
@@ -35,14 +34,18 @@ os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 
 @pytest.fixture
 def ros_domain_id(request):
-    """A ROS domain id of this test alone (reserved until the session ends)."""
-    return graph_support.reserve_domain(f"test:{request.node.nodeid}")
+    """A ROS domain id of this test alone (given back when the test ends)."""
+    key = f"test:{request.node.nodeid}"
+    yield graph_support.reserve_domain(key)
+    graph_support.release_domain(key)
 
 
 @pytest.fixture(scope="module")
 def module_ros_domain_id(request):
-    """A ROS domain id shared by the tests of one module."""
-    return graph_support.reserve_domain(f"module:{request.module.__name__}")
+    """A ROS domain id shared by the tests of one module (given back after the module)."""
+    key = f"module:{request.module.__name__}"
+    yield graph_support.reserve_domain(key)
+    graph_support.release_domain(key)
 
 
 def pytest_sessionfinish(session, exitstatus):
@@ -70,7 +73,7 @@ def pytest_terminal_summary(terminalreporter):
 
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _solve_cached(mu: float, options: ModelOptions):
     return api.solve_rotor(flight=FlightCondition(mu), options=options)
 

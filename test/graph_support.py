@@ -68,6 +68,17 @@ def reserve_domain(key: str, env: str | None = None) -> int:
         return _RESERVED[key][1]
 
 
+def release_domain(key: str) -> None:
+    """Give the id of ``key`` back (other sessions may take it from now on)."""
+    with _RESERVED_LOCK:
+        entry = _RESERVED.pop(key, None)
+    if entry is not None:
+        try:
+            entry[0].__exit__(None, None, None)
+        except Exception:                       # noqa: BLE001
+            pass
+
+
 def release_domains() -> None:
     """Give every reserved id back (end of the session)."""
     with _RESERVED_LOCK:
@@ -148,11 +159,13 @@ class NodeProcess:
         return time.monotonic() - self.t_start
 
     def stdout(self) -> str:
-        self._out.flush()
+        if not self._out.closed:
+            self._out.flush()
         return self.out_path.read_text(errors="replace")
 
     def stderr(self) -> str:
-        self._err.flush()
+        if not self._err.closed:
+            self._err.flush()
         return self.err_path.read_text(errors="replace")
 
     def tail(self, n: int = 25) -> str:

@@ -275,3 +275,121 @@ def test_new_message_defaults_and_plain():
     assert plain["kind"] == "healthy" and "KIND_HEALTHY" not in plain
     with pytest.raises(BagError, match="no field"):
         bag_io.new_message(HV, bogus=1)
+
+
+# ------------------------------------------------------------------------------ kill & reindex
+def _killed_bag(path, n=3000, flush_every=500, unflushed=7):
+    """A bag as a recorder killed with SIGKILL leaves it: flushed every ``flush_every``
+    messages, ``unflushed`` more in memory, no metadata.yaml, no MCAP summary/footer.
+    Returns (path, n): the first ``n`` messages were flushed."""
+    live = path.parent / (path.name + "_live")
+    w = bag_io.BagWriter(live).open()
+    for k in range(n + unflushed):
+        w.write(bag_io.HUB_WRENCH, wrench(1_000_000 + k * 1000, fz=float(k)))
+        if (k + 1) % flush_every == 0 and k < n:
+            w.flush()
+    path.mkdir()
+    (path / f"{path.name}.mcap").write_bytes((live / f"{live.name}.mcap").read_bytes())
+    w.close()
+    return path, n
+
+
+def _fz(path):
+    return [m.msg.wrench.force.z for m in bag_io.read_bag(path)]
+
+
+def test_unclosed_bag_is_refused_with_a_reindex_hint(tmp_path):
+    p, _ = _killed_bag(tmp_path / "k")
+    with pytest.raises(BagError, match="no metadata.yaml") as e:
+        list(bag_io.read_bag(p))
+    assert "rotor_record --reindex" in str(e.value) and "\n" not in str(e.value)
+    # metadata present (e.g. copied) but the MCAP has no footer: also the hint
+    (p / "metadata.yaml").write_bytes((_good_bag(tmp_path / "g") / "metadata.yaml").read_bytes())
+    with pytest.raises(BagError, match="truncated or corrupt.*rotor_record --reindex"):
+        bag_io.bag_info(p)
+
+
+def test_reindex_recovers_every_flushed_message(tmp_path):
+    p, n = _killed_bag(tmp_path / "k")
+    res = bag_io.reindex(p)
+    assert res.counts == {bag_io.HUB_WRENCH: n} and res.rewritten and not res.was_complete
+    assert _fz(p) == [float(k) for k in range(n)]
+    info = bag_io.bag_info(p)
+    assert info.message_count == n and info.custom_data["reindexed_by"]
+    assert info.start_ns == 1_000_000 and info.end_ns == 1_000_000 + (n - 1) * 1000
+    assert bag_io.reindex(p).counts == res.counts          # idempotent
+    # an independent MCAP reader sees the same messages
+    from mcap.reader import make_reader
+    with next(p.glob("*.mcap")).open("rb") as f:
+        r = make_reader(f)
+        assert r.get_summary().statistics.message_count == n
+        assert sum(1 for _ in r.iter_messages()) == n
+
+
+@pytest.mark.parametrize("cut", [1, 9, 17, 100, 1000, 5000, 20000])
+def test_reindex_tolerates_a_truncated_tail(tmp_path, cut):
+    """Whatever the kill cut off (a record header, the middle of a chunk, a message
+    index), reindex keeps every complete chunk: a prefix of the messages, no error."""
+    p, n = _killed_bag(tmp_path / "k", flush_every=250)
+    f = next(p.glob("*.mcap"))
+    data = f.read_bytes()
+    f.write_bytes(data[:max(8, len(data) - cut)])
+    res = bag_io.reindex(p)
+    got = _fz(p)
+    assert got == [float(k) for k in range(len(got))]        # a prefix, in order
+    assert res.message_count == len(got) and len(got) >= n - 250 * (1 + cut // 2000)
+    if cut > 1:
+        assert res.dropped_bytes > 0
+
+
+def test_reindex_rebuilds_invalid_metadata_of_a_complete_bag(tmp_path):
+    p = _good_bag(tmp_path / "b")
+    before = list(bag_io.read_bag(p, raw=True))
+    (p / "metadata.yaml").write_text("rosbag2_bagfile_information: [not, a, mapping\n")
+    with pytest.raises(BagError, match="not a readable"):
+        bag_io.bag_info(p)
+    res = bag_io.reindex(p)
+    assert res.was_complete and res.message_count == 2000
+    assert list(bag_io.read_bag(p, raw=True)) == before
+
+
+def test_reindex_sqlite_after_kill(tmp_path):
+    """sqlite3: flush commits; reindex writes metadata.yaml for the committed rows."""
+    import shutil
+    live = tmp_path / "live"
+    w = bag_io.BagWriter(live, storage="sqlite3").open()
+    for k in range(300):
+        w.write(bag_io.HUB_WRENCH, wrench(1_000_000 + k * 1000, fz=float(k)))
+        if k == 199:
+            w.flush()
+    p = tmp_path / "k"
+    p.mkdir()
+    shutil.copy(live / "live.db3", p / "k.db3")            # uncommitted rows not in it
+    w.close()
+    res = bag_io.reindex(p)
+    assert res.counts == {bag_io.HUB_WRENCH: 200} and not res.rewritten
+    assert _fz(p) == [float(k) for k in range(200)]
+
+
+def test_reindex_bad_input(tmp_path):
+    with pytest.raises(BagError, match="does not exist"):
+        bag_io.reindex(tmp_path / "nope")
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(BagError, match="nothing to reindex"):
+        bag_io.reindex(tmp_path / "empty")
+    (tmp_path / "junk").mkdir()
+    (tmp_path / "junk" / "junk.mcap").write_bytes(b"not an mcap file at all")
+    with pytest.raises(BagError, match="not an MCAP file"):
+        bag_io.reindex(tmp_path / "junk")
+
+
+def test_wrong_rotor_topic_type_is_refused(tmp_path):
+    p = tmp_path / "wrong"
+    with bag_io.BagWriter(p) as w:
+        w.add_topic(bag_io.TIP_STATE, "geometry_msgs/msg/WrenchStamped")
+        w.write(bag_io.TIP_STATE, wrench(5))
+    with pytest.raises(BagError, match="wrong message type on rotor topic") as e:
+        list(bag_io.read_bag(p))
+    assert "sensor_msgs/msg/JointState" in str(e.value) and "\n" not in str(e.value)
+    # a reader that does not need the rotor topics still opens it
+    assert bag_io.bag_info(p).counts == {bag_io.TIP_STATE: 1}

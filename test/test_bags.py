@@ -24,7 +24,7 @@ import graph_support
 import numpy as np
 import pytest
 
-from rotor_sim import bag_io, dataset
+from rotor_sim import bag_io, dataset, wire
 from rotor_sim.faults import FAULT_KINDS
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -163,6 +163,11 @@ def _bad_bags(tmp: Path) -> dict:
     e = tmp / "empty_dir"
     e.mkdir()
     out["not a bag"] = e
+    out["wrong message types"] = _wrong_type_bag(tmp / "wrong_types")
+    k = tmp / "killed"                       # a recorder killed: no metadata, no footer
+    k.mkdir()
+    (k / "killed.mcap").write_bytes(data[: len(data) // 2])
+    out["killed recording"] = k
     del wrench
     return out
 
@@ -175,7 +180,8 @@ def bad_bags(tmp_path_factory):
 BAD_CASES = {"missing path": "does not exist", "truncated bag": "truncated or corrupt",
              "corrupt bag": "corrupt", "no rotor topics": "no rotor topics",
              "unknown custom type": "unknown message type", "garbage metadata": "not a readable",
-             "not a bag": "no metadata.yaml"}
+             "not a bag": "no metadata.yaml", "wrong message types": "wrong message type",
+             "killed recording": "rotor_record --reindex"}
 
 
 @pytest.mark.parametrize("case", list(BAD_CASES))
@@ -384,8 +390,12 @@ def _values(path):
     out = defaultdict(list)
     for m in bag_io.read_bag(path):
         if m.topic == bag_io.DIAGNOSTICS:
-            st = {s.name: {kv.key: kv.value for kv in s.values} for s in m.msg.status}
-            out[m.topic].append((m.t_ns, st[bag_io.TRUTH_STATUS], sorted(st)))
+            # the truth as parsed (old and new keys and status names read the same) and
+            # the tasks reported
+            (seg,) = [bag_io.parse_truth_status(s, m.t_ns).to_dict() for s in m.msg.status
+                      if bag_io.is_truth_status(s.name)]
+            out[m.topic].append((m.t_ns, seg, sorted(wire.task_of(s.name)
+                                                     for s in m.msg.status)))
         elif m.topic == bag_io.HUB_WRENCH:
             f, q = m.msg.wrench.force, m.msg.wrench.torque
             out[m.topic].append((m.t_ns, m.msg.header.frame_id,
@@ -423,3 +433,286 @@ def test_dataset_is_deterministic(tmp_path):
     assert docs[0]["bags"][0] == docs[1]["bags"][0]
     drop = lambda e: {k: v for k, v in e.items() if k != "size_bytes"}  # noqa: E731
     assert drop(docs[0]["bags"][0]) == drop(ref_e)
+
+
+# ------------------------------------------------------------------------------ tools as processes
+# The installed console scripts run as separate OS processes on a private ROS domain
+# (domain_coordinator, localhost only); a publisher in this process is the data source, so
+# what a tool recorded is compared with what was published. No wall-clock bound is
+# asserted (HANG_S only catches a hang); the measured times are printed (pytest -s) and
+# written to $SH60_TOOL_TIMES (JSON lines) when set.
+BIN = Path(sys.executable).parent
+HANG_S = 15.0
+SIGNALS = {"SIGINT": [signal.SIGINT], "SIGTERM": [signal.SIGTERM],
+           "double SIGINT": [signal.SIGINT, signal.SIGINT]}
+
+
+def _report(**row):
+    print("measured:", json.dumps(row))
+    if os.environ.get("SH60_TOOL_TIMES"):
+        with open(os.environ["SH60_TOOL_TIMES"], "a") as f:
+            f.write(json.dumps(row) + "\n")
+
+
+@pytest.fixture(scope="module")
+def tool_domain():
+    dc = pytest.importorskip("domain_coordinator")
+    with dc.domain_id() as d:
+        yield int(d)
+
+
+@pytest.fixture(scope="module")
+def tool_context(tool_domain):
+    rclpy = pytest.importorskip("rclpy")
+    os.environ.setdefault("ROS_LOCALHOST_ONLY", "1")
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, args=[], domain_id=tool_domain)
+    yield ctx
+    rclpy.try_shutdown(context=ctx)
+
+
+class _Tool:
+    """A console script of the venv as a child process; stdout+stderr collected."""
+
+    def __init__(self, exe, *args, domain):
+        env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_LOCALHOST_ONLY="1",
+                   PYTHONUNBUFFERED="1")
+        self.proc = subprocess.Popen([str(BIN / exe), *map(str, args)], cwd=ROOT, env=env,
+                                     stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                                     text=True)
+        self.lines = []
+        self._th = threading.Thread(target=self._read, daemon=True)
+        self._th.start()
+
+    def _read(self):
+        for line in self.proc.stdout:
+            self.lines.append(line)
+
+    @property
+    def output(self) -> str:
+        return "".join(self.lines)
+
+    def wait_for_output(self, text, timeout):
+        return _wait(lambda: text in self.output or self.proc.poll() is not None, timeout) \
+            and text in self.output
+
+    def signal(self, sigs) -> tuple:
+        """Send ``sigs`` (50 ms apart); (exit status, s from the first signal to exit)."""
+        t0 = time.monotonic()
+        for k, s in enumerate(sigs):
+            if k:
+                time.sleep(0.05)
+            self.proc.send_signal(s)
+        try:
+            rc = self.proc.wait(HANG_S)
+        except subprocess.TimeoutExpired:
+            self.kill()
+            pytest.fail(f"{self.proc.args[0]} still running {HANG_S} s after {sigs}:\n"
+                        + self.output)
+        dt = time.monotonic() - t0
+        self._th.join(5)
+        return rc, dt
+
+    def kill(self):
+        if self.proc.poll() is None:
+            self.proc.kill()
+            self.proc.wait(10)
+        self._th.join(5)
+
+
+class _CountingPublisher:
+    """Publishes WrenchStamped on /rotor/hub_wrench at ``rate_hz`` from a thread:
+    message k has stamp 1000 s + k ms and force.z = k; the wall time of each publication
+    is kept, so what a recorder lost can be counted."""
+
+    def __init__(self, context, rate_hz=500.0, name="tool_test_pub"):
+        from geometry_msgs.msg import WrenchStamped
+        from rclpy.node import Node
+        from rclpy.qos import QoSProfile, ReliabilityPolicy
+        self.node = Node(name, context=context)
+        self.pub = self.node.create_publisher(
+            WrenchStamped, bag_io.HUB_WRENCH,
+            QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE))
+        self.msg = WrenchStamped()
+        self.msg.header.frame_id = "rotor_hub"
+        self.period = 1.0 / rate_hz
+        self.rate_hz = rate_hz
+        self.times = []
+        self._stop = threading.Event()
+        self._th = None
+
+    def wait_subscribed(self, timeout=30.0):
+        return _wait(lambda: self.pub.get_subscription_count() > 0, timeout)
+
+    def start(self):
+        self._th = threading.Thread(target=self._run, daemon=True)
+        self._th.start()
+        return self
+
+    def _run(self):
+        t_next = time.monotonic()
+        k = 0
+        while not self._stop.is_set():
+            now = time.monotonic()
+            while t_next <= now:                    # catch up in bursts when late
+                self.msg.header.stamp.sec, self.msg.header.stamp.nanosec = \
+                    1000 + k // 1000, (k % 1000) * 1_000_000
+                self.msg.wrench.force.z = float(k)
+                self.pub.publish(self.msg)
+                self.times.append(time.monotonic())
+                k += 1
+                t_next += self.period
+            time.sleep(max(0.0, min(t_next - time.monotonic(), 0.01)))
+
+    def published_before(self, t) -> int:
+        return sum(1 for x in self.times if x < t)
+
+    def stop(self):
+        self._stop.set()
+        if self._th is not None:
+            self._th.join(5)
+
+    def destroy(self):
+        self.stop()
+        self.node.destroy_node()
+
+
+def _recorded_k(path):
+    return [int(m.msg.wrench.force.z) for m in bag_io.read_bag(path)]
+
+
+@pytest.mark.node
+def test_sigkilled_recorder_loses_at_most_the_last_second(tool_context, tool_domain, tmp_path):
+    """SIGKILL mid-recording -> the bag is refused with the reindex hint -> `rotor_record
+    --reindex` -> it holds a gap-free prefix of what was published, short of at most the
+    last ~second (flush period 1 s)."""
+    out = tmp_path / "killed"
+    pub = _CountingPublisher(tool_context, rate_hz=500.0, name="kill_pub")
+    rec = _Tool("rotor_record", "-o", out, "--topics", bag_io.HUB_WRENCH,
+                "--discovery-wait", "0", "-q", domain=tool_domain)
+    try:
+        assert pub.wait_subscribed(30), "recorder never subscribed\n" + rec.output
+        time.sleep(0.5)
+        pub.start()
+        time.sleep(4.3)                             # several flushes, then mid-period
+        t_kill = time.monotonic()
+        rec.proc.send_signal(signal.SIGKILL)
+        rec.proc.wait(HANG_S)
+        time.sleep(0.3)
+    finally:
+        pub.destroy()
+        rec.kill()
+    sent = pub.published_before(t_kill)
+    with pytest.raises(bag_io.BagError, match="rotor_record --reindex"):
+        bag_io.bag_info(out)
+    r = subprocess.run([str(BIN / "rotor_record"), "--reindex", str(out)], capture_output=True,
+                       text=True, timeout=60)
+    assert r.returncode == 0 and "reindexed" in r.stdout, r.stdout + r.stderr
+    got = _recorded_k(out)
+    assert got == list(range(len(got))), "not a gap-free prefix"
+    lost = sent - len(got)
+    lost_s = lost / pub.rate_hz
+    _report(case="SIGKILL rotor_record", published=sent, recovered=len(got), lost=lost,
+            lost_s=round(lost_s, 3))
+    assert len(got) > 0
+    # flush period 1 s (+ a late timer on a loaded machine); measured 0.2-0.8 s
+    assert lost_s <= 2.5, f"lost {lost} of {sent} messages ({lost_s:.2f} s)"
+
+
+@pytest.mark.node
+@pytest.mark.parametrize("case", list(SIGNALS))
+def test_record_stops_on_signal(tool_context, tool_domain, tmp_path, case):
+    """While data streams: exit 0, no traceback, the bag closed (readable without
+    reindex), received == written, nothing recorded long after the signal."""
+    out = tmp_path / "rec"
+    pub = _CountingPublisher(tool_context, rate_hz=500.0, name="sig_rec_pub")
+    rec = _Tool("rotor_record", "-o", out, "--topics", bag_io.HUB_WRENCH,
+                "--discovery-wait", "0", domain=tool_domain)
+    try:
+        assert pub.wait_subscribed(30), "recorder never subscribed\n" + rec.output
+        pub.start()
+        time.sleep(2.0)
+        t_sig = time.monotonic()
+        rc, dt = rec.signal(SIGNALS[case])
+    finally:
+        pub.destroy()
+        rec.kill()
+    assert rc == 0, rec.output
+    assert "Traceback" not in rec.output
+    got = _recorded_k(out)                          # closed cleanly: no reindex needed
+    assert got and got == list(range(got[0], got[0] + len(got)))
+    row = next(x for x in rec.output.splitlines() if x.strip().startswith(bag_io.HUB_WRENCH))
+    assert row.split()[-1] == row.split()[-2] == str(len(got)), row
+    last_t = pub.times[got[-1]] - t_sig             # publication time of the last recorded
+    _report(case=f"{case} rotor_record", exit=rc, exit_s=round(dt, 3),
+            last_recorded_after_signal_s=round(last_t, 3))
+
+
+@pytest.mark.node
+@pytest.mark.parametrize("case", list(SIGNALS))
+def test_replay_stops_on_signal(tool_domain, case):
+    rep = _Tool("rotor_replay", BAGS / "healthy", "--loop", "--delay", "0", domain=tool_domain)
+    try:
+        assert rep.wait_for_output("replaying", 30), rep.output
+        time.sleep(1.5)
+        rc, dt = rep.signal(SIGNALS[case])
+    finally:
+        rep.kill()
+    assert rc == 0, rep.output
+    assert "Traceback" not in rep.output and "(interrupted)" in rep.output, rep.output
+    _report(case=f"{case} rotor_replay", exit=rc, exit_s=round(dt, 3))
+
+
+@pytest.fixture(scope="module")
+def demo_feature_map():
+    """rotor_demo builds the HUMS feature map first (cached): build it here once."""
+    from rotor_hums.feature_map import load_or_build
+    return load_or_build(0.3, 0.0726)
+
+
+@pytest.mark.node
+@pytest.mark.parametrize("case", list(SIGNALS))
+def test_demo_stops_on_signal(tool_domain, demo_feature_map, case):
+    """With both nodes running: exit 0, no traceback, the pair stopped (nodes destroyed)."""
+    demo = _Tool("rotor_demo", "--duration", "600", "--inject-at", "300", "--rate", "1",
+                 domain=tool_domain)
+    try:
+        assert demo.wait_for_output("[t =", 90), demo.output      # a status arrived
+        time.sleep(1.0)
+        rc, dt = demo.signal(SIGNALS[case])
+    finally:
+        demo.kill()
+    assert rc == 0, demo.output
+    assert "Traceback" not in demo.output
+    assert "interrupted" in demo.output and "nodes destroyed" in demo.output, demo.output
+    _report(case=f"{case} rotor_demo", exit=rc, exit_s=round(dt, 3))
+
+
+def _wrong_type_bag(path):
+    from test_bag_io import wrench
+    with bag_io.BagWriter(path) as w:            # the tip state recorded as a wrench
+        w.add_topic(bag_io.TIP_STATE, "geometry_msgs/msg/WrenchStamped")
+        for k in range(50):
+            w.write(bag_io.TIP_STATE, wrench(10**9 + k * 10**7))
+            w.write(bag_io.HUB_WRENCH, wrench(10**9 + k * 10**7))
+    return path
+
+
+def test_replay_refuses_wrong_message_types(tmp_path, tool_domain):
+    bag = _wrong_type_bag(tmp_path / "wrong")
+    r = subprocess.run([str(BIN / "rotor_replay"), str(bag), "--delay", "0"], capture_output=True,
+                       text=True, timeout=60,
+                       env=dict(os.environ, ROS_DOMAIN_ID=str(tool_domain), ROS_LOCALHOST_ONLY="1"))
+    assert r.returncode == 2, r.stdout + r.stderr
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("rotor_replay: error: ")
+    assert "wrong message type" in lines[0] and bag_io.TIP_STATE in lines[0], lines[0]
+    assert "Traceback" not in r.stdout + r.stderr
+
+
+def test_record_reindex_cli_bad_input(tmp_path):
+    r = subprocess.run([str(BIN / "rotor_record"), "--reindex", str(tmp_path / "nope")],
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2 and "Traceback" not in r.stderr
+    assert r.stderr.strip().splitlines() == [
+        f"rotor_record: error: no bag at {tmp_path / 'nope'}: the path does not exist"]

@@ -7,7 +7,6 @@ in through the sim's parameters, each on the blade of its example parameter file
 """
 from __future__ import annotations
 
-import os
 import time
 from pathlib import Path
 
@@ -15,7 +14,9 @@ import graph_support
 import pytest
 import yaml
 
+from rotor_hums.ros.live import GROUND_TRUTH
 from rotor_sim.faults import FAULT_KINDS
+from rotor_sim.wire import TASK_DATA, TASK_ISOLATION
 
 pytestmark = pytest.mark.node
 
@@ -43,13 +44,13 @@ def feature_map_ready():
 
 def _wait_learned(pair, timeout_s=60.0):
     ok = pair.wait_for(lambda p: p.verdict()[0] == "healthy", timeout_s)
-    assert ok, f"HUMS never reported healthy: {pair.status('rotor_hums: fault isolation')}"
+    assert ok, f"HUMS never reported healthy: {pair.status(TASK_ISOLATION)}"
 
 
 def _wait_verdict(pair, kind, blades, timeout_s):
     def right(p):
         state, k, b = p.verdict()
-        truth = p.status("rotor_sim: ground truth")
+        truth = p.status(GROUND_TRUTH)
         return (state == "fault" and k == kind and tuple(b) == blades
                 and truth is not None and kind in truth.message)
     return pair.wait_for(right, timeout_s)
@@ -71,11 +72,11 @@ def test_healthy_rotor_stays_ok(live_pair):
     t_end = live_pair.sim_time_s + 6.0          # ~26 revolutions after learning
     while live_pair.sim_time_s < t_end:
         state, kind, _ = live_pair.verdict()
-        assert state == "healthy", live_pair.status("rotor_hums: fault isolation")
+        assert state == "healthy", live_pair.status(TASK_ISOLATION)
         time.sleep(0.1)
-    iso = live_pair.status("rotor_hums: fault isolation")
+    iso = live_pair.status(TASK_ISOLATION)
     assert iso.level == 0
-    data = live_pair.status("rotor_hums: data")
+    data = live_pair.status(TASK_DATA)
     assert data.level == 0 and int(data.values["revolutions_skipped"]) == 0
 
 
@@ -89,7 +90,7 @@ def test_hums_names_every_fault_kind_and_blade(live_pair, kind):
     found = _wait_verdict(live_pair, kind, blades, timeout_s=60.0)
     state, got, got_b = live_pair.verdict()
     assert found, (f"injected {kind} on {blades}; HUMS says {state} {got} {got_b}: "
-                   f"{live_pair.status('rotor_hums: fault isolation').message}")
+                   f"{live_pair.status(TASK_ISOLATION).message}")
     print(f"\n{kind} on {blades}: named after {live_pair.sim_time_s - t0:.1f} s of sim time")
 
 
@@ -98,9 +99,9 @@ def test_stale_when_the_sim_stops(live_pair):
     live_pair.sim.stop()
     t0 = time.monotonic()
     stale = live_pair.wait_for(
-        lambda p: (p.status("rotor_hums: data") or None) is not None
-        and p.status("rotor_hums: data").level == 3, timeout_s=10.0)
-    assert stale, live_pair.status("rotor_hums: data")
+        lambda p: (p.status(TASK_DATA) or None) is not None
+        and p.status(TASK_DATA).level == 3, timeout_s=10.0)
+    assert stale, live_pair.status(TASK_DATA)
     assert time.monotonic() - t0 < 6.0
 
 
@@ -121,4 +122,4 @@ def test_verdict_survives_sensor_noise(feature_map_ready):
             assert ok, why
             blades = expected_blades(settings, kind)
             assert _wait_verdict(pair, kind, blades, timeout_s=60.0), (
-                kind, pair.status("rotor_hums: fault isolation").message)
+                kind, pair.status(TASK_ISOLATION).message)

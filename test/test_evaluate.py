@@ -145,7 +145,7 @@ def relabel(src: Path, dst: Path, key: str, value: str) -> Path:
             if m.topic == bag_io.DIAGNOSTICS:
                 arr = bag_io.deserialize_cdr(data, m.msgtype)
                 for st in arr.status:
-                    if st.name == bag_io.TRUTH_STATUS:
+                    if bag_io.is_truth_status(st.name):
                         for kv in st.values:
                             if kv.key == key:
                                 kv.value = value
@@ -184,7 +184,8 @@ def bad_inputs(tmp_path_factory):
 BAD = {"missing path": "does not exist", "truncated bag": "truncated or corrupt",
        "corrupt bag": "corrupt", "no rotor topics": "no rotor topics",
        "unknown custom type": "unknown message type", "garbage metadata": "not a readable",
-       "not a bag": "no metadata.yaml", "no ground truth": "no ground truth"}
+       "not a bag": "no metadata.yaml", "no ground truth": "no ground truth",
+       "wrong message types": "wrong message type", "killed recording": "rotor_record --reindex"}
 
 
 @pytest.mark.parametrize("case", list(BAD))
@@ -204,6 +205,18 @@ def test_cli_bad_input_subprocess_no_traceback(bad_inputs, tmp_path):
     assert len(r.stderr.strip().splitlines()) == 1, r.stderr
     r = _run([BAGS / "healthy", "--features-bag", BAGS / "torsion_crack"])   # exists
     assert r.returncode == 2 and "exists already" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_installed_cli_refuses_wrong_message_types(bad_inputs):
+    """The console script (a separate process): exit 2, one line, no traceback."""
+    exe = Path(sys.executable).parent / "rotor_evaluate"
+    r = subprocess.run([str(exe), str(bad_inputs["wrong message types"])], capture_output=True,
+                       text=True, timeout=120)
+    assert r.returncode == 2, r.stdout + r.stderr
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("rotor_evaluate: error: "), r.stderr
+    assert "wrong message type" in lines[0] and bag_io.TIP_STATE in lines[0], lines[0]
+    assert "error: error:" not in lines[0] and "Traceback" not in r.stdout + r.stderr
 
 
 # ------------------------------------------------------------------------------ exports

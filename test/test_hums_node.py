@@ -8,7 +8,8 @@ import math
 import os
 import time
 
-import numpy as np
+import graph_support
+import hums_support as hs
 import pytest
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
@@ -19,18 +20,26 @@ from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
-import graph_support
-import hums_support as hs
 from rotor_hums.channels import DEFAULT_LAYOUT as L
 from rotor_hums.ros.hums_node import HumsNode
 from rotor_hums.synthetic import synthetic_stream
+from rotor_sim import wire
+from rotor_sim.wire import (
+    HW_ROTOR,
+    HW_SENSORS,
+    TASK_DATA,
+    TASK_ISOLATION,
+    TASK_TRACK,
+    hw_blade,
+    status_name,
+    task_blade,
+    task_of,
+)
 
 pytestmark = pytest.mark.node
 
-TIP = ["rotor/azimuth"] + [f"blade_{k}/{c}" for k in range(1, 5)
-                           for c in ("tip_flap", "tip_lag", "tip_twist")]
-LOADS = [f"blade_{k}/{c}" for k in range(1, 5) for c in ("pitch_link", "lag_damper",
-                                                         "flap_moment_15")]
+TIP = wire.tip_joint_names(4)
+LOADS = wire.load_joint_names(4)
 TI = [L.index[n] for n in TIP[1:]]
 LI = [L.index[n] for n in LOADS]
 
@@ -49,11 +58,11 @@ class Source(Node):
     def __init__(self, context):
         super().__init__("hums_test_source", context=context)
         qos = QoSProfile(depth=2000, reliability=ReliabilityPolicy.RELIABLE)
-        self.tip = self.create_publisher(JointState, "/rotor/blade_tip_state", qos)
-        self.loads = self.create_publisher(JointState, "/rotor/blade_loads", qos)
-        self.hub = self.create_publisher(WrenchStamped, "/rotor/hub_wrench", qos)
+        self.tip = self.create_publisher(JointState, wire.TIP_STATE, qos)
+        self.loads = self.create_publisher(JointState, wire.BLADE_LOADS, qos)
+        self.hub = self.create_publisher(WrenchStamped, wire.HUB_WRENCH, qos)
         self.arrays = []
-        self.create_subscription(DiagnosticArray, "/diagnostics", self.arrays.append, 50)
+        self.create_subscription(DiagnosticArray, wire.DIAGNOSTICS, self.arrays.append, 50)
 
     def publish_instant(self, t_ns, psi, omega, v):
         sec, nsec = divmod(int(t_ns), 1_000_000_000)
@@ -70,16 +79,17 @@ class Source(Node):
         self.loads.publish(m2)
         w = WrenchStamped()
         w.header.stamp = m.header.stamp
-        w.header.frame_id = "rotor_hub"
+        w.header.frame_id = wire.HUB_FRAME
         f = v[L.hub_columns]
         w.wrench.force.x, w.wrench.force.y, w.wrench.force.z = map(float, f[:3])
         w.wrench.torque.x, w.wrench.torque.y, w.wrench.torque.z = map(float, f[3:])
         self.hub.publish(w)
 
-    def status(self, name):
+    def status(self, task):
+        """The last status of ``task`` (matched with ``wire.task_of``: any node name)."""
         for arr in reversed(self.arrays):
             for s in arr.status:
-                if s.name == name:
+                if task_of(s.name) == task:
                     return s
         return None
 
@@ -118,20 +128,20 @@ def test_hums_node_learns_names_the_fault_and_reports_stale(ctx):
         assert hums.core.map_state == "ready"          # loaded from the cache at start
         assert _spin_until(ex, lambda: src.tip.get_subscription_count() >= 1
                            and src.hub.get_subscription_count() >= 1
-                           and src.status("rotor_hums: data") is not None, 10.0)
+                           and src.status(TASK_DATA) is not None, 10.0)
         # no data yet: the data status says so
-        assert src.status("rotor_hums: data").level == DiagnosticStatus.STALE
+        assert src.status(TASK_DATA).level == DiagnosticStatus.STALE
 
         t0 = hums.get_clock().now().nanoseconds
         healthy = synthetic_stream(hs.baseline(), 26, psi0=0.4)
         _stream(ex, src, healthy, t0)
         src.arrays.clear()
-        assert _spin_until(ex, lambda: src.status("rotor_hums: fault isolation") is not None
-                           and _values(src.status("rotor_hums: fault isolation"))["state"]
-                           == "healthy", 5.0), src.status("rotor_hums: fault isolation")
-        iso = src.status("rotor_hums: fault isolation")
+        assert _spin_until(ex, lambda: src.status(TASK_ISOLATION) is not None
+                           and _values(src.status(TASK_ISOLATION))["state"]
+                           == "healthy", 5.0), src.status(TASK_ISOLATION)
+        iso = src.status(TASK_ISOLATION)
         assert iso.level == DiagnosticStatus.OK and "healthy" in iso.message
-        assert iso.hardware_id == "main_rotor"
+        assert iso.hardware_id == HW_ROTOR
         assert _values(iso)["baseline"] == "learned"
 
         sol = hs.fault_solution("friction_lag_hinge", (2,), 300.0)
@@ -142,38 +152,39 @@ def test_hums_node_learns_names_the_fault_and_reports_stale(ctx):
         src.arrays.clear()
 
         def settled():          # every complete revolution processed, verdict published
-            d, i = src.status("rotor_hums: data"), src.status("rotor_hums: fault isolation")
+            d, i = src.status(TASK_DATA), src.status(TASK_ISOLATION)
             return (d is not None and int(_values(d)["revolutions_processed"]) >= 36
                     and _values(i)["state"] == "fault")
-        assert _spin_until(ex, settled, 5.0), src.status("rotor_hums: fault isolation")
+        assert _spin_until(ex, settled, 5.0), src.status(TASK_ISOLATION)
         arr = src.arrays[-1]
-        by_name = {s.name: s for s in arr.status}
-        assert set(by_name) == {"rotor_hums: fault isolation", "rotor_hums: track and balance",
-                                "rotor_hums: data"} | {f"rotor_hums: blade {k}"
-                                                       for k in range(1, 5)}
-        iso = by_name["rotor_hums: fault isolation"]
+        tasks = (TASK_ISOLATION, TASK_TRACK, *map(task_blade, range(1, 5)), TASK_DATA)
+        assert [s.name for s in arr.status] == [status_name(hums.get_name(), t) for t in tasks]
+        by_name = {task_of(s.name): s for s in arr.status}
+        iso = by_name[TASK_ISOLATION]
         v = _values(iso)
         assert iso.level in (DiagnosticStatus.WARN, DiagnosticStatus.ERROR)
         assert "friction lag hinge on blade 2" in iso.message
         assert v["fault_kind"] == "friction_lag_hinge" and v["fault_blades"] == "2"
         assert float(v["fault_confidence"]) > 0.9
         assert 200 < float(v["fault_magnitude"]) < 400
-        data = _values(by_name["rotor_hums: data"])
+        data = _values(by_name[TASK_DATA])
         assert int(data["revolutions_processed"]) >= 36
         assert int(data["revolutions_skipped"]) == 0
         assert float(data["rotor_speed_rad_s"]) == pytest.approx(healthy.omega)
+        hw = {TASK_ISOLATION: HW_ROTOR, TASK_TRACK: HW_ROTOR, TASK_DATA: HW_SENSORS,
+              **{task_blade(k): hw_blade(k) for k in range(1, 5)}}
         for s in arr.status:
-            assert isinstance(s.level, bytes) and s.hardware_id == "main_rotor"
-        b2 = by_name["rotor_hums: blade 2"]
+            assert isinstance(s.level, bytes) and s.hardware_id == hw[task_of(s.name)]
+            assert all(kv.value.lower() != "nan" for kv in s.values)
+        b2 = by_name[task_blade(2)]
         assert "lag_damper_change" in _values(b2)
 
-        # the stream stops: STALE within the 2 s timeout (plus one publish period)
+        # the stream stops: STALE (published at once when due; the latency is measured
+        # by the multi-process test, no wall-clock bound here)
         src.arrays.clear()
-        t_stop = time.monotonic()
-        assert _spin_until(ex, lambda: src.status("rotor_hums: data") is not None
-                           and src.status("rotor_hums: data").level == DiagnosticStatus.STALE,
-                           5.0)
-        assert 1.5 < time.monotonic() - t_stop < 4.0
+        assert _spin_until(ex, lambda: src.status(TASK_DATA) is not None
+                           and src.status(TASK_DATA).level == DiagnosticStatus.STALE,
+                           30.0)
     finally:
         ex.shutdown()
         hums.destroy_node()

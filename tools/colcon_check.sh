@@ -83,6 +83,16 @@ done
 [[ -f "$PREFIX/share/ament_index/resource_index/packages/$PKG" ]] \
     || missing+=("share/ament_index/resource_index/packages/$PKG")
 [[ -f "$PREFIX/share/$PKG/package.xml" ]] || missing+=("share/$PKG/package.xml")
+# Launch files: every launch/*.launch.{py,xml} of the package, where `ros2 launch
+# sh60_rotor <file>` looks (share/<pkg>/launch, installed by setup.py's data_files).
+launch_files=()
+for f in "src/$PKG"/launch/*.launch.py "src/$PKG"/launch/*.launch.xml; do
+    [[ -f "$f" ]] && launch_files+=("$(basename "$f")")
+done
+(( ${#launch_files[@]} > 0 )) || fail "no launch/*.launch.py or *.launch.xml in the package"
+for f in "${launch_files[@]}"; do
+    [[ -f "$PREFIX/share/$PKG/launch/$f" ]] || missing+=("share/$PKG/launch/$f")
+done
 (( ${#missing[@]} == 0 )) || fail "missing under ${PREFIX#"$WS"/}: ${missing[*]}"
 
 # 6. After sourcing the workspace: the packages import from the install prefix, and
@@ -99,6 +109,20 @@ print(' '.join(sorted(os.listdir(os.path.join(prefix, 'lib', '$PKG')))))")" \
 for exe in "${scripts[@]}"; do
     [[ " $found " == *" $exe "* ]] || fail "ament lookup does not find $exe (found: $found)"
 done
+# ... and the launch files the way `ros2 launch` finds them (ament share directory); the
+# installed Python one compiles, the XML one parses (launch itself is not installable here).
+(cd / && python -c "
+import os, sys, xml.etree.ElementTree as ET
+from ament_index_python.packages import get_package_share_directory
+d = os.path.join(get_package_share_directory('$PKG'), 'launch')
+for f in sys.argv[1:]:
+    p = os.path.join(d, f)
+    src = open(p).read()
+    if f.endswith('.py'):
+        compile(src, p, 'exec')
+    else:
+        ET.fromstring(src)
+" "${launch_files[@]}") || fail "installed launch files not found through the ament index, or broken"
 
 # 7. An installed executable runs and finds its installed config (share/sh60_rotor/config).
 (cd / && SH60_ROTOR_CONFIG= "$PREFIX/lib/$PKG/rotor_fanplot" --out "$WS/fanplot" >/dev/null) \
@@ -120,4 +144,4 @@ sleep 8
 kill -INT "$node_pid" 2>/dev/null || fail "installed rotor_sim_node exited early: $(tail -3 "$log")"
 wait "$node_pid" || fail "installed rotor_sim_node did not stop cleanly on SIGINT: $(tail -3 "$log")"
 
-echo "colcon-check: PASS ($layout layout; executables: ${scripts[*]})"
+echo "colcon-check: PASS ($layout layout; executables: ${scripts[*]}; launch: ${launch_files[*]})"

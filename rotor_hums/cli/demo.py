@@ -3,11 +3,13 @@
 The sim streams the healthy SH-60 rotor in simulated time (``--rate`` x real time, with
 ``/clock``); the HUMS learns the healthy rotor; after ``--inject-at`` seconds a fault is
 switched in (default: chordwise imbalance on blade 2); the HUMS verdict appears below as
-it changes, in plain words. Ends after ``--duration`` seconds of simulated time.
+it changes, in plain words. Ends after ``--duration`` seconds of simulated time, or on
+SIGINT / SIGTERM (a second one too): the stream stops, the nodes are destroyed, exit 0.
 """
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
 import time
 
@@ -47,7 +49,21 @@ def main(argv=None):
     if a.magnitude is not None and not kind.magnitude_range[0] <= a.magnitude <= kind.magnitude_range[1]:
         ap.error(f"--magnitude for {a.fault} must be within {kind.magnitude_range} ({kind.unit})")
 
+    from rotor_sim import wire
+    from rotor_sim.cli.errors import ignore_stop_signals
+    from rotor_sim.ros.runtime import SHUTDOWN_TIMEOUT_S, StopFlag, _force_exit_after
+
     from ..ros import live
+    stop = StopFlag()
+
+    def interrupt_build(signum, frame):
+        # no node exists yet: the first signal abandons the feature-map build at once
+        first = not stop.is_set()
+        stop.set(signum)
+        if first:
+            raise _Interrupted()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, interrupt_build)
     sim_params = {"real_time_factor": a.rate}
     if a.noise:
         sim_params.update(noisy_sensor_parameters())
@@ -60,7 +76,7 @@ def main(argv=None):
         fault[f"{a.fault}.magnitude"] = float(a.magnitude)
     print(f"sh60_rotor live demo: SH-60 rotor at mu = 0.3, {a.rate:g}x real time; "
           f"{a.fault} ({kind.description}) on blade(s) "
-          f"{fault.get('track_split.blades', [a.blade])} at t = {a.inject_at:g} s")
+          f"{fault.get('track_split.blades', [a.blade])} at t = {a.inject_at:g} s", flush=True)
     # the HUMS names faults from a physics feature map: build it now (cached after first use)
     from ..feature_map import load_or_build
     t0 = time.monotonic()
@@ -69,18 +85,28 @@ def main(argv=None):
         sys.stdout.write(f"\r  building the HUMS feature map from the physics ... "
                          f"{time.monotonic() - t0:5.1f} s")
         sys.stdout.flush()
-    load_or_build(0.3, 0.0726, progress=progress)
+    try:
+        load_or_build(0.3, 0.0726, progress=progress)
+    except _Interrupted:
+        pass
+    finally:
+        stop.install()          # from here on a signal (any number) only sets the flag
+    if stop.is_set():
+        print("\ninterrupted (before the nodes started)", flush=True)
+        ignore_stop_signals()
+        return 0
     if time.monotonic() - t0 > 1.0:
         print()
-    print("starting the sim (trims the healthy rotor) and the HUMS ...")
+    print("starting the sim (trims the healthy rotor) and the HUMS ...", flush=True)
     pair = live.LivePair(sim_params, {"learn_revs": 16, "average_revs": 8})
     injected = False
     t_wall0 = time.monotonic()
+    show = {wire.TASK_ISOLATION, wire.TASK_TRUTH, wire.TASK_SOLVER, wire.TASK_TRACK}
     try:
         pair.start()
         seen = 0
         last_summary = -10.0
-        while pair.sim_time_s < a.duration:
+        while pair.sim_time_s < a.duration and not stop.is_set():
             t = pair.sim_time_s
             if not injected and t >= a.inject_at:
                 ok, why = pair.set_faults(fault)
@@ -92,36 +118,56 @@ def main(argv=None):
                 new = pair.history[seen:]
                 seen = len(pair.history)
             for t_ev, name, level, msg in new:
-                if name in (live.ISOLATION, "rotor_sim: ground truth", "rotor_sim: solver",
-                            "rotor_hums: track and balance"):
-                    who = "HUMS" if name.startswith("rotor_hums") else "SIM"
-                    _say(t_ev, who, f"{name.split(': ', 1)[1]} [{LEVELS.get(level, level)}]: {msg}")
+                task = wire.task_of(name)
+                if task in show:
+                    who = "SIM" if task in (wire.TASK_TRUTH, wire.TASK_SOLVER) else "HUMS"
+                    _say(t_ev, who, f"{task} [{LEVELS.get(level, level)}]: {msg}")
             if t - last_summary >= 5.0:
                 last_summary = t
-                d = pair.status("rotor_hums: data")
+                d = _status_by_task(pair, wire.TASK_DATA)
                 if d is not None:
                     _say(t, "DATA", d.message)
-            time.sleep(0.05)
-        state, kind_v, blades = pair.verdict()
-        print()
-        if not injected:
-            print("the fault was not injected (duration too short)")
-        elif state == "fault" and kind_v == a.fault:
-            print(f"HUMS verdict: {kind_v} on blade(s) {', '.join(map(str, blades))} — "
-                  f"the injected fault is {a.fault} on "
-                  f"{fault.get('track_split.blades', [a.blade])}.")
+            stop.wait(0.05)
+        if stop.is_set():
+            print("\ninterrupted")
         else:
-            s = pair.status(live.ISOLATION)
-            print(f"HUMS verdict at the end: {s.message if s else 'none'}")
-        print(f"{a.duration:g} s simulated in {time.monotonic() - t_wall0:.1f} s wall")
-    except KeyboardInterrupt:
-        print("\ninterrupted")
+            state, kind_v, blades = pair.verdict()
+            print()
+            if not injected:
+                print("the fault was not injected (duration too short)")
+            elif state == "fault" and kind_v == a.fault:
+                print(f"HUMS verdict: {kind_v} on blade(s) {', '.join(map(str, blades))} — "
+                      f"the injected fault is {a.fault} on "
+                      f"{fault.get('track_split.blades', [a.blade])}.")
+            else:
+                s = _status_by_task(pair, wire.TASK_ISOLATION)
+                print(f"HUMS verdict at the end: {s.message if s else 'none'}")
+            print(f"{a.duration:g} s simulated in {time.monotonic() - t_wall0:.1f} s wall")
     finally:
+        # bounded cleanup: stop the stream, the executors, destroy the nodes
+        watchdog = _force_exit_after(SHUTDOWN_TIMEOUT_S + 1.0, "rotor_demo")
         try:
             pair.stop()
-        except Exception:                # noqa: BLE001 - never hide the result on exit
-            pass
+            if stop.is_set():
+                print("stopped: stream and executors shut down, nodes destroyed", flush=True)
+        except Exception as e:           # noqa: BLE001 - never hide the result on exit
+            print(f"rotor_demo: error while stopping: {e!r}", file=sys.stderr)
+        watchdog.cancel()
+        sys.stdout.flush()
+        ignore_stop_signals()
     return 0
+
+
+class _Interrupted(BaseException):
+    """A signal during the feature-map build (before any node exists)."""
+
+
+def _status_by_task(pair, task: str):
+    """The last status whose name's task is ``task`` (any node name)."""
+    from rotor_sim import wire
+    with pair._lock:
+        found = [v for k, v in pair.statuses.items() if wire.task_of(k) == task]
+    return found[-1] if found else None
 
 
 def noisy_sensor_parameters() -> dict:

@@ -10,8 +10,10 @@
 One line per bag (truth, final verdict, confidence, time to detection, ok/WRONG), then a
 confusion matrix over (fault kind, blades) labels and the throughput. Exit status: 0 when
 every verdict is right, 1 when one is wrong (or an internal error), 2 on bad input
-(missing path, truncated or corrupt bag, no rotor topics, unknown type, no ground truth)
-with a one-line error on stderr.
+(missing path, truncated or corrupt bag, a bag whose recording did not end cleanly --
+rebuild it with ``rotor_record --reindex BAG`` --, no rotor topics, a rotor topic recorded
+with the wrong message type, unknown type, no ground truth) with a one-line error on
+stderr.
 
 Feature records: ``--features-csv PATH`` writes the per-revolution harmonic features
 (one row per revolution x channel x harmonic: magnitude, phase, Δ against the baseline,

@@ -16,3 +16,18 @@ def report_error(prog: str, exc: BaseException) -> int:
         return 2
     print(f"{prog}: error: {type(exc).__name__}: {' '.join(str(exc).split())}", file=sys.stderr)
     return 1
+
+
+def ignore_stop_signals():
+    """Ignore SIGINT and SIGTERM from here on (call it when a tool's cleanup is done).
+
+    CPython resets the handlers it installed to the default ones while the interpreter
+    shuts down, so a second Ctrl-C arriving then (``ros2 launch`` sends one after the
+    user's) would end a cleanly stopped process with -SIGINT instead of its exit status;
+    an ignored signal is left ignored."""
+    import signal
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        try:
+            signal.signal(sig, signal.SIG_IGN)
+        except ValueError:                  # not the main thread (in-process callers)
+            pass

@@ -30,19 +30,11 @@ from __future__ import annotations
 
 import argparse
 import sys
-import time
 
 from .. import bag_io
 from ..bag_io import BagError
-from .errors import report_error
 
 PROG = "rotor_record"
-#: after a stop, take what is already queued for at most this long (s)
-DRAIN_S = 0.3
-#: ... and stop taking when nothing arrived for this long (s)
-DRAIN_QUIET_S = 0.05
-
-
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog=PROG, description=__doc__.split("\n\n")[0])
     ap.add_argument("-o", "--output", default=None,
@@ -51,7 +43,8 @@ def build_parser() -> argparse.ArgumentParser:
                     help="rebuild metadata.yaml and the MCAP index of BAG (a recording that "
                          "did not end cleanly) and exit")
     ap.add_argument("--topics", default="",
-                    help="comma-separated topics (default: " + ", ".join(bag_io.RECORD_TOPICS) + ")")
+                    help="comma-separated topics (default: "
+                         + ", ".join(bag_io.RECORD_TOPICS) + ")")
     ap.add_argument("--duration", type=float, default=None,
                     help="stop after this many seconds of wall-clock time")
     ap.add_argument("--bag-duration", type=float, default=None,
@@ -84,42 +77,10 @@ def _topics(arg: str) -> dict:
     return out
 
 
-def drain(recorder, executor, *, max_s: float = DRAIN_S, quiet_s: float = DRAIN_QUIET_S):
-    """Take the messages already queued: spin until nothing arrived for ``quiet_s`` or
-    ``max_s`` passed (bounded, so a stop takes effect even while the sim streams)."""
-    t_end = time.monotonic() + max_s
-    last = -1
-    quiet_since = time.monotonic()
-    while time.monotonic() < t_end:
-        executor.spin_once(timeout_sec=0.01)
-        n = sum(recorder.received.values()) + sum(recorder.ignored.values())
-        if n != last:
-            last, quiet_since = n, time.monotonic()
-        elif time.monotonic() - quiet_since >= quiet_s:
-            break
-
-
-def record(recorder, executor, stop, *, duration: float | None = None, log=None) -> None:
-    """Spin ``executor`` until ``stop`` (anything with ``is_set()``), ``duration`` (wall s)
-    or the recorder's bag duration; then :func:`drain`."""
-    t_end = None if duration is None else time.monotonic() + duration
-    next_log = time.monotonic() + 5.0
-    while not stop.is_set() and not recorder.done:
-        executor.spin_once(timeout_sec=0.05)
-        now = time.monotonic()
-        if t_end is not None and now >= t_end:
-            break
-        if log and now >= next_log:
-            next_log = now + 5.0
-            log(f"{sum(recorder.written.values())} messages written")
-    drain(recorder, executor)
-
-
 def _split_ros_args(argv: list) -> list:
-    if "--ros-args" not in argv:
-        return argv
-    from rclpy.utilities import remove_ros_args
-    return remove_ros_args([PROG, *argv])[1:]
+    """The tool's own arguments (``--ros-args ... [--]`` removed, as rclpy does)."""
+    from ..ros.tools import strip_ros_args
+    return strip_ros_args(PROG, argv)
 
 
 def reindex_main(path: str) -> int:
@@ -144,7 +105,7 @@ def main(argv=None) -> int:
         return reindex_main(args.reindex)
     if args.output is None:
         ap.error("the following arguments are required: -o/--output (or --reindex BAG)")
-    from ..ros.runtime import SHUTDOWN_TIMEOUT_S, StopFlag, _force_exit_after
+    from ..ros.runtime import StopFlag
     stop = StopFlag().install()              # before anything slow: a signal only sets it
     try:
         topics = _topics(args.topics)
@@ -156,61 +117,11 @@ def main(argv=None) -> int:
         from pathlib import Path
         if Path(args.output).exists():
             raise BagError(f"{args.output} exists already; choose a new output path")
-        import rclpy
-        from rclpy.executors import SingleThreadedExecutor
-        from rclpy.signals import SignalHandlerOptions
-
-        from ..ros.bag_node import BagRecorder
+        from ..ros.tools import run_recorder
     except BagError as e:
         print(f"{PROG}: error: {e}", file=sys.stderr)
         return 2
-    ctx = rclpy.Context()
-    rec = None
-    status = 0
-    t_stop = None
-    try:
-        rclpy.init(context=ctx, args=[PROG, *argv],
-                   signal_handler_options=SignalHandlerOptions.NO)
-        executor = SingleThreadedExecutor(context=ctx)
-        rec = BagRecorder(args.output, topics, context=ctx, storage=args.storage,
-                          compression=args.compression, discovery_s=args.discovery_wait,
-                          stop_after_bag_s=args.bag_duration, executor=executor,
-                          flush_s=args.flush_period, stop_event=stop)
-        if not args.quiet:
-            print(f"{PROG}: recording {', '.join(topics)} to {args.output} "
-                  "(Ctrl-C to stop)", file=sys.stderr, flush=True)
-        record(rec, executor, stop, duration=args.duration,
-               log=None if args.quiet else (lambda s: print(f"{PROG}: {s}", file=sys.stderr,
-                                                           flush=True)))
-    except Exception as e:  # noqa: BLE001 - one line, no traceback
-        status = report_error(PROG, e)
-    finally:
-        # bounded shutdown: a second signal only sets the flag again
-        watchdog = _force_exit_after(SHUTDOWN_TIMEOUT_S, PROG)
-        t_stop = time.monotonic()
-        if rec is not None:
-            try:
-                rec.close()
-            except BagError as e:
-                print(f"{PROG}: error: {e}", file=sys.stderr)
-                status = 1
-            print("\n".join(rec.summary_lines()), flush=True)
-            if rec.error:
-                print(f"{PROG}: error: writing failed: {rec.error}", file=sys.stderr)
-                status = status or 1
-            elif rec.received != rec.written:
-                print(f"{PROG}: error: received and written counts differ", file=sys.stderr)
-                status = status or 1
-            try:
-                rec.node.destroy_node()
-            except Exception:  # noqa: BLE001
-                pass
-        rclpy.try_shutdown(context=ctx)
-        watchdog.cancel()
-        if stop.is_set() and not args.quiet:
-            print(f"{PROG}: stopped by signal; bag closed in "
-                  f"{time.monotonic() - t_stop:.3f} s", file=sys.stderr, flush=True)
-    return status
+    return run_recorder(PROG, args, argv, topics, stop)
 
 
 if __name__ == "__main__":

@@ -27,7 +27,6 @@ import sys
 
 from .. import bag_io
 from ..bag_io import BagError
-from .errors import report_error
 
 PROG = "rotor_replay"
 
@@ -52,16 +51,15 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _split_ros_args(argv: list) -> list:
-    if "--ros-args" not in argv:
-        return argv
-    from rclpy.utilities import remove_ros_args
-    return remove_ros_args([PROG, *argv])[1:]
+    """The tool's own arguments (``--ros-args ... [--]`` removed, as rclpy does)."""
+    from ..ros.tools import strip_ros_args
+    return strip_ros_args(PROG, argv)
 
 
 def main(argv=None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     args = build_parser().parse_args(_split_ros_args(argv))
-    from ..ros.runtime import SHUTDOWN_TIMEOUT_S, StopFlag, _force_exit_after
+    from ..ros.runtime import StopFlag
     stop = StopFlag().install()              # SIGINT/SIGTERM (any number) only set it
     try:
         if not (args.rate >= 0 and args.rate < float("inf")):
@@ -69,49 +67,11 @@ def main(argv=None) -> int:
         # check before ROS: missing/corrupt/unreindexed bag, no rotor topics, wrong types
         info = bag_io.bag_info(args.bag, require_rotor_topics=True)
         topics = [t.strip() for t in args.topics.split(",") if t.strip()] or None
-        import rclpy
-        from rclpy.signals import SignalHandlerOptions
-
-        from ..ros.bag_node import BagReplayer
+        from ..ros.tools import run_replayer
     except BagError as e:
         print(f"{PROG}: error: {e}", file=sys.stderr)
         return 2
-    ctx = rclpy.Context()
-    status = 0
-    rep = None
-    try:
-        rclpy.init(context=ctx, args=[PROG, *argv],
-                   signal_handler_options=SignalHandlerOptions.NO)
-        rep = BagReplayer(args.bag, context=ctx, rate=args.rate, loop=args.loop, topics=topics,
-                          clock=args.clock, clock_hz=args.clock_hz)
-        for t, why in rep.skipped.items():
-            print(f"{PROG}: skipping {t}: {why}", file=sys.stderr)
-        if args.wait_for_subscribers > 0:
-            rep.wait_for_subscribers(args.wait_for_subscribers, stop_event=stop)
-        if args.delay > 0:
-            stop.wait(args.delay)
-        if not args.quiet:
-            print(f"{PROG}: replaying {info.path} ({info.message_count} messages, "
-                  f"{info.duration_s:.3f} s) at rate "
-                  f"{'max' if args.rate == 0 else f'{args.rate:g}'}"
-                  f"{', looped' if args.loop else ''}", file=sys.stderr, flush=True)
-        stats = rep.run(stop_event=stop)
-        if not stop.is_set():
-            rep.wait_acked(2.0)
-        print(f"{PROG}: {stats.line()}" + (" (interrupted)" if stats.interrupted else ""),
-              flush=True)
-    except Exception as e:  # noqa: BLE001 - one line, no traceback
-        status = report_error(PROG, e)
-    finally:
-        watchdog = _force_exit_after(SHUTDOWN_TIMEOUT_S, PROG)   # bounded shutdown
-        if rep is not None:
-            try:
-                rep.destroy()
-            except Exception:  # noqa: BLE001
-                pass
-        rclpy.try_shutdown(context=ctx)
-        watchdog.cancel()
-    return status
+    return run_replayer(PROG, args, argv, info, topics, stop)
 
 
 if __name__ == "__main__":

@@ -335,13 +335,16 @@ class BagReplayer:
             raise BagError(f"{self.info.path}: nothing to replay (no topic with rclpy type "
                            "support selected)")
 
-    def wait_for_subscribers(self, timeout: float = 5.0, topics=None) -> bool:
-        """Wait until each publisher (of ``topics``, default all) has a subscriber."""
+    def wait_for_subscribers(self, timeout: float = 5.0, topics=None, stop_event=None) -> bool:
+        """Wait until each publisher (of ``topics``, default all) has a subscriber (or
+        ``stop_event`` is set)."""
         pubs = [p for t, p in self.publishers.items() if topics is None or t in topics]
         t_end = time.monotonic() + timeout
         while time.monotonic() < t_end:
             if all(p.get_subscription_count() > 0 for p in pubs):
                 return True
+            if stop_event is not None and stop_event.is_set():
+                break
             time.sleep(0.02)
         return all(p.get_subscription_count() > 0 for p in pubs)
 

@@ -22,6 +22,7 @@ One function, :func:`run`, is the body of each console script's ``main(args=None
 """
 from __future__ import annotations
 
+import atexit
 import os
 import signal
 import sys
@@ -64,6 +65,17 @@ class StopFlag:
         for sig in (signal.SIGINT, signal.SIGTERM):
             signal.signal(sig, self.set)
         return self
+
+
+def _ignore_late_signals():
+    """At interpreter exit Python puts SIGINT/SIGTERM back to their default action (it
+    leaves SIG_IGN alone): a second SIGINT landing then (``ros2 launch`` sends one after
+    the user's Ctrl-C) would kill the process with -2 after a clean shutdown."""
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        try:
+            signal.signal(sig, signal.SIG_IGN)
+        except (ValueError, OSError):       # not the main thread / interpreter going away
+            pass
 
 
 def make_executor(kind: str = "single", num_threads: int | None = None):
@@ -129,6 +141,7 @@ def run(make_node: Callable, who: str, args=None, *, executor: str = "single",
     stop = StopFlag()
     if threading.current_thread() is threading.main_thread():
         stop.install()
+        atexit.register(_ignore_late_signals)
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     context = rclpy.get_default_context()
     nodes: list = []

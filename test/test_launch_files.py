@@ -1,0 +1,337 @@
+"""The launch files, checked without ``launch`` (not installable here; PLATFORM-NOTES).
+
+* ``launch/sim_and_hums.launch.py`` compiles; parsed as an AST, its ``Node`` actions start
+  console scripts of setup.py with the node names of :mod:`rotor_sim.wire`, it declares
+  every argument of ``ARGUMENTS`` and never puts a ``LaunchConfiguration`` in a list (the
+  flattening pitfall); its launch-free helpers give, for every fault kind, sensor profile
+  and time setting, parameters that the nodes declare and that the sim's schema accepts
+  (with the conversions the node applies to start-up values), and ``faults`` is a list
+  of strings.
+* ``launch/sim_and_hums.launch.xml`` parses; a small evaluator of the substitutions it
+  uses (``$(var)``, ``$(eval)``, ``$(find-pkg-share)``, ``<let>``, ``if``, ``ros_args``
+  ``-p`` pairs, ``<param from>``) resolves it per scenario: exactly one sim and one HUMS
+  node, existing executables, declared parameters, valid values -- and the same
+  parameters as the Python file.
+* Both files declare the same arguments with the same defaults, and setup.py installs
+  them under ``share/sh60_rotor/launch``.
+"""
+from __future__ import annotations
+
+import ast
+import importlib.util
+import re
+import shlex
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import pytest
+import yaml
+
+from rotor_hums.ros.hums_node import PARAMETERS as HUMS_PARAMETERS
+from rotor_sim import sim_params, wire
+from rotor_sim.faults import FAULT_KINDS
+
+ROOT = Path(__file__).resolve().parents[1]
+LAUNCH_DIR = ROOT / "launch"
+PY_FILE = LAUNCH_DIR / "sim_and_hums.launch.py"
+XML_FILE = LAUNCH_DIR / "sim_and_hums.launch.xml"
+RCLPY_BUILTINS = {"use_sim_time", "start_type_description_service"}
+
+
+def setup_kwargs() -> dict:
+    import setuptools
+    captured = {}
+    real = setuptools.setup
+    setuptools.setup = lambda **kw: captured.update(kw)
+    try:
+        src = (ROOT / "setup.py").read_text()
+        import os
+        cwd = os.getcwd()
+        os.chdir(ROOT)
+        try:
+            exec(compile(src, "setup.py", "exec"), {"__name__": "__main__"})
+        finally:
+            os.chdir(cwd)
+    finally:
+        setuptools.setup = real
+    return captured
+
+
+SETUP = setup_kwargs()
+CONSOLE_SCRIPTS = {s.split("=")[0].strip() for s in SETUP["entry_points"]["console_scripts"]}
+SIM_SPECS = {s.name: s for s in sim_params.all_parameter_specs()}
+
+
+def load_py_launch():
+    spec = importlib.util.spec_from_file_location("sim_and_hums_launch", PY_FILE)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)          # must not need `launch` (imports are lazy)
+    return mod
+
+
+LP = load_py_launch()
+DEFAULTS = {name: default for name, default, _ in LP.ARGUMENTS}
+
+
+def sim_config(params: dict):
+    """What the sim does with start-up values: the node's conversions
+    (``coerce_parameter`` when present), then the strict schema check."""
+    coerce = getattr(sim_params, "coerce_parameter", None)
+    values = {}
+    for k, v in params.items():
+        assert k in SIM_SPECS or k in RCLPY_BUILTINS, f"rotor_sim_node declares no {k!r}"
+        values[k] = coerce(SIM_SPECS[k], v) if coerce is not None and k in SIM_SPECS else v
+    return sim_params.validate_parameters(values)
+
+
+# ------------------------------------------------------------------------ scenarios
+def scenarios():
+    out = [("defaults", {})]
+    for kind in FAULT_KINDS:
+        out.append((f"{kind}-blade2", {"fault": kind, "fault_blade": "2"}))
+    out += [
+        ("track_split-blade3-mag", {"fault": "track_split", "fault_blade": "3",
+                                    "fault_magnitude": "1.0"}),
+        ("friction-mag150", {"fault": "friction_lag_hinge", "fault_blade": "4",
+                             "fault_magnitude": "150"}),
+        ("noisy", {"sensors": "noisy_sensors"}),
+        ("dataset-torsion", {"sensors": "dataset_sensors", "fault": "torsion_crack",
+                             "fault_magnitude": "0.5"}),
+        ("rtf4", {"real_time_factor": "4.0"}),
+        ("sim-time-rtf1", {"use_sim_time": "true"}),
+        ("namespace", {"namespace": "bench"}),
+        ("fault-learned-baseline", {"fault": "bending_crack", "hums_baseline": "learn"}),
+        ("model-baseline", {"hums_baseline": "model"}),
+    ]
+    return out
+
+
+SCENARIOS = scenarios()
+IDS = [s[0] for s in SCENARIOS]
+
+
+def expected_faults(args):
+    kind = args.get("fault", DEFAULTS["fault"])
+    return [] if kind in ("", "none") else [kind]
+
+
+# ------------------------------------------------------------------------ Python file
+def test_python_launch_file_compiles_and_needs_no_launch_at_import():
+    src = PY_FILE.read_text()
+    tree = ast.parse(src, str(PY_FILE))
+    compile(tree, str(PY_FILE), "exec")
+    top_imports = [n for n in tree.body if isinstance(n, (ast.Import, ast.ImportFrom))]
+    for n in top_imports:
+        mods = [a.name for a in n.names] if isinstance(n, ast.Import) else [n.module or ""]
+        assert not any(m.split(".")[0] in ("launch", "launch_ros", "ament_index_python")
+                       for m in mods), f"top-level import of {mods}: keep launch imports lazy"
+    names = {n.name for n in tree.body if isinstance(n, ast.FunctionDef)}
+    assert "generate_launch_description" in names
+
+
+def _const(tree, name):
+    for n in tree.body:
+        if isinstance(n, ast.Assign) and any(isinstance(t, ast.Name) and t.id == name
+                                             for t in n.targets):
+            return ast.literal_eval(n.value)
+    raise KeyError(name)
+
+
+def test_python_launch_nodes_name_console_scripts_and_wire_names():
+    tree = ast.parse(PY_FILE.read_text())
+    calls = [n for n in ast.walk(tree) if isinstance(n, ast.Call)
+             and getattr(n.func, "id", getattr(n.func, "attr", None)) == "Node"]
+    assert len(calls) == 2
+    seen = {}
+    for c in calls:
+        kw = {k.arg: k.value for k in c.keywords}
+        for key in ("package", "executable", "name", "parameters"):
+            assert key in kw, f"Node(...) without {key}="
+        resolve = (lambda v: _const(tree, v.id) if isinstance(v, ast.Name)
+                   else ast.literal_eval(v))
+        exe, name = resolve(kw["executable"]), resolve(kw["name"])
+        assert resolve(kw["package"]) == wire.PACKAGE
+        assert exe in CONSOLE_SCRIPTS, f"{exe} is not a console script of setup.py"
+        seen[exe] = name
+    assert seen == {"rotor_sim_node": wire.SIM_NODE, "hums_node": wire.HUMS_NODE}
+
+
+def test_python_launch_has_no_substitution_inside_a_list():
+    """``[LaunchConfiguration(...)]`` is flattened to one STRING by launch_ros."""
+    tree = ast.parse(PY_FILE.read_text())
+    for lst in (n for n in ast.walk(tree) if isinstance(n, (ast.List, ast.Tuple))):
+        for e in lst.elts:
+            if isinstance(e, ast.Call):
+                fn = getattr(e.func, "id", getattr(e.func, "attr", ""))
+                assert fn not in ("LaunchConfiguration", "PythonExpression",
+                                  "TextSubstitution"), \
+                    f"line {e.lineno}: a substitution inside a list literal"
+
+
+def test_python_launch_declares_every_argument():
+    tree = ast.parse(PY_FILE.read_text())
+    decl = [n for n in ast.walk(tree) if isinstance(n, ast.Call)
+            and getattr(n.func, "id", None) == "DeclareLaunchArgument"]
+    assert decl, "no DeclareLaunchArgument"
+    args = LP.ARGUMENTS
+    names = [a[0] for a in args]
+    assert names == ["fault", "fault_blade", "fault_magnitude", "sensors",
+                     "real_time_factor", "use_sim_time", "namespace", "hums_baseline"]
+    assert all(isinstance(d, str) and desc for _, d, desc in args)
+
+
+@pytest.mark.parametrize("label,over", SCENARIOS, ids=IDS)
+def test_python_launch_parameters_are_declared_and_valid(label, over):
+    args = {**DEFAULTS, **over}
+    sim = LP.sim_parameters(args, str(ROOT))
+    hums = LP.hums_parameters(args)
+    # faults reaches launch_ros as a real list of strings (no flattening)
+    assert isinstance(sim["faults"], list) and all(isinstance(f, str) for f in sim["faults"])
+    # the no-fault entry must not be an empty list (launch_ros cannot pass one)
+    assert all(not (isinstance(v, list) and not v) for v in sim.values())
+    cfg = sim_config(sim)
+    assert [f.kind for f in cfg.faults] == expected_faults(args)
+    for k in hums:
+        assert k in HUMS_PARAMETERS or k in RCLPY_BUILTINS, f"hums_node declares no {k!r}"
+    sim_time = args["use_sim_time"] == "true" or float(args["real_time_factor"]) != 1.0
+    assert hums["use_sim_time"] is sim_time and cfg.publish_clock is sim_time
+    # an injected fault must not be learned as the healthy reference
+    assert hums["baseline"] == (args["hums_baseline"] if args["hums_baseline"] != "auto"
+                                else ("model" if expected_faults(args) else "learn"))
+    assert cfg.real_time_factor == float(args["real_time_factor"])
+    if over.get("fault") and over.get("fault_blade"):
+        b = int(over["fault_blade"])
+        want = tuple(sorted({b, (b + 1) % 4 + 1})) if over["fault"] == "track_split" else (b,)
+        assert cfg.faults[0].blades == want
+    if over.get("fault_magnitude"):
+        assert cfg.faults[0].magnitude == float(over["fault_magnitude"])
+    if over.get("sensors") == "noisy_sensors":
+        assert cfg.realism.noise["tip_flap"] > 0
+
+
+@pytest.mark.parametrize("bad", [{"fault_blade": "5", "fault": "torsion_crack"},
+                                 {"fault_blade": "x", "fault": "torsion_crack"},
+                                 {"sensors": "loud"}, {"real_time_factor": "fast"},
+                                 {"use_sim_time": "maybe"}])
+def test_python_launch_refuses_bad_arguments_with_the_argument_name(bad):
+    args = {**DEFAULTS, **bad}
+    with pytest.raises(ValueError) as e:
+        LP.sim_parameters(args, str(ROOT))
+        LP.hums_parameters(args)
+    assert next(iter(k for k in bad if k != "fault")) in str(e.value)
+
+
+# ------------------------------------------------------------------------ XML file
+_SUB = re.compile(r"""\$\((?P<name>[a-z][a-z-]*)"""
+                  r"""(?P<args>(?:\s+(?:"[^"$]*"|'[^'$]*'|[^\s()$"']+))*)\s*\)""")
+
+
+def _resolve(text: str, variables: dict) -> str:
+    """Innermost-first evaluation of the substitutions the XML file uses."""
+    text = text or ""
+    for _ in range(100):
+        m = _SUB.search(text)
+        if m is None:
+            assert "$(" not in text, f"unresolved substitution in {text!r}"
+            return text
+        name = m.group("name")
+        args = shlex.split(m.group("args"))
+        if name == "var":
+            assert args[0] in variables, f"$(var {args[0]}) is not an argument or let"
+            val = variables[args[0]]
+        elif name == "find-pkg-share":
+            assert args == [wire.PACKAGE]
+            val = str(ROOT)                 # the installed share/ mirrors the source tree
+        elif name == "eval":
+            val = str(eval(args[0], {}, {}))  # noqa: S307 - our own launch file
+        else:
+            raise AssertionError(f"substitution $({name}) not handled by the test")
+        text = text[:m.start()] + val + text[m.end():]
+    raise AssertionError("substitution loop")
+
+
+def _truthy(text: str) -> bool:
+    t = text.strip().lower()
+    assert t in ("true", "false", "1", "0"), f"condition evaluates to {text!r}"
+    return t in ("true", "1")
+
+
+def xml_args():
+    root = ET.parse(XML_FILE).getroot()
+    return [(a.get("name"), a.get("default"), a.get("description"))
+            for a in root.findall("arg")]
+
+
+def xml_nodes(overrides: dict) -> list:
+    """``[(exec, name, namespace, {param: value})]`` of the active nodes."""
+    root = ET.parse(XML_FILE).getroot()
+    assert root.tag == "launch"
+    variables = {}
+    for a in root.findall("arg"):
+        variables[a.get("name")] = overrides.get(a.get("name"), a.get("default"))
+    nodes = []
+    for el in root:
+        if el.tag == "let":
+            variables[el.get("name")] = _resolve(el.get("value"), variables)
+        elif el.tag == "node":
+            if el.get("if") is not None and not _truthy(_resolve(el.get("if"), variables)):
+                continue
+            if el.get("unless") is not None and _truthy(_resolve(el.get("unless"), variables)):
+                continue
+            assert el.get("pkg") == wire.PACKAGE
+            name = _resolve(el.get("name"), variables)
+            params = {}
+            for p in el.findall("param"):
+                if p.get("from") is not None:
+                    path = Path(_resolve(p.get("from"), variables))
+                    assert path.is_file(), f"<param from> names a missing file {path}"
+                    doc = yaml.safe_load(path.read_text())
+                    params.update(doc[name]["ros__parameters"])
+                else:
+                    assert "$(" not in p.get("name"), "<param name> takes no substitutions"
+                    params[p.get("name")] = yaml.safe_load(_resolve(p.get("value"), variables))
+            argv = shlex.split(_resolve(el.get("ros_args") or "", variables))
+            while argv:
+                flag, rule = argv.pop(0), argv.pop(0)
+                assert flag == "-p" and ":=" in rule, f"ros_args: {flag} {rule}"
+                k, v = rule.split(":=", 1)
+                params[k] = yaml.safe_load(v)
+            nodes.append((el.get("exec"), name, _resolve(el.get("namespace") or "", variables),
+                          params))
+    return nodes
+
+
+def test_xml_launch_file_parses_and_declares_the_python_arguments():
+    assert [(n, d) for n, d, _ in xml_args()] == [(n, d) for n, d, _ in LP.ARGUMENTS]
+    assert all(desc for _, _, desc in xml_args())
+
+
+@pytest.mark.parametrize("label,over", SCENARIOS, ids=IDS)
+def test_xml_launch_resolves_to_declared_valid_parameters(label, over):
+    nodes = xml_nodes(over)
+    execs = sorted(n[0] for n in nodes)
+    assert execs == ["hums_node", "rotor_sim_node"], f"active nodes: {execs}"
+    for exe, name, ns, params in nodes:
+        assert exe in CONSOLE_SCRIPTS
+        assert ns == over.get("namespace", "")
+        if exe == "rotor_sim_node":
+            assert name == wire.SIM_NODE
+            cfg = sim_config(params)
+            assert [f.kind for f in cfg.faults] == expected_faults({**DEFAULTS, **over})
+            assert isinstance(params["faults"], list)
+            sim = params
+        else:
+            assert name == wire.HUMS_NODE
+            for k in params:
+                assert k in HUMS_PARAMETERS or k in RCLPY_BUILTINS, f"hums_node: {k!r}"
+            hums = params
+    # the XML twin gives the nodes what the Python file gives them
+    args = {**DEFAULTS, **over}
+    py_sim = LP.sim_parameters(args, str(ROOT))
+    assert sim_config(sim) == sim_config(py_sim)
+    assert hums == LP.hums_parameters(args)
+
+
+def test_setup_installs_the_launch_files():
+    files = dict(SETUP["data_files"]).get("share/sh60_rotor/launch", [])
+    assert sorted(files) == ["launch/sim_and_hums.launch.py", "launch/sim_and_hums.launch.xml"]
