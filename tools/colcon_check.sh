@@ -136,7 +136,8 @@ params="$PREFIX/share/$PKG/config/fault_track_split.yaml"
 [[ -f "$params" ]] || fail "installed config lacks fault_track_split.yaml"
 log="$WS/rotor_sim_node.log"
 set -m
-ROS_DOMAIN_ID=$(( 30 + $$ % 60 )) "$PREFIX/lib/$PKG/rotor_sim_node" \
+ROS_DOMAIN_ID=$(python -c "import domain_coordinator as d; c = d.domain_id(); print(c.__enter__())") \
+    ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST "$PREFIX/lib/$PKG/rotor_sim_node" \
     --ros-args --params-file "$params" >"$log" 2>&1 &
 node_pid=$!
 set +m

@@ -56,7 +56,7 @@ def build_parser() -> argparse.ArgumentParser:
                     help="live: the node's /diagnostics rate, Hz of bag time (default 10)")
     ap.add_argument("--domain-id", type=int, default=None,
                     help="live: ROS domain (default private: $SH60_EVALUATE_ROS_DOMAIN or "
-                         "20 + pid %% 80)")
+                         "one reserved through domain_coordinator)")
     ap.add_argument("--average-revs", type=int, default=d.average_revs,
                     help=f"revolutions averaged per verdict (default {d.average_revs})")
     ap.add_argument("--learn-revs", type=int, default=d.learn_revs,

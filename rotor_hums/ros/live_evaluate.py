@@ -4,7 +4,6 @@ results and reports live there)."""
 from __future__ import annotations
 
 import math
-import os
 import threading
 import time
 from pathlib import Path
@@ -19,6 +18,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rotor_sim import bag_io
 from rotor_sim.bag_io import BagError
 from rotor_sim.ros.bag_node import BagReplayer
+from rotor_sim.ros.runtime import private_domain_id
 from rotor_sim.wire import TASK_DATA, TASK_ISOLATION, task_of
 
 from ..core import HumsConfig
@@ -39,9 +39,8 @@ from .hums_node import HumsNode
 
 def default_domain_id() -> int:
     """A private ROS domain (other sessions publish the same topics on domain 0):
-    ``$SH60_EVALUATE_ROS_DOMAIN`` or 20 + pid % 80."""
-    env = os.environ.get("SH60_EVALUATE_ROS_DOMAIN")
-    return int(env) if env else 20 + os.getpid() % 80
+    ``$SH60_EVALUATE_ROS_DOMAIN`` or one reserved through domain_coordinator."""
+    return private_domain_id("SH60_EVALUATE_ROS_DOMAIN")
 
 
 class _Listener:

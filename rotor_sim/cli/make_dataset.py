@@ -39,7 +39,8 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--compression", choices=bag_io.COMPRESSIONS, default=None,
                     help="default zstd for mcap (chunk compression), none for sqlite3")
     ap.add_argument("--domain-id", type=int, default=None,
-                    help="private ROS domain for the in-process node (default 100 + pid %% 100)")
+                    help="private ROS domain for the in-process node (default: one reserved "
+                         "through domain_coordinator)")
     ap.add_argument("--list", action="store_true", help="list the scenarios and exit")
     return ap
 

@@ -27,12 +27,18 @@ import rclpy
 from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import (DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile,
-                       ReliabilityPolicy)
+from rclpy.qos import (
+    DurabilityPolicy,
+    HistoryPolicy,
+    LivelinessPolicy,
+    QoSProfile,
+    ReliabilityPolicy,
+)
 from rclpy.serialization import serialize_message
 
 from .. import bag_io
 from ..bag_io import BagError
+from .runtime import private_domain_id
 
 # ------------------------------------------------------------------------------ types, QoS
 
@@ -53,8 +59,14 @@ def _nanos(d) -> int:
 
 def rosbags_qos(profile):
     """rclpy QoSProfile -> rosbags Qos (the enum values coincide)."""
-    from rosbags.interfaces import (Qos, QosDurability, QosHistory, QosLiveliness,
-                                    QosReliability, QosTime)
+    from rosbags.interfaces import (
+        Qos,
+        QosDurability,
+        QosHistory,
+        QosLiveliness,
+        QosReliability,
+        QosTime,
+    )
 
     def t(d):
         s, ns = divmod(_nanos(d), 1_000_000_000)
@@ -465,9 +477,8 @@ def measure_replay_timing(path, rate: float = 1.0, *, max_bag_s: float | None = 
     """Replay timing accuracy for the benchmark: replays ``path`` once at ``rate`` on a
     private context (no subscribers needed) and returns :class:`ReplayStats`
     (achieved vs requested rate, lateness). ``max_bag_s`` limits the bag time replayed."""
-    import os
     ctx = rclpy.Context()
-    dom = domain_id if domain_id is not None else 150 + os.getpid() % 70
+    dom = domain_id if domain_id is not None else private_domain_id()
     rclpy.init(context=ctx, args=[], domain_id=dom)
     try:
         rep = BagReplayer(path, context=ctx, rate=rate)

@@ -10,7 +10,6 @@ off.
 """
 from __future__ import annotations
 
-import os
 import shutil
 import time
 from pathlib import Path
@@ -20,7 +19,7 @@ import rclpy
 from .. import bag_io, dataset
 from ..bag_io import BagError
 from .bag_node import capture_scenario
-from .runtime import limit_blas_threads
+from .runtime import limit_blas_threads, private_domain_id
 
 PROG = "rotor_make_dataset"
 
@@ -81,7 +80,7 @@ def generate_dataset(out_dir, names=None, *, healthy_revs: int = dataset.HEALTHY
             if not (p / "metadata.yaml").is_file():
                 raise BagError(f"{p} exists and is not a bag; not removing it")
     ctx = rclpy.Context()
-    dom = domain_id if domain_id is not None else 100 + os.getpid() % 100
+    dom = domain_id if domain_id is not None else private_domain_id()
     rclpy.init(context=ctx, args=[], domain_id=dom)
     entries = []
     settings = None

@@ -78,6 +78,26 @@ def _ignore_late_signals():
             pass
 
 
+_PRIVATE_DOMAIN: list = []
+
+
+def private_domain_id(env_var: str | None = None) -> int:
+    """A ROS domain id for this process's private in-process graph (tools, benchmarks).
+
+    ``$<env_var>`` when set; else one id in 1..100 reserved for the life of the process
+    through ``domain_coordinator`` (the port lock ROS's own tests use), so two tools
+    running at once never share a domain, and ids stay in the range the ROS docs advise
+    on Linux (<= 101). One id per process (its graphs run one after the other).
+    """
+    if env_var and os.environ.get(env_var):
+        return int(os.environ[env_var])
+    if not _PRIVATE_DOMAIN:
+        import domain_coordinator
+        held = domain_coordinator.domain_id()
+        _PRIVATE_DOMAIN.append((held.__enter__(), held))   # released at process exit
+    return _PRIVATE_DOMAIN[0][0]
+
+
 def make_executor(kind: str = "single", num_threads: int | None = None):
     """A supported rclpy executor: ``'single'`` or ``'multi'`` (never EventsExecutor)."""
     from rclpy.executors import MultiThreadedExecutor, SingleThreadedExecutor

@@ -15,15 +15,10 @@ Each returns a plain dict of numbers; nothing is printed or asserted.
 """
 from __future__ import annotations
 
-import os
 import threading
 import time
 
-
-def private_domain_id() -> int:
-    """A ROS domain of this process (10..99 from the pid): other graphs on the machine
-    (other sessions' tests, a running HUMS) must not subscribe to what is measured."""
-    return 10 + os.getpid() % 90
+from .runtime import private_domain_id
 
 
 def _rclpy_context(domain_id=None):
@@ -87,8 +82,8 @@ def bare_publisher_rate(n_instants: int = 50_000, samples_per_rev: int = 64,
     from rclpy.node import Node
     from sensor_msgs.msg import JointState
 
-    from .rotor_sim_node import DATA_QOS
     from ..stream import TWO_PI
+    from .rotor_sim_node import DATA_QOS
     node = Node("bare_publisher_benchmark", context=ctx)
     try:
         pw = node.create_publisher(WrenchStamped, "/rotor/hub_wrench", DATA_QOS).publish
