@@ -4,4 +4,4 @@ rotor_sim_node:
   ros__parameters:
     faults: [friction_flap_hinge]
     friction_flap_hinge.blade: 2
-    friction_flap_hinge.magnitude: 300.0    # N m, within [0, 5000]
+    friction_flap_hinge.magnitude: 300.0    # N m, within [0, 1000] (what the solver converges for)

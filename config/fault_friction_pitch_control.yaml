@@ -4,4 +4,4 @@ rotor_sim_node:
   ros__parameters:
     faults: [friction_pitch_control]
     friction_pitch_control.blade: 4
-    friction_pitch_control.magnitude: 300.0 # N m, within [0, 5000]
+    friction_pitch_control.magnitude: 300.0 # N m, within [0, 500] (what the solver converges for)

@@ -4,5 +4,5 @@ rotor_sim_node:
   ros__parameters:
     faults: [stiffness_defect]
     stiffness_defect.blade: 1
-    stiffness_defect.magnitude: 0.25        # fraction lost, within [0, 0.99]
+    stiffness_defect.magnitude: 0.25        # fraction lost, within [0, 0.95] (what the solver converges for)
     stiffness_defect.location: 0.5          # x/R of the damaged segment's centre

@@ -8,4 +8,4 @@ rotor_sim_node:
     samples_per_rev: 64                     # 275.6 Hz per topic at 27.05 rad/s
     publish_clock: false                    # wall-clock time
     real_time_factor: 1.0
-    faults: []
+    faults: []                              # no faults; [''] and ['none'] mean the same (also for ros2 param load)

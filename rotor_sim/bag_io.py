@@ -39,7 +39,6 @@ ns; ``ros2 bag play`` replays in that order.
 from __future__ import annotations
 
 import functools
-import math
 import os
 import struct
 import sys
@@ -47,11 +46,20 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Iterable, Iterator, NamedTuple
 
+from . import wire
+
 PACKAGE = "sh60_rotor"
 
-# topics and their types: the wire contract (rotor_sim.wire) is the one definition
-from .wire import (BLADE_LOADS, CLOCK, DIAGNOSTICS, HUB_WRENCH,  # noqa: E402,F401
-                   RECORD_TOPICS, ROTOR_TOPICS, TIP_STATE)
+# topics and their types: aliases of the wire contract (rotor_sim.wire), the one definition
+HUB_WRENCH = wire.HUB_WRENCH
+TIP_STATE = wire.TIP_STATE
+BLADE_LOADS = wire.BLADE_LOADS
+DIAGNOSTICS = wire.DIAGNOSTICS
+CLOCK = wire.CLOCK
+#: the sim's data topics -> type (a bag must hold at least one of them)
+ROTOR_TOPICS = wire.ROTOR_TOPICS
+#: what ``rotor_record`` records by default
+RECORD_TOPICS = wire.RECORD_TOPICS
 #: the package's record types (``msg/<Name>.msg``)
 CUSTOM_TYPE_NAMES = ("HarmonicFeatures", "HumsVerdict")
 HARMONIC_FEATURES = "sh60_rotor/msg/HarmonicFeatures"
@@ -61,8 +69,11 @@ FEATURES_TOPIC = "/hums/features"
 VERDICT_TOPIC = "/hums/verdict"
 RECORD_TYPE_TOPICS = {FEATURES_TOPIC: HARMONIC_FEATURES, VERDICT_TOPIC: HUMS_VERDICT}
 
-#: DiagnosticStatus name of the sim's ground truth (rotor_sim_node.STATUS_TRUTH)
-TRUTH_STATUS = "rotor_sim: ground truth"
+from .wire import SIM_NODE, TASK_TRUTH, status_name  # noqa: E402
+
+#: DiagnosticStatus name of the ground truth of a sim node with the default name; readers
+#: match any node's by task (:func:`rotor_sim.truth.is_truth_status`)
+TRUTH_STATUS = status_name(SIM_NODE, TASK_TRUTH)
 
 STORAGES = ("mcap", "sqlite3")
 COMPRESSIONS = ("zstd", "none")
@@ -515,7 +526,11 @@ def scan_mcap(path, on_schema, on_channel, on_message) -> dict:
             on_message(_u16(body, 0), _u64(body, 6), bytes(body[22:]))
 
     with path.open("rb") as f:
-        if f.read(8) != _MCAP_MAGIC:
+        head = f.read(8)
+        if len(head) < 8 and _MCAP_MAGIC.startswith(head):
+            raise BagError(f"{path}: empty MCAP file: nothing was written to it before its "
+                           "writer stopped")
+        if head != _MCAP_MAGIC:
             raise BagError(f"{path}: not an MCAP file (bad magic)")
         pos = 8
         while True:
@@ -719,7 +734,7 @@ def _reindex_sqlite(bag: Path, src: Path, custom: dict) -> ReindexResult:
     from rosbags.rosbag2.metadata import dump_qos_v9, parse_qos
     from ruamel.yaml import YAML
     try:
-        db = sqlite3.connect(f"file:{src}?mode=ro", uri=True)
+        db = sqlite3.connect(f"file:{src}", uri=True)     # rolls back a hot journal
         topics = db.execute("SELECT id, name, type, serialization_format, "
                             "offered_qos_profiles, type_description_hash FROM topics "
                             "ORDER BY id").fetchall()
@@ -1023,139 +1038,28 @@ def to_plain(msg):
 
 
 # ------------------------------------------------------------------------------ ground truth
-@dataclass(frozen=True)
-class FaultTruth:
-    """One active fault as the sim reported it."""
-
-    kind: str
-    blades: tuple
-    magnitude: float
-    unit: str
-    location_x_over_r: float | None = None
-
-    def to_dict(self) -> dict:
-        return {"kind": self.kind, "blades": list(self.blades), "magnitude": self.magnitude,
-                "unit": self.unit, "location_x_over_r": self.location_x_over_r}
-
-
-@dataclass(frozen=True)
-class TruthSegment:
-    """A stretch of the stream with one configuration: from ``start_ns`` (stamp of the
-    first sample of ``start_revolution``, where the solution switched in) on."""
-
-    start_ns: int
-    start_revolution: int
-    faults: tuple                  # FaultTruth, in the order of the sim's ``faults``
-    configuration: int
-    reported_ns: int               # stamp of the first /diagnostics that reported it
-    advance_ratio: float = math.nan
-    thrust_coefficient_over_solidity: float = math.nan
-
-    @property
-    def healthy(self) -> bool:
-        return not self.faults
-
-    @property
-    def label(self) -> tuple:
-        """``('healthy', ())``, ``(kind, blades)`` for one fault, or a tuple of those."""
-        if not self.faults:
-            return ("healthy", ())
-        if len(self.faults) == 1:
-            return (self.faults[0].kind, self.faults[0].blades)
-        return tuple((f.kind, f.blades) for f in self.faults)
-
-    def to_dict(self) -> dict:
-        return {"start_ns": self.start_ns, "start_revolution": self.start_revolution,
-                "configuration": self.configuration, "reported_ns": self.reported_ns,
-                "advance_ratio": self.advance_ratio,
-                "thrust_coefficient_over_solidity": self.thrust_coefficient_over_solidity,
-                "faults": [f.to_dict() for f in self.faults]}
-
-
-@dataclass(frozen=True)
-class GroundTruth:
-    """The active-faults timeline recorded by the sim (its ``rotor_sim: ground truth``
-    statuses), segments in time order."""
-
-    segments: tuple
-
-    def at(self, t_ns: int) -> TruthSegment | None:
-        """The configuration streamed at bag time ``t_ns`` (None before the first)."""
-        cur = None
-        for s in self.segments:
-            if s.start_ns <= t_ns:
-                cur = s
-            else:
-                break
-        return cur
-
-    @property
-    def final(self) -> TruthSegment | None:
-        return self.segments[-1] if self.segments else None
-
-    @property
-    def label(self) -> tuple:
-        """The final configuration's label (what a HUMS should conclude at the end)."""
-        return self.final.label if self.final else ("unknown", ())
-
-    @property
-    def onset(self) -> TruthSegment | None:
-        """The first faulted segment (None for a healthy bag)."""
-        return next((s for s in self.segments if s.faults), None)
-
-    @property
-    def onset_ns(self) -> int | None:
-        s = self.onset
-        return s.start_ns if s else None
-
-    @property
-    def onset_revolution(self) -> int | None:
-        s = self.onset
-        return s.start_revolution if s else None
-
-    def to_dict(self) -> dict:
-        return {"label": [self.label[0], list(self.label[1])] if len(self.label) == 2
-                and isinstance(self.label[0], str) else [list(x) for x in self.label],
-                "onset_ns": self.onset_ns, "onset_revolution": self.onset_revolution,
-                "segments": [s.to_dict() for s in self.segments]}
-
-
-def _float(v, default=math.nan):
-    try:
-        return float(v)
-    except (TypeError, ValueError):
-        return default
-
-
-def parse_truth_status(status, stamp: int) -> TruthSegment:
-    """One ``rotor_sim: ground truth`` DiagnosticStatus (rosbags or rclpy) -> segment."""
-    kv = {v.key: v.value for v in status.values}
-    names = [k for k in (kv.get("faults", "none") or "none").split(",") if k and k != "none"]
-    faults = []
-    for k in names:
-        blades = tuple(int(b) for b in kv.get(f"{k}.blades", "").split(",") if b.strip())
-        loc = kv.get(f"{k}.location_x_over_r")
-        faults.append(FaultTruth(k, blades, _float(kv.get(f"{k}.magnitude")),
-                                 kv.get(f"{k}.unit", ""), None if loc is None else _float(loc)))
-    return TruthSegment(
-        start_ns=int(kv.get("active_since_stamp_ns", stamp)),
-        start_revolution=int(kv.get("active_since_revolution", 0)),
-        faults=tuple(faults), configuration=int(kv.get("configuration", 0)),
-        reported_ns=int(stamp), advance_ratio=_float(kv.get("advance_ratio")),
-        thrust_coefficient_over_solidity=_float(kv.get("thrust_coefficient_over_solidity")))
+# the records, the keys and the parser: rotor_sim.truth (one codec for the node and here)
+from .truth import (  # noqa: E402,F401
+    FaultTruth,
+    GroundTruth,
+    TruthSegment,
+    is_truth_status,
+    parse_truth_status,
+)
 
 
 def truth_from_diagnostics(arrays: Iterable) -> GroundTruth:
     """Ground truth from DiagnosticArray messages (rosbags or rclpy objects, in time
-    order) or ``BagMessage``s of ``/diagnostics``; statuses other than the sim's truth
-    (e.g. HUMS verdicts) are ignored."""
+    order) or ``BagMessage``s of ``/diagnostics``; statuses other than a sim's ground truth
+    (matched by task, :func:`rotor_sim.truth.is_truth_status`: old ``rotor_sim: ground
+    truth`` and new ``rotor_sim_node: ground truth`` alike; e.g. HUMS verdicts) are ignored."""
     segs = []
     for a in arrays:
         if isinstance(a, BagMessage):
             a = a.msg
         t = stamp_ns(a) or 0
         for s in a.status:
-            if s.name != TRUTH_STATUS:
+            if not is_truth_status(s.name):
                 continue
             seg = parse_truth_status(s, t)
             last = segs[-1] if segs else None
@@ -1170,7 +1074,7 @@ def truth_from_diagnostics(arrays: Iterable) -> GroundTruth:
 def ground_truth(source) -> GroundTruth:
     """The sim's ground truth of a bag (path) or of DiagnosticArray messages.
 
-    Raises :class:`BagError` when a bag has no ``rotor_sim: ground truth`` status."""
+    Raises :class:`BagError` when a bag has no ground-truth status (task ``ground truth``)."""
     if isinstance(source, (str, os.PathLike)):
         truth = truth_from_diagnostics(read_bag(source, [DIAGNOSTICS]))
         if not truth.segments:

@@ -23,10 +23,12 @@ linear in the size of the input.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any, Mapping
+from typing import Any
 
 from .faults import FAULT_KINDS, LOCATION_RANGE, FaultSpec
+from .truth import FaultTruth
 
 N_BLADES = 4
 TRACK_SPLIT_PAIRS = ((1, 3), (2, 4))
@@ -109,7 +111,7 @@ def fault_parameter_defaults(n_blades: int = N_BLADES) -> dict:
     return {p.name: p.default for p in fault_parameter_specs(n_blades)}
 
 
-def _short(v, limit: int = 80) -> str:
+def short_repr(v, limit: int = 80) -> str:
     """``repr(v)`` cut to ``limit`` characters (a refusal reason stays one short line)."""
     r = repr(v)
     return r if len(r) <= limit else r[:limit - 5] + " ...]"
@@ -121,7 +123,8 @@ def _is_int(v):
 
 def _check_blade(name, v, n_blades):
     if not _is_int(v):
-        raise ValueError(f"{name} must be an integer blade number 1..{n_blades}, got {_short(v)}")
+        raise ValueError(f"{name} must be an integer blade number 1..{n_blades}, "
+                         f"got {short_repr(v)}")
     if not 1 <= v <= n_blades:
         raise ValueError(f"{name} must be a blade 1..{n_blades}, got {v}")
     return v
@@ -130,7 +133,7 @@ def _check_blade(name, v, n_blades):
 def _check_double(name, v, lo, hi, unit):
     if isinstance(v, bool) or not isinstance(v, (int, float)):
         raise ValueError(f"{name} must be a number ({unit}) within [{lo:g}, {hi:g}], "
-                         f"got {_short(v)}")
+                         f"got {short_repr(v)}")
     v = float(v)
     if not math.isfinite(v) or not lo <= v <= hi:
         raise ValueError(f"{name} must be within [{lo:g}, {hi:g}] ({unit}), got {v}")
@@ -165,13 +168,13 @@ def fault_kinds(value) -> list[str]:
     if isinstance(value, str):
         value = value.split(",")
     if not isinstance(value, (list, tuple)):
-        raise ValueError(f"faults must be a list of fault kinds, got {_short(value)}; valid "
+        raise ValueError(f"faults must be a list of fault kinds, got {short_repr(value)}; valid "
                          "kinds: " + ", ".join(FAULT_KINDS) + "; [] or ['none'] = no faults")
     kinds = []
     for f in value:
         if not isinstance(f, str):
             raise ValueError(f"faults must be a list of fault kind names (strings), got "
-                             f"{_short(f)} in {_short(value)}; valid kinds: "
+                             f"{short_repr(f)} in {short_repr(value)}; valid kinds: "
                              + ", ".join(FAULT_KINDS) + "; [] or ['none'] = no faults")
         f = f.strip()
         if f not in NO_FAULT_ENTRIES:
@@ -179,7 +182,8 @@ def fault_kinds(value) -> list[str]:
     return kinds
 
 
-def validate_fault_parameters(params: Mapping[str, Any], n_blades: int = N_BLADES) -> list[FaultSpec]:
+def validate_fault_parameters(params: Mapping[str, Any],
+                              n_blades: int = N_BLADES) -> list[FaultSpec]:
     """Active faults of a parameter dict (missing keys take their defaults).
 
     Linear in the size of the values (a 20 000-entry ``faults`` list is refused in
@@ -208,10 +212,11 @@ def validate_fault_parameters(params: Mapping[str, Any], n_blades: int = N_BLADE
     p = fault_parameter_defaults(n_blades)
     p.update({k: v for k, v in params.items() if k in p})
     faults = fault_kinds(p["faults"])
-    seen, dup = set(), set()
+    seen: set[str] = set()
+    dup: set[str] = set()
     for f in faults:
         if f not in FAULT_KINDS:
-            raise ValueError(f"unknown fault kind {_short(f)} in faults; valid kinds: "
+            raise ValueError(f"unknown fault kind {short_repr(f)} in faults; valid kinds: "
                              + ", ".join(FAULT_KINDS) + "; [] or ['none'] = no faults")
         (dup if f in seen else seen).add(f)
     if dup:
@@ -226,7 +231,7 @@ def validate_fault_parameters(params: Mapping[str, Any], n_blades: int = N_BLADE
             choices = " or ".join(str(list(pr)) for pr in pairs)
             if not isinstance(raw, (list, tuple)) or len(raw) != 2:
                 raise ValueError(f"{key} must be two opposite blades, {choices}, "
-                                 f"got {_short(raw)}")
+                                 f"got {short_repr(raw)}")
             blades = tuple(_check_blade(key, b, n_blades) for b in raw)
             if tuple(sorted(blades)) not in pairs:
                 raise ValueError(f"{key} must be two opposite blades, {choices}, "
@@ -244,10 +249,6 @@ def validate_fault_parameters(params: Mapping[str, Any], n_blades: int = N_BLADE
 
 
 def describe_faults(specs) -> list[dict]:
-    """Ground-truth records (kind, blades, magnitude, unit, location) of resolved specs."""
-    out = []
-    for s in specs:
-        k = FAULT_KINDS[s.kind]
-        out.append({"kind": s.kind, "blades": list(s.blades), "magnitude": s.magnitude,
-                    "unit": k.unit, "location_x_over_r": s.location})
-    return out
+    """Ground-truth records (kind, blades, magnitude, unit, location) of resolved specs, as
+    :class:`rotor_sim.truth.FaultTruth` writes them."""
+    return [FaultTruth.from_spec(s).to_dict() for s in specs]

@@ -18,7 +18,7 @@ import numpy as np
 
 from . import units
 from .baseline import RotorDefinition
-from .blade import BladeDefinition, PointMass, RootNonlinearity, StiffnessChange
+from .blade import BladeDefinition, RootNonlinearity, StiffnessChange
 
 
 @dataclass(frozen=True)
@@ -34,6 +34,13 @@ class FaultKind:
     range_note: str = ""
 
 
+def _hb(failures: str) -> str:
+    """Why a magnitude range ends below the physical bound (measured at mu 0.3,
+    C_T/sigma 0.0726 with rotor_sim.api.solve_with_faults)."""
+    return (f"limited to what the harmonic-balance trim converges for ({failures}); a later "
+            "solver issue extends it")
+
+
 FAULT_KINDS = {k.name: k for k in (
     FaultKind("chordwise_imbalance", "aft 1-lb tip balance weight moved to the forward position",
               "lb moved", 1.0, (0.0, 1.0)),
@@ -46,7 +53,8 @@ FAULT_KINDS = {k.name: k for k in (
     FaultKind("compound_crack", "EI_flap, EI_lag and GJ reduced over 1 % of the radius",
               "fraction lost", 0.25, (0.0, 0.99), default_location=0.5),
     FaultKind("stiffness_defect", "all stiffnesses reduced over 7.7 % of the radius",
-              "fraction lost", 0.25, (0.0, 0.99), default_location=0.5),
+              "fraction lost", 0.25, (0.0, 0.95), default_location=0.5,
+              range_note=_hb("0.99 fails with the centre at 0.9-0.95 R")),
     FaultKind("manufacturing_defect", "all stiffnesses reduced over the whole span",
               "fraction lost", 0.03, (0.0, 0.5)),
     FaultKind("freeplay_pitch_control", "pitch-link dead band (symmetric)", "deg", 0.15,
@@ -56,9 +64,11 @@ FAULT_KINDS = {k.name: k for k in (
     FaultKind("friction_lag_hinge", "Coulomb friction moment at the lag hinge", "N m", 300.0,
               (0.0, 5000.0)),
     FaultKind("friction_flap_hinge", "Coulomb friction moment at the flap hinge", "N m", 300.0,
-              (0.0, 5000.0)),
+              (0.0, 1000.0), range_note=_hb("fails at 1500, 4500 and 5000 N m")),
     FaultKind("friction_pitch_control", "Coulomb friction moment at the pitch bearing", "N m",
-              300.0, (0.0, 5000.0)),
+              300.0, (0.0, 500.0),
+              range_note=_hb("fails at 600 N m in hover at C_T/sigma 0.15, at 1000 N m at "
+                             "mu 0.1, from 1300 N m at mu 0.3")),
 )}
 
 #: x/R band of the centre of a located fault (cracks, the local stiffness defect)
@@ -77,7 +87,7 @@ class FaultSpec:
     magnitude: float | None = None
     location: float | None = None
 
-    def resolved(self) -> "FaultSpec":
+    def resolved(self) -> FaultSpec:
         """Defaults filled in and every value checked (ValueError naming the valid choices)."""
         if self.kind not in FAULT_KINDS:
             raise ValueError(f"unknown fault kind {self.kind!r}; valid kinds: "

@@ -7,10 +7,18 @@ so a parameter file can be checked without a ROS graph as well.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any, Mapping
+from typing import Any
 
-from .fault_params import N_BLADES, ParamSpec, fault_parameter_specs, validate_fault_parameters
+from .fault_params import (
+    N_BLADES,
+    ParamSpec,
+    fault_kinds,
+    fault_parameter_specs,
+    short_repr,
+    validate_fault_parameters,
+)
 from .stream import MIN_SAMPLES_PER_REV, NOISE_CHANNELS, Realism
 from .trim import FlightCondition
 
@@ -22,6 +30,11 @@ _NOISE_WHAT = {
     "lag_damper": "lag-damper force", "flap_moment_15": "flap bending moment at 15 % span",
 }
 
+#: C_T/sigma the node accepts: what trims, healthy and with every fault kind at its range
+#: ends, over mu 0..0.4 (measured with rotor_sim.api.solve_with_faults; 0.05 = air 1.45x
+#: denser than the paper's 0.0726, already beyond a cold sea-level day)
+CT_SIGMA_RANGE = (0.05, 0.15)
+
 RCLPY_BUILTIN_PARAMETERS = {"use_sim_time", "start_type_description_service"}
 
 SIM_PARAMETERS = [
@@ -30,8 +43,11 @@ SIM_PARAMETERS = [
               range=(0.0, 0.4), runtime="re-trimmed in the background, switched in at a "
               "revolution boundary"),
     ParamSpec("thrust_coefficient_over_solidity", "double", 0.0726,
-              "weight coefficient C_T/sigma (sets the air density), within [0.01, 0.15]",
-              range=(0.01, 0.15), runtime="re-trimmed in the background"),
+              "weight coefficient C_T/sigma (sets the air density), within "
+              f"[{CT_SIGMA_RANGE[0]:g}, {CT_SIGMA_RANGE[1]:g}] (the node's range: the trim "
+              "fails below ~0.02 at mu 0.3-0.4, and faulted rotors near 0.02; the library's "
+              "FlightCondition takes 0.01)",
+              range=CT_SIGMA_RANGE, runtime="re-trimmed in the background"),
     ParamSpec("samples_per_rev", "integer", 64,
               f"samples per revolution of every topic (>= {MIN_SAMPLES_PER_REV}, the "
               "solution's azimuth grid, so the published harmonics are exact)",
@@ -84,7 +100,65 @@ def parameter_defaults(n_blades: int = N_BLADES) -> dict:
     return {p.name: p.default for p in all_parameter_specs(n_blades)}
 
 
-def unknown_parameter_reason(names, node_name: str = "rotor_sim_node",
+_TYPE_WORDS = {"bool": "true or false", "integer": "an integer", "double": "a number",
+               "string": "a string", "integer_array": "a list of integers",
+               "string_array": "a list of strings"}
+
+
+def coerce_parameter(spec: ParamSpec, value):
+    """``value`` as the Python type of ``spec``, converting what the ROS tools send.
+
+    Conversions: an integer for a double (``ros2 param set ... advance_ratio 0`` sends an
+    integer); an empty list of any element type for an array (the CLI types ``[]`` as an
+    empty bool array); for ``faults`` also a plain string (split at commas) and the
+    no-fault entries ``''``/``'none'`` dropped (:func:`rotor_sim.fault_params.fault_kinds`).
+    Ranges are not checked here (:func:`validate_parameters` does). Linear in the size of
+    ``value``.
+
+    Parameters
+    ----------
+    spec : ParamSpec
+        The declared parameter.
+    value
+        The value received (Python objects: bool, int, float, str or a list of them).
+
+    Returns
+    -------
+    object
+        The converted value.
+
+    Raises
+    ------
+    ValueError
+        Naming the parameter, the expected type and its description (the valid choices).
+    """
+    t = spec.type
+    ok: Any = None
+    if t == "bool":
+        ok = value if isinstance(value, bool) else None
+    elif t == "integer":
+        ok = value if isinstance(value, int) and not isinstance(value, bool) else None
+    elif t == "double":
+        ok = float(value) if isinstance(value, (int, float)) and not isinstance(value, bool) \
+            else None
+    elif t == "string":
+        ok = value if isinstance(value, str) else None
+    elif spec.name == "faults":
+        try:
+            return fault_kinds(value)
+        except ValueError:
+            ok = None
+    elif t.endswith("_array") and isinstance(value, (list, tuple)):
+        elem = int if t == "integer_array" else str
+        if all(isinstance(v, elem) and not isinstance(v, bool) for v in value):
+            ok = list(value)
+    if ok is None:
+        raise ValueError(f"{spec.name} must be {_TYPE_WORDS.get(t, t)}, got {short_repr(value)} "
+                         f"({type(value).__name__}); {spec.name}: {spec.description}")
+    return ok
+
+
+def unknown_parameter_reason(names, node_name: str = "/rotor_sim_node",
                              n_blades: int = N_BLADES) -> str:
     """Refusal reason for parameters the node does not declare: names them, suggests the
     nearest declared names and points at the list (``ros2 param list``).
@@ -94,7 +168,7 @@ def unknown_parameter_reason(names, node_name: str = "rotor_sim_node",
     names : iterable of str
         The undeclared names.
     node_name : str
-        The node's name, for the ``ros2 param list`` hint.
+        The node's (fully qualified) name, for the ``ros2 param list`` hint.
     n_blades : int
         Blades of the rotor.
 
@@ -105,16 +179,17 @@ def unknown_parameter_reason(names, node_name: str = "rotor_sim_node",
     """
     import difflib
     valid = [s.name for s in all_parameter_specs(n_blades)]
+    fqn = node_name if node_name.startswith("/") else "/" + node_name
     names = sorted(set(names))
     hints = []
     for n in names:
         close = difflib.get_close_matches(n, valid, n=2)
         if close:
             hints.append(f"{n!r}: did you mean {' or '.join(repr(c) for c in close)}?")
-    return (f"undeclared parameter(s) {', '.join(repr(n) for n in names)}: {node_name} has "
+    return (f"undeclared parameter(s) {', '.join(repr(n) for n in names)}: {fqn} has "
             f"no such parameter and does not accept new ones. "
             + (" ".join(hints) + " " if hints else "")
-            + f"Its {len(valid)} parameters: `ros2 param list /{node_name}` (README "
+            + f"Its {len(valid)} parameters: `ros2 param list {fqn}` (README "
             "parameter table); valid: " + ", ".join(valid))
 
 
@@ -129,6 +204,7 @@ class SimConfig:
 
 
 def _number(name, v, spec: ParamSpec):
+    assert spec.range is not None, spec.name
     lo, hi = spec.range
     if spec.type == "integer":
         if not isinstance(v, int) or isinstance(v, bool) or not lo <= v <= hi:

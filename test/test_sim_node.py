@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import os
 import threading
 import time
 from pathlib import Path
@@ -29,18 +28,17 @@ from rclpy.parameter_client import AsyncParameterClient  # noqa: E402
 from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
+from std_srvs.srv import Trigger  # noqa: E402
 
-from rotor_sim import api  # noqa: E402
+from rotor_sim import api, bag_io, truth, wire  # noqa: E402
 from rotor_sim.faults import FAULT_KINDS, FaultSpec  # noqa: E402
 from rotor_sim.harmonics import harmonics  # noqa: E402
-from rotor_sim.ros.rotor_sim_node import (HARDWARE_ID, STATUS_SOLVER, STATUS_STREAM,  # noqa: E402
-                                      STATUS_TRUTH, RotorSimNode, limit_blas_threads,
-                                      to_parameters)
+from rotor_sim.ros.rotor_sim_node import RotorSimNode, limit_blas_threads, to_parameters  # noqa: E402
 from rotor_sim.sim_params import validate_parameters  # noqa: E402
 
 pytestmark = pytest.mark.node
 
-RTF = 5.0
+RTF = 2.0          # the probe keeps up on a loaded 2-core machine (rclpy ~3-5k callbacks/s)
 N = 64
 NB = 4
 DOMAIN = graph_support.reserve_domain("test_sim_node", env="SH60_TEST_ROS_DOMAIN")
@@ -49,6 +47,10 @@ TIP_NAMES = ["rotor/azimuth"] + [f"blade_{k}/{c}" for k in range(1, NB + 1)
                                  for c in ("tip_flap", "tip_lag", "tip_twist")]
 LOAD_NAMES = [f"blade_{k}/{c}" for k in range(1, NB + 1)
               for c in ("pitch_link", "lag_damper", "flap_moment_15")]
+#: the statuses of a sim node with the default name (diagnostic_updater form)
+STATUS_TRUTH = "rotor_sim_node: ground truth"
+STATUS_SOLVER = "rotor_sim_node: solver"
+STATUS_STREAM = "rotor_sim_node: stream"
 
 
 def _ns(stamp):
@@ -284,17 +286,27 @@ def test_diagnostics(graph):
     truth = probe.latest_status(STATUS_TRUTH)
     solver = probe.latest_status(STATUS_SOLVER)
     stream = probe.latest_status(STATUS_STREAM)
-    for s in (truth, solver, stream):
-        assert s.hardware_id == HARDWARE_ID
+    assert (truth.hardware_id, solver.hardware_id, stream.hardware_id) == \
+        (wire.HW_ROTOR, wire.HW_ROTOR, wire.HW_SENSORS)
     assert truth.level == DiagnosticStatus.OK and "healthy" in truth.message
     tv = {kv.key: kv.value for kv in truth.values}
     assert tv["faults"] == "none" and float(tv["advance_ratio"]) == 0.3
+    assert tv["change_pending"] == "false" and tv["request_failed"] == "false"
     sv = {kv.key: kv.value for kv in solver.values}
     assert solver.level == DiagnosticStatus.OK and sv["trim_converged"] == "true"
     assert abs(float(sv["collective_theta0_deg"]) - 8.25) < 0.05
     assert float(sv["solve_time_s"]) > 0 and sv["last_error"] == "none"
     xv = {kv.key: kv.value for kv in stream.values}
     assert xv["time_mode"] == "sim" and int(xv["samples_per_rev"]) == N
+    # numbers as plain numbers, the unit in the key; nothing unknown spelled as nan
+    assert float(xv["noise.tip_flap_m"]) == 0.0 and float(xv["noise.hub_moment_n_m"]) == 0.0
+    assert float(xv["rotor_speed_drift_fraction"]) == 0.0
+    assert float(xv["real_time_factor_achieved"]) > 0
+    for s in (truth, solver, stream):
+        for kv in s.values:
+            assert kv.value.lower() not in ("nan", "inf", "-inf", ""), (s.name, kv.key)
+            if kv.key.endswith(("_s", "_deg", "_hz", "_rad_s", "_m", "_n", "_n_m", "_ns")):
+                assert math.isfinite(float(kv.value)), (s.name, kv.key)
     # 1 Hz in stream (simulated) time
     assert wait_for(lambda: len(probe.diag) >= 5)
     with probe.lock:
@@ -326,7 +338,7 @@ def test_fault_set_at_runtime_switches_at_revolution_boundary(graph, baseline_so
     truth = probe.latest_status(STATUS_TRUTH)
     tv = {kv.key: kv.value for kv in truth.values}
     assert tv["faults"] == "torsion_crack" and tv["torsion_crack.blades"] == "2"
-    assert float(tv["torsion_crack.magnitude"]) == 0.25
+    assert float(tv["torsion_crack.magnitude_fraction"]) == 0.25
     assert tv["torsion_crack.unit"] == FAULT_KINDS["torsion_crack"].unit
     assert float(tv["torsion_crack.location_x_over_r"]) == 0.5
     assert int(tv["active_since_stamp_ns"]) == sim.stamp_ns(sw.index)
@@ -364,7 +376,8 @@ BAD = [
     ({"torsion_crack.blade": 0}, ["Min: 1", "Max: 4"]),
     ({"torsion_crack.magnitude": 2.0}, ["Min: 0.0", "Max: 0.99"]),
     ({"torsion_crack.magnitude": float("nan")}, ["Min: 0.0", "Max: 0.99", "nan"]),
-    ({"friction_lag_hinge.magnitude": -5.0}, ["Max: 5000"]),
+    ({"friction_lag_hinge.magnitude": -5.0},
+     [f"Max: {FAULT_KINDS['friction_lag_hinge'].magnitude_range[1]}"]),
     ({"bending_crack.location": 0.99}, ["Max: 0.95"]),
     ({"track_split.blades": [1, 2]}, ["[1, 3] or [2, 4]"]),
     ({"track_split.blades": [1, 7]}, ["1..4"]),
@@ -428,17 +441,166 @@ def test_failed_solve_keeps_last_good_and_reports_error(graph, baseline_solution
         n0 = sim.samples_published
         kind = ["bending_crack", "compound_crack", "stiffness_defect"][k]
         assert sim.set_parameters(to_parameters({"faults": [kind]}))[0].successful
-        assert wait_for(lambda: sim._solves_failed > failed and not sim.solving)
+        assert wait_for(lambda failed=failed: sim._solves_failed > failed and not sim.solving)
         assert sim.active.faults == ()                    # last good state keeps streaming
-        assert wait_for(lambda: sim.samples_published > n0 + 2 * N)
-        assert wait_for(lambda: why in probe.latest_status(STATUS_SOLVER).message)
+        assert wait_for(lambda n0=n0: sim.samples_published > n0 + 2 * N)
+        assert wait_for(lambda why=why: why in probe.latest_status(STATUS_SOLVER).message)
         st = probe.latest_status(STATUS_SOLVER)
-        assert st.level == DiagnosticStatus.ERROR
-        assert {kv.key: kv.value for kv in st.values}["requested_faults"] == kind
+        assert st.level == DiagnosticStatus.ERROR and kind in st.message
+        sv = {kv.key: kv.value for kv in st.values}
+        assert sv["requested_faults"] == kind and sv["request_failed"] == "true"
+        # the ground truth says what streams (the last good, healthy rotor) and that the
+        # request failed; nothing is pending
+        assert wait_for(lambda: "failed to solve" in probe.latest_status(STATUS_TRUTH).message)
+        tr = probe.latest_status(STATUS_TRUTH)
+        tv = {kv.key: kv.value for kv in tr.values}
+        assert tr.level == DiagnosticStatus.WARN and tr.message.startswith("healthy rotor")
+        assert (tv["faults"], tv["requested_faults"], tv["request_failed"],
+                tv["change_pending"]) == ("none", kind, "true", "false")
+        with probe.lock:
+            last = probe.diag[-1]
+        assert bag_io.truth_from_diagnostics([last]).final.healthy
     monkeypatch.undo()
     set_and_wait(sim, {"faults": []})
     assert wait_for(lambda: probe.latest_status(STATUS_SOLVER).level == DiagnosticStatus.OK)
     assert probe.nonfinite == 0
+
+
+# ---------------------------------------------------------------------------------- clearing
+
+def _done(fut, timeout=30.0):
+    assert wait_for(fut.done, timeout), "no answer from the sim's service"
+    return fut.result()
+
+
+def _set_over_service(client, params):
+    return [r for r in _done(client.set_parameters(params)).results]
+
+
+def _inject(sim, client, kind="torsion_crack"):
+    before = len(sim.stream.switches)
+    (res,) = _set_over_service(client, [Parameter("faults", Parameter.Type.STRING_ARRAY, [kind])])
+    assert res.successful, res.reason
+    assert wait_for(lambda: len(sim.stream.switches) > before and not sim.solving, 60.0)
+    assert [f.kind for f in sim.active.faults] == [kind]
+
+
+def _healthy_again(sim, probe, before):
+    assert wait_for(lambda: len(sim.stream.switches) > before and not sim.solving, 60.0)
+    assert sim.active.faults == () and list(sim.get_parameter("faults").value) == []
+    assert wait_for(lambda: probe.latest_status(STATUS_TRUTH).message.startswith("healthy"))
+
+
+CLEARING = {
+    # what `ros2 param set /rotor_sim_node faults "[]"` and `ros2 param load` send
+    "empty BOOL_ARRAY (CLI [])": Parameter("faults", Parameter.Type.BOOL_ARRAY, []),
+    "empty INTEGER_ARRAY": Parameter("faults", Parameter.Type.INTEGER_ARRAY, []),
+    "['']": Parameter("faults", Parameter.Type.STRING_ARRAY, [""]),
+    "['none']": Parameter("faults", Parameter.Type.STRING_ARRAY, ["none"]),
+    "STRING none (launch flattening)": Parameter("faults", Parameter.Type.STRING, "none"),
+}
+
+
+@pytest.mark.parametrize("way", list(CLEARING))
+def test_clear_faults_over_the_parameter_service(graph, way):
+    sim, probe = graph
+    client = AsyncParameterClient(probe, "rotor_sim_node")
+    assert client.wait_for_services(timeout_sec=10.0)
+    _inject(sim, client)
+    before = len(sim.stream.switches)
+    (res,) = _set_over_service(client, [CLEARING[way]])
+    assert res.successful, res.reason
+    _healthy_again(sim, probe, before)
+    # the parameter reads back the truth, over the wire too
+    (v,) = _done(client.get_parameters(["faults"])).values
+    assert v.type == ParameterType.PARAMETER_STRING_ARRAY and list(v.string_array_value) == []
+
+
+def test_clear_faults_service(graph):
+    sim, probe = graph
+    client = AsyncParameterClient(probe, "rotor_sim_node")
+    assert client.wait_for_services(timeout_sec=10.0)
+    _inject(sim, client, "bending_crack")
+    trig = probe.create_client(Trigger, "/rotor_sim_node/clear_faults")
+    try:
+        assert trig.wait_for_service(timeout_sec=10.0)
+        before = len(sim.stream.switches)
+        res = _done(trig.call_async(Trigger.Request()))
+        assert res.success and "bending_crack" in res.message and "cleared" in res.message
+        _healthy_again(sim, probe, before)
+        res = _done(trig.call_async(Trigger.Request()))          # idempotent
+        assert res.success and "no faults" in res.message
+    finally:
+        probe.destroy_client(trig)
+
+
+def test_clear_faults_service_listed(graph):
+    sim, probe = graph
+    assert wait_for(lambda: ("/rotor_sim_node/clear_faults", ["std_srvs/srv/Trigger"]) in
+                    probe.get_service_names_and_types())
+
+
+# ---------------------------------------------------------------------------------- refusals
+
+def test_undeclared_parameter_refused_with_its_name(graph):
+    """rclpy 7.1.6 refuses it with "Invalid access to undeclared parameter(s): []" (names
+    nothing); the node names it, suggests a near name and points at the list."""
+    sim, probe = graph
+    client = AsyncParameterClient(probe, "rotor_sim_node")
+    assert client.wait_for_services(timeout_sec=10.0)
+    (res,) = _set_over_service(client, [Parameter("foo", Parameter.Type.INTEGER, 1)])
+    assert not res.successful
+    assert "'foo'" in res.reason and "ros2 param list /rotor_sim_node" in res.reason
+    res = _done(client.set_parameters_atomically(
+        [Parameter("advance_ration", Parameter.Type.DOUBLE, 0.2)])).result
+    assert not res.successful and "did you mean 'advance_ratio'" in res.reason
+    assert not sim.has_parameter("foo") and not sim.has_parameter("advance_ration")
+
+
+def test_wrong_types_converted_or_refused_by_name(graph):
+    sim, probe = graph
+    client = AsyncParameterClient(probe, "rotor_sim_node")
+    assert client.wait_for_services(timeout_sec=10.0)
+    # `ros2 param set /rotor_sim_node noise.tip_flap 0` sends an integer: taken as 0.0
+    (res,) = _set_over_service(client, [Parameter("noise.tip_flap", Parameter.Type.INTEGER, 0)])
+    assert res.successful, res.reason
+    assert sim.get_parameter("noise.tip_flap").type_ == Parameter.Type.DOUBLE
+    blade = sim.get_parameter("torsion_crack.blade").value
+    for p, name in [(Parameter("torsion_crack.blade", Parameter.Type.STRING, "two"),
+                     "torsion_crack.blade"),
+                    (Parameter("faults", Parameter.Type.BOOL_ARRAY, [True]), "faults"),
+                    (Parameter("advance_ratio", Parameter.Type.STRING, "fast"), "advance_ratio")]:
+        (res,) = _set_over_service(client, [p])
+        assert not res.successful and res.reason.startswith(name + " must be "), res.reason
+    assert sim.get_parameter("torsion_crack.blade").value == blade
+    assert not sim.solving
+
+
+def test_long_faults_list_refused_and_services_answer(graph):
+    """A 20 000-entry faults list is refused with a short reason and the parameter
+    services keep answering (the checks are linear)."""
+    sim, probe = graph
+    client = AsyncParameterClient(probe, "rotor_sim_node")
+    assert client.wait_for_services(timeout_sec=10.0)
+    many = [list(FAULT_KINDS)[i % len(FAULT_KINDS)] for i in range(20_000)]
+    (res,) = _set_over_service(client, [Parameter("faults", Parameter.Type.STRING_ARRAY, many)])
+    assert not res.successful and "more than once" in res.reason and len(res.reason) < 600
+    (v,) = _done(client.get_parameters(["faults"])).values
+    assert list(v.string_array_value) == []
+
+
+def test_status_names_follow_the_node_name(context):
+    """Two instances are told apart: ``<node name>: <task>``."""
+    node = RotorSimNode(context=context, node_name="rotor_sim_b", autostart=False)
+    try:
+        names = [s.name for s in node.diagnostics().status]
+        assert names == ["rotor_sim_b: ground truth", "rotor_sim_b: solver",
+                         "rotor_sim_b: stream"]
+        assert [wire.task_of(n) for n in names] == [wire.TASK_TRUTH, wire.TASK_SOLVER,
+                                                    wire.TASK_STREAM]
+        assert truth.is_truth_status(names[0])
+    finally:
+        node.destroy_node()
 
 
 def test_never_nan(graph):
@@ -464,9 +626,27 @@ def test_faults_from_ros_args_at_start():
             assert node.active.faults == (FaultSpec("torsion_crack", (2,), 0.4, 0.5),)
             assert node.get_parameter("faults").value == ["torsion_crack"]
             d = node.describe_parameter("torsion_crack.magnitude")
-            assert d.type == ParameterType.PARAMETER_DOUBLE and "fraction of GJ lost" in d.description
+            assert d.type == ParameterType.PARAMETER_DOUBLE
+            assert "fraction of GJ lost" in d.description
             assert d.floating_point_range[0].to_value == 0.99
             assert node.describe_parameter("samples_per_rev").read_only
+        finally:
+            node.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=ctx)
+
+
+@pytest.mark.parametrize("arg,kinds", [
+    ("faults:=torsion_crack", ["torsion_crack"]),     # a plain string, as launch flattens it
+    ("faults:=['none']", []), ("faults:=['']", []), ("faults:=[]", [])])
+def test_faults_at_start_string_and_no_fault_values(arg, kinds):
+    ctx = _context(["rotor_sim_node", "--ros-args", "-p", arg])
+    try:
+        node = RotorSimNode(context=ctx, node_name="rotor_sim_start", autostart=False)
+        try:
+            assert [f.kind for f in node.active.faults] == kinds
+            assert node.get_parameter("faults").type_ == Parameter.Type.STRING_ARRAY
+            assert list(node.get_parameter("faults").value) == kinds
         finally:
             node.destroy_node()
     finally:
@@ -551,3 +731,68 @@ def test_wall_clock_mode():
             node.destroy_node()
     finally:
         rclpy.try_shutdown(context=ctx)
+
+
+# ---------------------------------------------------------------------------------- own process
+
+def test_clearing_faults_in_a_separate_process(tmp_path):
+    """The installed ``rotor_sim_node`` as its own OS process, talked to only through the
+    parameter services, ``~/clear_faults`` and ``/diagnostics`` from this (third) process:
+    a start-up fault is cleared by the Trigger service, a fault set over SetParameters by
+    the empty BOOL_ARRAY the CLI sends for ``[]``; an undeclared name is refused by name;
+    SIGINT ends it with exit 0."""
+    import signal
+
+    import graph_support as gs
+    dom = gs.reserve_domain("test_sim_node:process", env="SH60_TEST_ROS_DOMAIN_SIMPROC")
+    sim_name = "/" + wire.SIM_NODE
+    proc = gs.NodeProcess("rotor_sim_node", ["--ros-args", "-p", "publish_clock:=true",
+                                             "-p", "real_time_factor:=2.0",
+                                             "-p", "faults:=[torsion_crack]"],
+                          env=gs.graph_env(dom), log_dir=tmp_path, label="rotor_sim_node")
+    client = gs.GraphClient(dom, name="sim_process_test_client")
+    try:
+        def describe():
+            return proc.tail() + "\n" + client.describe([wire.TASK_TRUTH, wire.TASK_SOLVER])
+
+        def truth_says(pred):
+            def check():
+                s = client.latest(wire.TASK_TRUTH)
+                return s is not None and pred(gs.status_values(s)) and s
+            return check
+
+        def streaming(kinds):
+            return truth_says(lambda v: v["faults"] == kinds and v["change_pending"] == "false")
+
+        st, _ = gs.wait_for(streaming("torsion_crack"), 120, "the start-up fault streaming",
+                            describe=describe)
+        assert st.name == wire.status_name(wire.SIM_NODE, wire.TASK_TRUTH)
+        # 1. the Trigger service
+        resp = client.call_trigger(sim_name + "/clear_faults")
+        assert resp is not None and resp.success and "torsion_crack" in resp.message, describe()
+        gs.wait_for(streaming("none"), 120, "healthy after ~/clear_faults", describe=describe)
+        assert client.get_parameters(sim_name, ["faults"])["faults"] == []
+        # 2. a fault over SetParameters, cleared by what `ros2 param set ... "[]"` sends
+        (res,) = client.set_parameters(sim_name, {"faults": ["bending_crack"]})
+        assert res.successful, res.reason
+        gs.wait_for(streaming("bending_crack"), 120, "bending_crack streaming",
+                    describe=describe)
+        pc = AsyncParameterClient(client.node, sim_name)
+        assert pc.wait_for_services(timeout_sec=30.0)
+        fut = pc.set_parameters([Parameter("faults", Parameter.Type.BOOL_ARRAY, [])])
+        (res,) = gs.GraphClient._result(fut, 30.0, "set faults to an empty BOOL_ARRAY").results
+        assert res.successful, res.reason
+        gs.wait_for(streaming("none"), 120, "healthy after faults: []", describe=describe)
+        # 3. an undeclared parameter is refused with its name
+        fut = pc.set_parameters([Parameter("foo", Parameter.Type.INTEGER, 1)])
+        (res,) = gs.GraphClient._result(fut, 30.0, "set foo").results
+        assert not res.successful and "'foo'" in res.reason and "ros2 param list" in res.reason
+        # 4. SIGINT: exit 0 (the time is measured, not bounded, here)
+        assert proc.send(signal.SIGINT)
+        rc, dt = proc.wait_exit(timeout=30.0)
+        gs.record("rotor_sim_node_sigint_exit_s[test_sim_node]", round(dt, 2))
+        assert rc == 0, describe()
+        assert "Traceback" not in proc.stderr(), proc.tail()
+    finally:
+        client.close()
+        proc.stop()

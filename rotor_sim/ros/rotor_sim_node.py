@@ -12,9 +12,21 @@ Thin ROS 2 adapter over :mod:`rotor_sim.stream` (sampling), :mod:`rotor_sim.sim_
 * ``/rotor/blade_loads`` -- sensor_msgs/JointState efforts: per blade
   ``blade_<k>/pitch_link`` (N), ``blade_<k>/lag_damper`` (N), ``blade_<k>/flap_moment_15``
   (N m at 15 % span);
-* ``/diagnostics`` -- 1 Hz (stream time): ``rotor_sim: ground truth``, ``rotor_sim:
-  solver``, ``rotor_sim: stream``; ``hardware_id`` ``main_rotor``;
+* ``/diagnostics`` -- 1 Hz (stream time): ``<node name>: ground truth`` (what streams, keys
+  of :mod:`rotor_sim.truth`), ``<node name>: solver``, ``<node name>: stream`` (names from
+  :func:`rotor_sim.wire.status_name`, so renamed instances are told apart); ``hardware_id``
+  ``main_rotor`` (truth, solver) and ``main_rotor/sensors`` (stream); numbers are plain
+  numbers with the unit in the key (``solve_time_s``, ``noise.tip_flap_m``); a value that
+  is not known (e.g. no solve yet) is left out, never ``nan``;
 * ``/clock`` -- rosgraph_msgs/Clock, in simulated time only.
+
+Service ``~/clear_faults`` (std_srvs/srv/Trigger): sets ``faults`` to the healthy rotor
+through the parameter machinery (so the parameter reads back ``[]``) and answers success
+with what was cleared. The other ways to clear: ``faults`` ``[]``, ``['']`` or ``['none']``
+(the CLI's empty list arrives as an empty BOOL_ARRAY: any empty array is taken as ``[]``; a
+plain string is split at commas, as launch flattens ``[LaunchConfiguration(..)]``).
+Parameter changes with a wrong but convertible type are converted (an integer for a
+double); others, and undeclared names, are refused with a reason naming the parameter.
 
 The three data topics of one instant carry one ``header.stamp``: ``start + k dt`` exactly
 (``dt = 2 pi / (samples_per_rev Omega)``), ``start`` the wall time at start-up. A
@@ -38,27 +50,33 @@ import rclpy
 from builtin_interfaces.msg import Time as TimeMsg
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import WrenchStamped
-from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
-                                ParameterType, SetParametersResult)
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+    ParameterType,
+    SetParametersResult,
+)
+from rclpy.exceptions import ParameterNotDeclaredException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
+from std_srvs.srv import Trigger
 
-from .. import api
-from . import runtime
-from ..fault_params import describe_faults
-from ..sim_params import all_parameter_specs, validate_parameters
+from .. import api, truth, wire
+from ..sim_params import (
+    all_parameter_specs,
+    coerce_parameter,
+    unknown_parameter_reason,
+    validate_parameters,
+)
 from ..stream import NOISE_CHANNELS, PeriodicStream
 from ..trim import FlightCondition
+from . import runtime
 
-NODE_NAME = "rotor_sim_node"
-HARDWARE_ID = "main_rotor"
-HUB_FRAME = "rotor_hub"
-STATUS_TRUTH = "rotor_sim: ground truth"
-STATUS_SOLVER = "rotor_sim: solver"
-STATUS_STREAM = "rotor_sim: stream"
+NODE_NAME = wire.SIM_NODE
 DATA_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
                       history=HistoryPolicy.KEEP_LAST)
 WALL_WAKE_S = 0.02
@@ -137,14 +155,22 @@ def _plain(v):
     return v
 
 
-def _fmt(v) -> str:
-    if isinstance(v, float):
-        return f"{v:.6g}"
-    return str(v)
-
-
 def _kv(key, value) -> KeyValue:
-    return KeyValue(key=key, value=_fmt(value))
+    return KeyValue(key=key, value=truth.fmt(value))
+
+
+def _known(pairs) -> list:
+    """KeyValues of ``(key, value)`` pairs, leaving out unknown values (None, NaN)."""
+    return [_kv(k, v) for k, v in pairs
+            if v is not None and not (isinstance(v, float) and not math.isfinite(v))]
+
+
+class UndeclaredParameterError(ParameterNotDeclaredException):
+    """rclpy's refusal of an undeclared parameter, with a reason that names it (rclpy
+    7.1.6's own names nothing) and points at the node's parameter list."""
+
+    def __init__(self, message: str):
+        Exception.__init__(self, message)
 
 
 def _finite_solution(sol) -> bool:
@@ -218,7 +244,9 @@ class RotorSimNode(Node):
         self._stop = threading.Event()
         self._solving = False
         self._last_error = ""
-        self._last_failed = False
+        self._last_failed = False          # the last solve failed (solver status ERROR)
+        self._failed_request = ()          # the faults of that solve
+        self._request_failed = False       # ... and it was the latest request (truth WARN)
         self._last_solve_time = float("nan")
         self._solves_ok = 0
         self._solves_failed = 0
@@ -231,20 +259,26 @@ class RotorSimNode(Node):
             try:
                 sol, tag = self._solve(0, cfg.flight, tuple(cfg.faults))
             except Exception as e:      # start streaming the healthy rotor, report ERROR
-                self._record_failure(e)
+                self._record_failure(e, cfg.faults)
         self.stream = PeriodicStream(sol, cfg.samples_per_rev, cfg.realism, tag=tag)
         # publishers
-        self.pub_wrench = self.create_publisher(WrenchStamped, "/rotor/hub_wrench", DATA_QOS)
-        self.pub_tip = self.create_publisher(JointState, "/rotor/blade_tip_state", DATA_QOS)
-        self.pub_loads = self.create_publisher(JointState, "/rotor/blade_loads", DATA_QOS)
-        self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
-        self.pub_clock = self.create_publisher(Clock, "/clock", 10) if self.sim_time else None
+        self.pub_wrench = self.create_publisher(WrenchStamped, wire.HUB_WRENCH, DATA_QOS)
+        self.pub_tip = self.create_publisher(JointState, wire.TIP_STATE, DATA_QOS)
+        self.pub_loads = self.create_publisher(JointState, wire.BLADE_LOADS, DATA_QOS)
+        self.pub_diag = self.create_publisher(DiagnosticArray, wire.DIAGNOSTICS, 10)
+        self.pub_clock = (self.create_publisher(Clock, wire.CLOCK, 10) if self.sim_time
+                          else None)
         nb = self.stream.n_blades
-        self.tip_names = ["rotor/azimuth"] + [f"blade_{k}/{c}" for k in range(1, nb + 1)
-                                              for c in ("tip_flap", "tip_lag", "tip_twist")]
-        self.load_names = [f"blade_{k}/{c}" for k in range(1, nb + 1)
-                           for c in ("pitch_link", "lag_damper", "flap_moment_15")]
+        self.tip_names = wire.tip_joint_names(nb)
+        self.load_names = wire.load_joint_names(nb)
+        name = self.get_name()
+        self.status_truth = wire.status_name(name, wire.TASK_TRUTH)
+        self.status_solver = wire.status_name(name, wire.TASK_SOLVER)
+        self.status_stream = wire.status_name(name, wire.TASK_STREAM)
+        self._refusals = threading.local()
+        self.add_pre_set_parameters_callback(self._pre_set_parameters)
         self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.srv_clear = self.create_service(Trigger, "~/clear_faults", self._on_clear_faults)
         # stream bookkeeping
         self.start_ns = time.time_ns()
         self.samples_published = 0
@@ -263,6 +297,21 @@ class RotorSimNode(Node):
 
     # ------------------------------------------------------------------ parameters
     def _declare_all(self):
+        # start-up values (``-p``, ``--params-file``, launch) get the same conversions as
+        # runtime changes: an empty list of any type, a plain string for ``faults``, ...
+        for name, ov in list(self._parameter_overrides.items()):
+            s = self._specs.get(name)
+            if s is None or ov.type_ == Parameter.Type.NOT_SET:
+                continue
+            v = coerce_parameter(s, _plain(ov.value))
+            if isinstance(v, list) and not v:
+                # rclpy re-types an override's value from the value itself at declaration
+                # (an empty list becomes a BYTE_ARRAY): leave the empty default instead
+                if list(s.default) != v:
+                    validate_parameters({name: v})          # raises the reason
+                del self._parameter_overrides[name]
+                continue
+            self._parameter_overrides[name] = Parameter(name, _PTYPES[s.type], v)
         for name, s in self._specs.items():
             d = descriptor_for(s)
             if s.type == "string_array":      # an empty default needs its type spelled out
@@ -276,7 +325,38 @@ class RotorSimNode(Node):
     def _current_values(self) -> dict:
         return {n: _plain(self.get_parameter(n).value) for n in self._specs}
 
+    def _pre_set_parameters(self, params) -> list:
+        """Before rclpy's type and range checks: refuse undeclared names with a clear
+        reason; convert what the ROS tools send for a value (an empty list of any type, an
+        integer for a double, a string for ``faults``); a value that cannot be converted is
+        replaced by the current one and refused by :meth:`_on_set_parameters` with a
+        reason naming the parameter (rclpy's own type message names none)."""
+        reasons = {}
+        self._refusals.reasons = reasons
+        undeclared = [p.name for p in params if not self.has_parameter(p.name)]
+        if undeclared:
+            raise UndeclaredParameterError(
+                unknown_parameter_reason(undeclared, self.get_fully_qualified_name()))
+        out = []
+        for p in params:
+            s = self._specs.get(p.name)
+            if s is None or p.type_ == Parameter.Type.NOT_SET:
+                out.append(p)
+                continue
+            try:
+                v = coerce_parameter(s, _plain(p.value))
+            except ValueError as e:
+                reasons[p.name] = str(e)
+                v = _plain(self.get_parameter(p.name).value)
+            out.append(Parameter(p.name, _PTYPES[s.type], v))
+        return out
+
     def _on_set_parameters(self, params) -> SetParametersResult:
+        reasons = getattr(self._refusals, "reasons", None) or {}
+        self._refusals.reasons = {}
+        bad = [reasons[p.name] for p in params if p.name in reasons]
+        if bad:
+            return SetParametersResult(successful=False, reason="; ".join(bad))
         values = self._current_values()
         changed = {}
         for p in params:
@@ -308,12 +388,38 @@ class RotorSimNode(Node):
         self._diag_dirty = True
         return SetParametersResult(successful=True)
 
+    def clear_faults(self) -> tuple:
+        """Request the healthy rotor through the parameter machinery (the ``faults``
+        parameter then reads ``[]``); what ``~/clear_faults`` does.
+
+        Returns
+        -------
+        tuple
+            ``(success, message)``.
+        """
+        before = list(_plain(self.get_parameter("faults").value))
+        res = self.set_parameters([Parameter("faults", Parameter.Type.STRING_ARRAY, [])])[0]
+        if not res.successful:
+            return False, f"faults not cleared: {res.reason}"
+        streaming = [f.kind for f in self.stream.active_tag.faults]
+        if not before and not streaming:
+            return True, "no faults were set: the healthy rotor is streaming"
+        return True, ("faults cleared (were: " + (", ".join(before) or "none")
+                      + "; streaming: " + (", ".join(streaming) or "none")
+                      + "): the healthy rotor switches in at a revolution boundary once "
+                      "solved (the ground truth status shows when)")
+
+    def _on_clear_faults(self, request, response):
+        response.success, response.message = self.clear_faults()
+        return response
+
     # ------------------------------------------------------------------ solving
     def _request_solve(self, request):
         with self._lock:
             self._generation += 1
             self._requested = request
             self._job = (self._generation, *request)
+            self._request_failed = False
         self._job_event.set()
 
     def _baseline(self, flight):
@@ -335,8 +441,11 @@ class RotorSimNode(Node):
             raise RuntimeError("solution has non-finite values")
         return sol, self._tag(gen, flight, faults, sol)
 
-    def _record_failure(self, e):
+    def _record_failure(self, e, faults=(), latest: bool = True):
+        if latest:                         # set before the ERROR, so readers see both
+            self._request_failed = True
         self._last_failed = True
+        self._failed_request = tuple(faults)
         self._solves_failed += 1
         self._last_error = f"{type(e).__name__}: {e}"
         self.get_logger().error(f"solve failed, keeping the last good solution: {self._last_error}")
@@ -366,8 +475,12 @@ class RotorSimNode(Node):
                     self._solves_ok += 1
                     self._last_failed = False
                     self._last_error = ""
+                    self._failed_request = ()
             except Exception as e:  # noqa: BLE001 - any solver failure keeps the last state
-                self._record_failure(e)
+                with self._lock:           # not pending any more when the failure shows
+                    latest = gen == self._generation
+                    self._solving = self._job is not None
+                self._record_failure(e, faults, latest)
                 self.get_logger().debug(traceback.format_exc())
             finally:
                 with self._lock:
@@ -418,7 +531,7 @@ class RotorSimNode(Node):
         tick = max(1, N // CLOCK_TICKS_PER_REV)      # /clock every ``tick`` samples
         stamp = TimeMsg()
         wrench = WrenchStamped()
-        wrench.header.frame_id = HUB_FRAME
+        wrench.header.frame_id = wire.HUB_FRAME
         wrench.header.stamp = stamp
         tip = JointState()
         tip.header.stamp = stamp
@@ -506,84 +619,88 @@ class RotorSimNode(Node):
 
     # ------------------------------------------------------------------ diagnostics
     def diagnostics(self, stamp_ns: int | None = None, wall_elapsed_s: float | None = None):
-        """The node's DiagnosticArray now (also published at 1 Hz of stream time)."""
+        """The node's DiagnosticArray now (also published at 1 Hz of stream time).
+
+        Parameters
+        ----------
+        stamp_ns : int, optional
+            Header stamp (default: the stamp of the last sample streamed).
+        wall_elapsed_s : float, optional
+            Wall time since the stream started (for the achieved real-time factor; left
+            out when not given).
+
+        Returns
+        -------
+        DiagnosticArray
+            Ground truth, solver and stream statuses (see the module docstring).
+        """
         st = self.stream
         tag: ActiveConfiguration = st.active_tag
         arr = DiagnosticArray()
         if stamp_ns is None:
             stamp_ns = self.stamp_ns(max(st.next_index - 1, 0))
         arr.header.stamp.sec, arr.header.stamp.nanosec = divmod(int(stamp_ns), 1_000_000_000)
-        # ground truth: what is being streamed
-        truth = DiagnosticStatus(name=STATUS_TRUTH, hardware_id=HARDWARE_ID,
-                                 level=DiagnosticStatus.OK)
-        faults = describe_faults(tag.faults)
-        switch = st.switches[-1]
-        vals = [_kv("faults", ",".join(f["kind"] for f in faults) or "none"),
-                _kv("advance_ratio", tag.flight.advance_ratio),
-                _kv("thrust_coefficient_over_solidity", tag.flight.thrust_coefficient_over_solidity),
-                _kv("configuration", tag.generation),
-                _kv("active_since_revolution", switch.revolution),
-                _kv("active_since_stamp_ns", self.stamp_ns(switch.index)),
-                _kv("change_pending", "true" if self.solving else "false")]
-        words = []
-        for f in faults:
-            kind = f["kind"]
-            blades = ",".join(str(b) for b in f["blades"])
-            vals += [_kv(f"{kind}.blades", blades), _kv(f"{kind}.magnitude", f["magnitude"]),
-                     _kv(f"{kind}.unit", f["unit"])]
-            where = ""
-            if f["location_x_over_r"] is not None:
-                vals.append(_kv(f"{kind}.location_x_over_r", f["location_x_over_r"]))
-                where = f" at {f['location_x_over_r']:g} R"
-            words.append(f"{kind} on blade {blades} ({f['magnitude']:g} {f['unit']}{where})")
-        truth.message = ("faults: " + "; ".join(words)) if words else "healthy rotor (no faults)"
-        truth.values = vals
-        # solver
-        solver = DiagnosticStatus(name=STATUS_SOLVER, hardware_id=HARDWARE_ID)
-        td = tag.trim_deg
         solving = self.solving
+        req_flight, req_faults = self._requested
+        failed = self._request_failed
+        # ground truth: what is being streamed (rotor_sim.truth is the codec)
+        switch = st.switches[-1]
+        level, message, pairs = truth.encode_truth(
+            tag.faults, advance_ratio=tag.flight.advance_ratio,
+            thrust_coefficient_over_solidity=tag.flight.thrust_coefficient_over_solidity,
+            configuration=tag.generation, since_revolution=switch.revolution,
+            since_stamp_ns=self.stamp_ns(switch.index), change_pending=solving,
+            requested_faults=req_faults, request_failed=failed)
+        status_truth = DiagnosticStatus(
+            name=self.status_truth, hardware_id=wire.HW_ROTOR, level=bytes([level]),
+            message=message, values=[KeyValue(key=k, value=v) for k, v in pairs])
+        # solver
+        solver = DiagnosticStatus(name=self.status_solver, hardware_id=wire.HW_ROTOR)
+        td = tag.trim_deg
+        req_kinds = ",".join(s.kind for s in req_faults) or "none"
         if self._last_failed:
             solver.level = DiagnosticStatus.ERROR
-            solver.message = ("last solve failed, streaming the last good solution: "
-                              + self._last_error)
+            failed_kinds = ",".join(s.kind for s in self._failed_request) or "none"
+            solver.message = (f"solve of the requested configuration (faults: {failed_kinds}) "
+                              "failed, streaming the last good solution: " + self._last_error)
         else:
             solver.level = DiagnosticStatus.OK
             solver.message = ("solving the requested configuration" if solving else
                               f"trim converged ({tag.solve_time_s:.2f} s)")
-        req_flight, req_faults = self._requested
-        solver.values = [
-            _kv("state", "solving" if solving else "idle"),
-            _kv("trim_converged", str(tag.converged).lower()),
-            _kv("collective_theta0_deg", td["theta0"]), _kv("cyclic_theta1c_deg", td["theta1c"]),
-            _kv("cyclic_theta1s_deg", td["theta1s"]),
-            _kv("fuselage_pitch_nose_down_deg", td["pitch"]), _kv("fuselage_roll_deg", td["roll"]),
-            _kv("lambda0", td["lambda0"]), _kv("lambda_c", td["lambda_c"]),
-            _kv("lambda_s", td["lambda_s"]),
-            _kv("trim_iterations", tag.iterations), _kv("rotor_solves", tag.rotor_solves),
-            _kv("solve_time_s", tag.solve_time_s), _kv("last_solve_time_s", self._last_solve_time),
-            _kv("solves_ok", self._solves_ok), _kv("solves_failed", self._solves_failed),
-            _kv("requested_faults", ",".join(s.kind for s in req_faults) or "none"),
-            _kv("last_error", self._last_error or "none")]
-        # stream
-        stream = DiagnosticStatus(name=STATUS_STREAM, hardware_id=HARDWARE_ID,
+        solver.values = _known([
+            ("state", "solving" if solving else ("failed" if failed else "idle")),
+            ("trim_converged", bool(tag.converged)),
+            ("collective_theta0_deg", td["theta0"]), ("cyclic_theta1c_deg", td["theta1c"]),
+            ("cyclic_theta1s_deg", td["theta1s"]),
+            ("fuselage_pitch_nose_down_deg", td["pitch"]), ("fuselage_roll_deg", td["roll"]),
+            ("lambda0", td["lambda0"]), ("lambda_c", td["lambda_c"]),
+            ("lambda_s", td["lambda_s"]),
+            ("trim_iterations", tag.iterations), ("rotor_solves", tag.rotor_solves),
+            ("solve_time_s", tag.solve_time_s), ("last_solve_time_s", self._last_solve_time),
+            ("solves_ok", self._solves_ok), ("solves_failed", self._solves_failed),
+            ("requested_faults", req_kinds), ("request_failed", bool(failed)),
+            ("last_error", self._last_error or "none")])
+        # stream (the emulated data acquisition)
+        stream = DiagnosticStatus(name=self.status_stream, hardware_id=wire.HW_SENSORS,
                                   level=DiagnosticStatus.OK)
         sim_s = st.next_index * st.sample_period_s
-        achieved = sim_s / wall_elapsed_s if wall_elapsed_s else float("nan")
+        achieved = sim_s / wall_elapsed_s if wall_elapsed_s else None
         stream.message = (f"{'simulated' if self.sim_time else 'wall-clock'} time, "
                           f"{st.samples_per_rev}/rev at {st.sample_rate_hz:.1f} Hz")
-        stream.values = [
-            _kv("time_mode", "sim" if self.sim_time else "wall"),
-            _kv("samples_per_rev", st.samples_per_rev), _kv("sample_rate_hz", st.sample_rate_hz),
-            _kv("rotor_speed_nominal_rad_s", st.omega_nominal),
-            _kv("samples_published", self.samples_published),
-            _kv("samples_dropped", st.samples_dropped), _kv("blocks_skipped", self.blocks_skipped),
-            _kv("revolution", st.next_index // st.samples_per_rev),
-            _kv("stream_time_s", sim_s), _kv("real_time_factor_target", self._rtf),
-            _kv("real_time_factor_achieved", achieved),
-            *[_kv(f"noise.{c}", st.realism.noise.get(c, 0.0)) for c in NOISE_CHANNELS],
-            _kv("rotor_speed_drift", st.realism.rotor_speed_drift),
-            _kv("drop_probability", st.realism.drop_probability)]
-        arr.status = [truth, solver, stream]
+        stream.values = _known([
+            ("time_mode", "sim" if self.sim_time else "wall"),
+            ("samples_per_rev", st.samples_per_rev), ("sample_rate_hz", st.sample_rate_hz),
+            ("rotor_speed_nominal_rad_s", st.omega_nominal),
+            ("samples_published", self.samples_published),
+            ("samples_dropped", st.samples_dropped), ("blocks_skipped", self.blocks_skipped),
+            ("revolution", st.next_index // st.samples_per_rev),
+            ("stream_time_s", sim_s), ("real_time_factor_target", self._rtf),
+            ("real_time_factor_achieved", achieved),
+            *[(f"noise.{c}_{truth.unit_key(u)}", float(st.realism.noise.get(c, 0.0)))
+              for c, u in NOISE_CHANNELS.items()],
+            ("rotor_speed_drift_fraction", float(st.realism.rotor_speed_drift)),
+            ("drop_probability", float(st.realism.drop_probability))])
+        arr.status = [status_truth, solver, stream]
         return arr
 
     def publish_diagnostics(self, stamp_ns=None, wall_elapsed_s=None):
