@@ -151,7 +151,7 @@ def decode_joint_states(msgs, field: str, problems: dict | None = None):
     velocity (n, m) or None)`` groups, one per distinct layout. ``field`` is 'position'
     (tip state; velocity returned too) or 'effort' (loads). Malformed messages are left out
     and counted in ``problems['malformed']``."""
-    out = []
+    out: list = []
     for L, idx in _groups(msgs):
         try:
             _, names, _, _, _, lay = parse_joint_state(msgs[idx[0]])

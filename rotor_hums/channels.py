@@ -23,15 +23,10 @@ from functools import cached_property
 import numpy as np
 
 from rotor_sim.api import BLADE_CHANNELS, CHANNEL_KIND, HUB_CHANNELS
-from rotor_sim.diagnostics import thresholds_si
+from rotor_sim.change_classes import thresholds_si
 
-#: joint names of the three streams (DESIGN.md)
-AZIMUTH_JOINT = "rotor/azimuth"
-TIP_CHANNELS = ("tip_flap", "tip_lag", "tip_twist")
-LOAD_CHANNELS = ("pitch_link", "lag_damper", "flap_moment_15")
-#: WrenchStamped field order of the hub columns
-HUB_FIELDS = (("force", "x"), ("force", "y"), ("force", "z"),
-              ("torque", "x"), ("torque", "y"), ("torque", "z"))
+# joint names of the three streams: the wire contract (re-exported for the HUMS modules)
+from rotor_sim.wire import AZIMUTH_JOINT, HUB_FIELDS, LOAD_CHANNELS, TIP_CHANNELS  # noqa: F401
 
 
 @dataclass(frozen=True)
@@ -167,6 +162,7 @@ def solution_phasors(sol, layout: ChannelLayout = DEFAULT_LAYOUT, n_harmonics: i
     columns rotated to their own azimuth: ``z(own) = z(ref) e^{-i n 2 pi (k-1)/Nb}``.
     """
     from rotor_sim.harmonics import harmonics
+
     from .harmonic_fit import mag_phase_to_phasors, own_azimuth_factors
     _, vals = solution_table(sol, layout)
     mag, phase = harmonics(vals.T, n_harmonics)

@@ -18,8 +18,33 @@ wrapped to [0, 2 pi), ``values (M, C)`` in :class:`~rotor_hums.channels.ChannelL
 order): ``core.feed(stamp_ns, azimuth, values, omega)``.
 
 Levels are ints (0 OK, 1 WARN, 2 ERROR, 3 STALE), as diagnostic_msgs defines them.
-Level rule of the verdict: OK healthy; WARN a change is detected (the verdict names it);
-ERROR when a Table 2 *significant* magnitude change is present, or the monitor cannot work.
+Level rule of the verdict: OK healthy; WARN a change is detected (the verdict names it), or
+the rotor response changed and the window is re-averaging; ERROR when a Table 2
+*significant* magnitude change is present, or the monitor cannot work.
+
+**Bad input is a data problem, never a fault.** Every message is checked on ingestion
+(joint names against the expected ones, name/value lengths, a zero stamp, non-finite
+values, a tach azimuth outside [0, 2 pi) or running backwards, an undecodable message);
+what fails is counted (:data:`INPUT_PROBLEMS`) and the stamps it touches are marked bad.
+A fitted revolution is *used* (learned, averaged) only when it is clean: no bad mark in
+it, every channel fitted unless its whole stream is absent from the revolution, and at
+least ``1 - max_sample_loss`` of the reference sample count (the median count of recent
+used revolutions, never lowered by a lossy stretch). Excluded revolutions are counted by
+reason (:data:`EXCLUDED`). The data status is WARN/ERROR from the problems of the last
+``quality_hold_reports`` reports, so it clears when the input is clean again.
+
+**Change-point restart of the averaging window.** Each clean revolution is tested against
+the mean of the window (whitened chi-square of the difference over every channel and
+harmonic, the scatter from the window itself or the learned baseline, floored at the
+isolation's noise floor; a change when it exceeds its expectation by ``change_sigma``
+standard deviations). A first disagreeing revolution is held back (verdict ``changing``,
+WARN, no fault named); if the next disagrees too, the rotor changed: the window restarts
+with the two (verdict ``averaging``, WARN, until it is full again), so a window never mixes
+two rotor states and an old fault is not reported after a switch (the two-in-a-row rule of
+a control chart). If the next agrees with the window instead, the held one was an outlier
+and is dropped. The window (and a baseline
+being learned) also restarts when the stream restarts (time jumps back), after a gap of
+more than ``restart_gap_s`` of stamp time, and on :meth:`HumsCore.reconfigure`.
 """
 from __future__ import annotations
 
@@ -29,21 +54,79 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from rotor_sim import units
+from rotor_sim import units, wire
 
-from .averaging import PhasorWindow
+from .averaging import PhasorWindow, average_phasors
 from .baseline import Baseline
-from .channels import (AZIMUTH_JOINT, DEFAULT_LAYOUT, LOAD_CHANNELS, TIP_CHANNELS,
-                       ChannelLayout)
+from .channels import AZIMUTH_JOINT, LOAD_CHANNELS, TIP_CHANNELS, ChannelLayout
 from .harmonic_fit import FitResult, FitSettings, RevolutionFitter
 from .isolation import Isolation, IsolationSettings, Isolator, detect_changes
-from .stream import RevolutionSegmenter, SampleBuffer, StreamJoiner
-from .thresholds import (MODERATE, NEGLIGIBLE, SIGNIFICANT, ChangeClasses, classify_changes,
-                         classify_levels, worst)
+from .stream import TWO_PI, RevolutionSegmenter, SampleBuffer, StreamJoiner
+from .thresholds import (
+    MODERATE,
+    NEGLIGIBLE,
+    SIGNIFICANT,
+    ChangeClasses,
+    classify_changes,
+    classify_levels,
+)
 
 OK, WARN, ERROR, STALE = 0, 1, 2, 3
 LEVEL_NAMES = {OK: "OK", WARN: "WARN", ERROR: "ERROR", STALE: "STALE"}
-NAME_PREFIX = "rotor_hums: "
+_CLASS_LEVEL = {NEGLIGIBLE: OK, MODERATE: WARN, SIGNIFICANT: ERROR}
+_CLASS_WORD = ("negligible", "moderate", "significant")
+
+#: bad-input counters of the data status (key -> what its message calls them)
+INPUT_PROBLEMS = {
+    "malformed_messages": "undecodable messages",
+    "length_mismatch_messages": "messages whose name and value arrays differ in length",
+    "missing_joint_messages": "messages missing expected joints",
+    "unknown_joint_messages": "messages with unknown joint names",
+    "invalid_stamp_messages": "messages with a zero stamp",
+    "nonfinite_values": "non-finite values",
+    "tach_invalid_samples": "tach azimuths outside [0, 2 pi)",
+    "tach_backwards_samples": "tach samples running backwards",
+}
+#: problems that only warn: the message's data are still used
+WARN_ONLY = ("unknown_joint_messages",)
+#: revolutions fitted but not used (key -> reason)
+EXCLUDED = {
+    "excluded_bad_input": "bad input",
+    "excluded_incomplete": "channels missing",
+    "excluded_few_samples": "too few samples",
+    "excluded_outlier": "outlier against the average",
+}
+
+
+def _number(x, digits: int = 6):
+    """A plain number string (``%.6g``) or None for a non-finite value (left out)."""
+    try:
+        x = float(x)
+    except (TypeError, ValueError):
+        return None
+    return f"{x:.{digits}g}" if np.isfinite(x) else None
+
+
+def _unit_key(unit: str) -> str:
+    """A unit as a key suffix: ``'N m'`` -> ``'N_m'``, ``'lb-in'`` -> ``'lb_in'``."""
+    return unit.replace(" ", "_").replace("-", "_")
+
+
+def _values(pairs) -> list:
+    """``[(key, str)]`` of ``pairs``, numbers formatted by :func:`_number`, None left out."""
+    out = []
+    for k, v in pairs:
+        if isinstance(v, str):
+            out.append((k, v))
+        elif isinstance(v, (bool, np.bool_)):
+            out.append((k, "true" if v else "false"))
+        elif isinstance(v, (int, np.integer)):
+            out.append((k, str(int(v))))
+        elif v is not None:
+            n = _number(v)
+            if n is not None:
+                out.append((k, n))
+    return out
 
 
 @dataclass
@@ -60,24 +143,36 @@ class HumsConfig:
     fit: FitSettings = field(default_factory=FitSettings)
     isolation: IsolationSettings = field(default_factory=IsolationSettings)
     buffer_capacity: int = 1 << 16       # rows per stream between two process() calls
+    #: node name in the status names ``"<node name>: <task>"``
+    node_name: str = wire.HUMS_NODE
+    #: fraction of the reference sample count a used revolution may lack
+    max_sample_loss: float = 0.25
+    #: change-point test of the window, standard deviations of its chi-square (0 = off)
+    change_sigma: float = 6.0
+    #: a forward jump of the stamps longer than this (s) restarts the averaging
+    restart_gap_s: float = 1.0
+    #: the data status reports the problems of this many reports back
+    quality_hold_reports: int = 5
 
 
 @dataclass
 class StatusReport:
-    """One DiagnosticStatus worth of content, ROS-free: values are strings."""
+    """One DiagnosticStatus worth of content, ROS-free: values are ``(key, str)``, numbers
+    written plainly with the unit in the key, non-finite ones left out."""
 
     name: str
     level: int
     message: str
     values: list = field(default_factory=list)      # [(key, str)]
-    hardware_id: str = "main_rotor"
+    hardware_id: str = wire.HW_ROTOR
 
 
 @dataclass
 class Verdict:
     """The monitor's current conclusion (see the module docstring for the level rule)."""
 
-    state: str          # waiting | learning | averaging | healthy | fault | poor_match | no_map
+    state: str          # waiting | learning | averaging | changing | healthy | fault |
+                        # poor_match | no_map
     level: int
     message: str
     isolation: Isolation | None = None
@@ -86,6 +181,16 @@ class Verdict:
     sigma: np.ndarray | None = None       # (C, H)
     mean: np.ndarray | None = None        # (C, H) complex, averaged window
     stamp_ns: int = 0
+
+
+@dataclass
+class _JointMap:
+    """How one JointState name list maps onto a stream's rows."""
+
+    take: np.ndarray          # index into the message array (len(names) = missing -> NaN)
+    az_index: int             # index of the azimuth joint (-1: none)
+    missing: int              # expected joints absent
+    unknown: int              # joints that are not HUMS channels
 
 
 def pooled_sigma(se) -> np.ndarray:
@@ -104,21 +209,26 @@ def pooled_sigma(se) -> np.ndarray:
 class HumsCore:
     """The HUMS pipeline for one rotor (see the module docstring)."""
 
-    def __init__(self, config: HumsConfig = HumsConfig(), feature_map=None,
+    #: revolutions the window must hold before the change-point test is made
+    MIN_TEST_REVS = 3
+
+    def __init__(self, config: HumsConfig | None = None, feature_map=None,
                  baseline: Baseline | None = None):
+        config = config if config is not None else HumsConfig()
         self.config = config
         self.layout = ChannelLayout(config.n_blades)
         L = self.layout
         self.tip_cols = np.concatenate([L.columns(c) for c in TIP_CHANNELS])
         self.load_cols = np.concatenate([L.columns(c) for c in LOAD_CHANNELS])
         self.hub_cols = L.hub_columns
+        self._stream_cols = (self.tip_cols, self.load_cols, self.hub_cols)
         self._tip_joint_names = [L.names[c] for c in self.tip_cols]
         self._load_joint_names = [L.names[c] for c in self.load_cols]
         cap = config.buffer_capacity
         self.tach = SampleBuffer(2 + self.tip_cols.size, cap)
         self.loads = SampleBuffer(self.load_cols.size, cap)
         self.hub = SampleBuffer(self.hub_cols.size, cap)
-        self.joiner = StreamJoiner(L.n_channels, (self.tip_cols, self.load_cols, self.hub_cols))
+        self.joiner = StreamJoiner(L.n_channels, self._stream_cols)
         self.segmenter = RevolutionSegmenter(L.n_channels, config.fit.max_gap_rad)
         self.fitter = RevolutionFitter(config.fit, L.azimuth_offset)
         H = config.fit.n_harmonics + 1
@@ -130,8 +240,7 @@ class HumsCore:
         self.isolator: Isolator | None = None
         self.map_state = "none"               # none | building | ready | failed
         self.map_error = ""
-        self._tip_names = None
-        self._load_names = None
+        self._maps: dict = {}                 # stream -> (names, _JointMap)
         self.revolutions = 0                  # fitted (at least one channel)
         self.skipped = {"samples": 0, "gap": 0, "nan": 0}
         self.channel_fits_dropped = 0
@@ -140,6 +249,24 @@ class HumsCore:
         self._rate_hist: deque = deque(maxlen=64)      # (stamp_ns, tach rows so far)
         self._tach_rows = 0
         self.last_batch: FitResult | None = None
+        # data quality
+        self.quality = dict.fromkeys(INPUT_PROBLEMS, 0)
+        self.quality.update(dict.fromkeys(EXCLUDED, 0))
+        self.revolutions_used = 0
+        self.averaging_restarts = 0
+        self.restart_reason = ""
+        self._restart_pending_msg = ""        # why the window is refilling ('' = start-up)
+        self._excluded_since_used = 0
+        self._bad_pts: list = []              # arrays of bad stamps (ns)
+        self._bad_iv: list = []               # (lo_ns, hi_ns) bad stamp intervals
+        self._prev_rev_end_ns: int | None = None
+        self._ingest_front_ns = 0             # newest stamp of the latest accepted rows
+        self._stream_front: dict = {}         # stream -> newest accepted stamp
+        self._call_fronts: dict | None = None  # the same at the start of this batch
+        self._counts: deque = deque(maxlen=8)  # sample counts of recent used revolutions
+        self.reference_samples = 0.0          # reference sample count per revolution
+        self._suspect: tuple | None = None    # (phasors (C, H), rev, n_samples) held back
+        self._quality_snaps: deque = deque(maxlen=max(1, config.quality_hold_reports))
         mode = config.baseline
         if baseline is not None:
             self.baseline = baseline
@@ -167,14 +294,170 @@ class HumsCore:
         if self.config.baseline == "learn":
             self.baseline = None
 
-    # -- ingestion (message callbacks: minimal work) ------------------------------------
-    def _map_joints(self, names, wanted, with_azimuth):
+    def reconfigure(self, **isolation_settings) -> None:
+        """Change isolation settings (names of :class:`IsolationSettings`) while running;
+        the averaging restarts, so no verdict mixes two configurations."""
+        iso = self.config.isolation
+        for k, v in isolation_settings.items():
+            if not hasattr(iso, k):
+                raise KeyError(f"unknown isolation setting {k!r}")
+            setattr(iso, k, v)
+        self.restart_averaging("configuration change")
+
+    def restart_averaging(self, reason: str) -> None:
+        """Empty the averaging window (and a baseline being learned); counted, reason kept."""
+        self.window.reset()
+        self._suspect = None
+        if self.baseline is None and self.config.baseline == "learn":
+            self._learn, self._learn_n = [], 0
+        self.averaging_restarts += 1
+        self.restart_reason = reason
+        self._restart_pending_msg = reason
+
+    # -- ingestion checks ---------------------------------------------------------------
+    def _joint_map(self, stream: str, names, wanted, with_azimuth) -> _JointMap:
+        cached = self._maps.get(stream)
+        if cached is not None and cached[0] == names:
+            return cached[1]
+        names = list(names)
         idx = {n: i for i, n in enumerate(names)}
         miss = len(names)                      # index of the NaN appended to the data
         take = [idx.get(n, miss) for n in wanted]
+        az = idx.get(AZIMUTH_JOINT, -1)
         if with_azimuth:
-            take = [idx.get(AZIMUTH_JOINT, miss)] + take
-        return list(names), np.array(take, dtype=np.intp), idx.get(AZIMUTH_JOINT, -1)
+            take = [az if az >= 0 else miss] + take
+        known = set(wanted) | ({AZIMUTH_JOINT} if with_azimuth else set())
+        jm = _JointMap(np.array(take, dtype=np.intp), az if with_azimuth else -1,
+                       sum(1 for n in known if n not in idx),
+                       sum(1 for n in names if n not in known))
+        self._maps[stream] = (names, jm)
+        return jm
+
+    def _mark_bad(self, stamps) -> None:
+        st = np.asarray(stamps, dtype=np.int64).ravel()
+        if st.size:
+            self._bad_pts.append(st)
+
+    def _mark_bad_now(self, lo_ns: int | None = None) -> None:
+        """A bad message without a usable stamp: mark from ``lo_ns`` (default: the newest
+        accepted stamp) up to whatever arrives next in the same batch."""
+        lo = self._ingest_front_ns if lo_ns is None else lo_ns
+        self._bad_iv.append([int(lo), None])              # closed by _close_bad_now
+
+    def _close_bad_now(self) -> None:
+        for iv in self._bad_iv:
+            if iv[1] is None:
+                iv[1] = max(int(self._ingest_front_ns), iv[0])
+
+    def _count(self, key: str, n: int = 1) -> None:
+        self.quality[key] += int(n)
+
+    def _check_stamps(self, stream: str, stamps):
+        """Valid-stamp mask. A zero (or negative) stamp is an unset one once the stream, or
+        the data as a whole, is under way (the sim's first sample is stamped 0 in sim
+        time); those are counted and marked."""
+        st = np.asarray(stamps, dtype=np.int64).ravel()
+        ok = st > 0
+        if not ok.all():
+            fronts = self._stream_front if self._call_fronts is None else self._call_fronts
+            under_way = (fronts.get(stream, 0) > 0
+                         or max(fronts.values(), default=0) > self.joiner.restart_after_ns)
+            if under_way:
+                self._count("invalid_stamp_messages", int((~ok).sum()))
+                self._mark_bad_now()
+            else:
+                ok[:] = True
+        if ok.any():
+            self._stream_front[stream] = max(self._stream_front.get(stream, 0),
+                                             int(st[ok].max()))
+        return st, ok
+
+    def _ingest_tip(self, stamps, names, position, velocity) -> None:
+        st, ok = self._check_stamps("tip", stamps)
+        pos = np.asarray(position, dtype=float)
+        if pos.ndim != 2:
+            pos = pos.reshape(st.size, -1)
+        n_names = len(names)
+        vel = None if velocity is None else np.asarray(velocity, dtype=float)
+        if vel is not None and vel.ndim != 2:
+            vel = vel.reshape(st.size, -1)
+        if pos.shape[1] != n_names:
+            self._count("length_mismatch_messages", int(ok.sum()))
+            self._mark_bad(st[ok])
+            return
+        if vel is not None and vel.shape[1] not in (0, n_names):
+            self._count("length_mismatch_messages", int(ok.sum()))   # speed unknown: the
+            vel = None                                               # azimuth still counts
+        st, pos = st[ok], pos[ok]
+        vel = None if vel is None else vel[ok]
+        if st.size == 0:
+            return
+        jm = self._joint_map("tip", names, self._tip_joint_names, True)
+        if jm.unknown:
+            self._count("unknown_joint_messages", st.size)
+        if jm.missing:
+            self._count("missing_joint_messages", st.size)
+            self._mark_bad(st)
+        n = st.size
+        p = np.concatenate((pos, np.full((n, 1), np.nan)), axis=1)
+        vals = p[:, jm.take]
+        rows = np.empty((n, 2 + self.tip_cols.size))
+        psi = vals[:, 0]
+        bad_az = ~(np.isfinite(psi) & (psi >= 0.0) & (psi <= TWO_PI))
+        if jm.az_index >= 0 and bad_az.any():
+            self._count("tach_invalid_samples", int(bad_az.sum()))
+            self._mark_bad(st[bad_az])
+        rows[:, 0] = np.where(bad_az, np.nan, np.mod(psi, TWO_PI))
+        j = jm.az_index
+        rows[:, 1] = vel[:, j] if vel is not None and 0 <= j < vel.shape[1] else np.nan
+        rows[:, 2:] = vals[:, 1:]
+        present = jm.take[1:] < n_names
+        nonfinite = ~np.isfinite(vals[:, 1:][:, present])
+        if nonfinite.any():
+            self._count("nonfinite_values", int(nonfinite.sum()))
+            self._mark_bad(st[nonfinite.any(axis=1)])
+        self._ingest_front_ns = int(st.max())
+        self.tach.extend(st, rows)
+
+    def _ingest_loads(self, stamps, names, effort) -> None:
+        st, ok = self._check_stamps("loads", stamps)
+        eff = np.asarray(effort, dtype=float)
+        if eff.ndim != 2:
+            eff = eff.reshape(st.size, -1)
+        if eff.shape[1] != len(names):
+            self._count("length_mismatch_messages", int(ok.sum()))
+            self._mark_bad(st[ok])
+            return
+        st, eff = st[ok], eff[ok]
+        if st.size == 0:
+            return
+        jm = self._joint_map("loads", names, self._load_joint_names, False)
+        if jm.unknown:
+            self._count("unknown_joint_messages", st.size)
+        if jm.missing:
+            self._count("missing_joint_messages", st.size)
+            self._mark_bad(st)
+        e = np.concatenate((eff, np.full((st.size, 1), np.nan)), axis=1)[:, jm.take]
+        present = jm.take < len(names)
+        nonfinite = ~np.isfinite(e[:, present])
+        if nonfinite.any():
+            self._count("nonfinite_values", int(nonfinite.sum()))
+            self._mark_bad(st[nonfinite.any(axis=1)])
+        self._ingest_front_ns = int(st.max())
+        self.loads.extend(st, e)
+
+    def _ingest_hub(self, stamps, values) -> None:
+        st, ok = self._check_stamps("hub", stamps)
+        v = np.asarray(values, dtype=float).reshape(st.size, -1)
+        st, v = st[ok], v[ok]
+        if st.size == 0:
+            return
+        nonfinite = ~np.isfinite(v)
+        if nonfinite.any():
+            self._count("nonfinite_values", int(nonfinite.sum()))
+            self._mark_bad(st[nonfinite.any(axis=1)])
+        self._ingest_front_ns = int(st.max())
+        self.hub.extend(st, v)
 
     @staticmethod
     def _as_array(x):
@@ -182,93 +465,94 @@ class HumsCore:
             return np.frombuffer(x, dtype=float) if x.typecode == "d" else np.asarray(x, float)
         return np.asarray(x, dtype=float)
 
+    # -- ingestion (message callbacks: minimal work) ------------------------------------
     def add_tip_state(self, stamp_ns: int, names, position, velocity=()) -> None:
         """A ``/rotor/blade_tip_state`` JointState: tach azimuth and tip channels."""
-        if names != self._tip_names:
-            self._tip_names, self._tip_take, self._az_index = self._map_joints(
-                names, self._tip_joint_names, True)
-        buf = self.tach
-        if buf.n >= buf.stamp.size:
-            buf.overflow += 1
-            return
-        p = np.append(self._as_array(position), np.nan)
-        row = buf.rows[buf.n]
-        vals = p[self._tip_take]
-        row[0] = vals[0]
-        j = self._az_index
-        row[1] = velocity[j] if 0 <= j < len(velocity) else np.nan
-        row[2:] = vals[1:]
-        buf.stamp[buf.n] = stamp_ns
-        buf.n += 1
-        buf.total += 1
+        v = self._as_array(velocity)
+        self._ingest_tip([stamp_ns], names, self._as_array(position)[None, :],
+                         v[None, :] if v.size else None)
+        self._close_bad_now()
 
     def add_loads(self, stamp_ns: int, names, effort) -> None:
         """A ``/rotor/blade_loads`` JointState (efforts)."""
-        if names != self._load_names:
-            self._load_names, self._load_take, _ = self._map_joints(
-                names, self._load_joint_names, False)
-        self.loads.append(stamp_ns, np.append(self._as_array(effort), np.nan)[self._load_take])
+        self._ingest_loads([stamp_ns], names, self._as_array(effort)[None, :])
+        self._close_bad_now()
 
     def add_hub(self, stamp_ns: int, fx, fy, fz, mx, my, mz) -> None:
         """A ``/rotor/hub_wrench`` WrenchStamped (N, N m)."""
-        self.hub.append(stamp_ns, (fx, fy, fz, mx, my, mz))
+        self._ingest_hub([stamp_ns], np.array([[fx, fy, fz, mx, my, mz]], dtype=float))
+        self._close_bad_now()
 
     # -- batch ingestion (raw subscriptions decoded by rotor_hums.cdr) --------------------
     def add_tip_states(self, stamp_ns, names, position, velocity=None) -> None:
         """Many ``/rotor/blade_tip_state`` messages with the same ``names``:
         ``stamp_ns (n,)``, ``position (n, m)``, ``velocity (n, m)`` or None."""
-        names = list(names)
-        if names != self._tip_names:
-            self._tip_names, self._tip_take, self._az_index = self._map_joints(
-                names, self._tip_joint_names, True)
-        n = len(stamp_ns)
-        p = np.concatenate((np.asarray(position, float), np.full((n, 1), np.nan)), axis=1)
-        vals = p[:, self._tip_take]
-        rows = np.empty((n, 2 + self.tip_cols.size))
-        rows[:, 0] = vals[:, 0]
-        j = self._az_index
-        v = None if velocity is None else np.asarray(velocity, float)
-        rows[:, 1] = v[:, j] if v is not None and 0 <= j < v.shape[1] else np.nan
-        rows[:, 2:] = vals[:, 1:]
-        self.tach.extend(np.asarray(stamp_ns, np.int64), rows)
+        self._ingest_tip(stamp_ns, list(names), position, velocity)
+        self._close_bad_now()
 
     def add_loads_batch(self, stamp_ns, names, effort) -> None:
         """Many ``/rotor/blade_loads`` messages with the same ``names``."""
-        names = list(names)
-        if names != self._load_names:
-            self._load_names, self._load_take, _ = self._map_joints(
-                names, self._load_joint_names, False)
-        n = len(stamp_ns)
-        e = np.concatenate((np.asarray(effort, float), np.full((n, 1), np.nan)), axis=1)
-        self.loads.extend(np.asarray(stamp_ns, np.int64), e[:, self._load_take])
+        self._ingest_loads(stamp_ns, list(names), effort)
+        self._close_bad_now()
 
     def add_hub_batch(self, stamp_ns, values) -> None:
         """Many ``/rotor/hub_wrench`` messages: ``values (n, 6)`` fx, fy, fz, mx, my, mz."""
-        self.hub.extend(np.asarray(stamp_ns, np.int64), np.asarray(values, float))
+        self._ingest_hub(stamp_ns, values)
+        self._close_bad_now()
 
     def add_serialized(self, tip=(), loads=(), hub=()) -> None:
-        """Serialised (CDR) messages of the three topics, as raw subscriptions deliver."""
+        """Serialised (CDR) messages of the three topics, as raw subscriptions deliver.
+        Never raises on bad bytes: undecodable messages are counted and marked."""
         from .cdr import decode_joint_states, decode_wrench_stampeds
+        front = self._ingest_front_ns
+        self._call_fronts = dict(self._stream_front)
+        problems: dict = {}
         if tip:
-            for st, names, pos, vel in decode_joint_states(tip, "position"):
-                self.add_tip_states(st, names, pos, vel)
+            for st, names, pos, vel in decode_joint_states(tip, "position", problems):
+                self._ingest_tip(st, names, pos, vel)
         if loads:
-            for st, names, eff, _ in decode_joint_states(loads, "effort"):
-                self.add_loads_batch(st, names, eff)
+            for st, names, eff, _ in decode_joint_states(loads, "effort", problems):
+                self._ingest_loads(st, names, eff)
         if hub:
-            self.add_hub_batch(*decode_wrench_stampeds(hub))
+            self._ingest_hub(*decode_wrench_stampeds(hub, problems))
+        bad = problems.get("malformed", 0)
+        if bad:
+            self._count("malformed_messages", bad)
+            self._mark_bad_now(front)
+        self._close_bad_now()
+        self._call_fronts = None
+
+    def count_malformed(self, n: int = 1) -> None:
+        """Messages the caller could not decode at all (counted and marked)."""
+        self._count("malformed_messages", n)
+        self._mark_bad_now()
+        self._close_bad_now()
 
     # -- processing ---------------------------------------------------------------------
+    def _after_restart(self) -> None:
+        """The stream started again (time jumped back): forget its state."""
+        self._restarts_seen = self.joiner.restarts
+        self.segmenter.reset()
+        self._bad_pts, self._bad_iv = [], []
+        self._prev_rev_end_ns = None
+        self._counts.clear()
+        self.reference_samples = 0.0
+        self.restart_averaging("stream restart (time jumped back)")
+
     def process(self, active=(True, True, True), final: bool = False) -> FitResult | None:
-        """Join, segment and fit what the buffers hold; returns this call's revolutions."""
+        """Join, segment and fit what the buffers hold; returns this call's revolutions
+        (all fitted ones; :attr:`FitResult` does not say which were used)."""
         tach = self.tach.drain()
         self._tach_rows += tach[0].size
         st, az, vals = self.joiner.join(tach, self.loads.drain(), self.hub.drain(),
                                         active, final)
+        if self.joiner.rejected_ns:
+            for r in self.joiner.rejected_ns:
+                self._mark_bad(r)
+            self.joiner.rejected_ns.clear()
+        self.quality["tach_backwards_samples"] = self.joiner.stats.tach_backwards
         if self.joiner.restarts != self._restarts_seen:          # time jumped back
-            self._restarts_seen = self.joiner.restarts
-            self.segmenter.reset()
-            self.window.reset()
+            self._after_restart()
         return self._consume(st, az, vals, final)
 
     def feed(self, stamp_ns, azimuth, values, omega=None, final: bool = False):
@@ -287,18 +571,52 @@ class HumsCore:
         self._tach_rows += t.size
         if t.size == 0:
             return self._consume(t, psi, v, final)
-        u = self.joiner._unwrap(t, psi, w)
-        self.joiner.front_ns = int(t[-1])
+        u, ok = self.joiner._unwrap(t, psi, w)
+        if not ok.all():
+            self._mark_bad(t[~ok])
+            t, v = t[ok], v[ok]
+        self.quality["tach_backwards_samples"] = self.joiner.stats.tach_backwards
+        if t.size:
+            self.joiner.front_ns = int(t[-1])
         return self._consume(t, u, v, final)
+
+    def _bad_in(self, starts, ends):
+        """Which revolutions ``(prev end, end]`` hold a bad mark; drops marks now behind."""
+        R = ends.size
+        bad = np.zeros(R, dtype=bool)
+        lo = np.empty(R, dtype=np.int64)
+        lo[0] = (self._prev_rev_end_ns + 1) if self._prev_rev_end_ns is not None \
+            else int(starts[0])
+        lo[1:] = ends[:-1] + 1
+        if self._bad_pts:
+            pts = np.sort(np.concatenate(self._bad_pts))
+            n = np.searchsorted(pts, ends, "right") - np.searchsorted(pts, lo, "left")
+            bad |= n > 0
+            rest = pts[pts > ends[-1]]
+            self._bad_pts = [rest] if rest.size else []
+        if self._bad_iv:
+            keep = []
+            for a, b in self._bad_iv:
+                b = np.iinfo(np.int64).max if b is None else b     # still open
+                bad |= (lo <= b) & (ends >= a)
+                if b > ends[-1]:
+                    keep.append([a, b])
+            self._bad_iv = keep
+        return bad
 
     def _consume(self, stamps, az, values, final) -> FitResult | None:
         if stamps.size:
+            if (self.last_stamp_ns and self.config.restart_gap_s > 0
+                    and int(stamps[0]) - self.last_stamp_ns > self.config.restart_gap_s * 1e9):
+                self.segmenter.reset()
+                gap_s = (int(stamps[0]) - self.last_stamp_ns) * 1e-9
+                self.restart_averaging(f"a gap of {gap_s:.3g} s in the data")
             self.last_stamp_ns = int(stamps[-1])
             self._rate_hist.append((self.last_stamp_ns, self._tach_rows))
-        psi, v, off, rev, t = self.segmenter.push(stamps, az, values, final)
-        if rev.size == 0:
+        psi, v, off, rev_all, t = self.segmenter.push(stamps, az, values, final)
+        if rev_all.size == 0:
             return None
-        res = self.fitter.fit(psi, v, off, rev, t)
+        res = self.fitter.fit(psi, v, off, rev_all, t)
         for r in res.skip_reason:
             self.skipped[r] += 1
         self.channel_fits_dropped += res.channel_fits_dropped
@@ -308,27 +626,150 @@ class HumsCore:
             keep = ~allnan
             res = FitResult(res.phasors[keep], res.rev[keep], res.stamp_ns[keep],
                             res.n_samples[keep], res.skipped, res.skip_reason,
-                            res.channel_fits_dropped, res.stamp_end_ns[keep])
+                            res.channel_fits_dropped,
+                            None if res.stamp_end_ns is None else res.stamp_end_ns[keep])
+        # per revolution: which streams delivered anything (an absent stream is not an
+        # incomplete revolution: its channels are simply not observed)
+        present = np.empty((3, rev_all.size), dtype=bool)
+        for i, cols in enumerate(self._stream_cols):
+            rows = np.isfinite(v[:, cols]).any(axis=1)
+            present[i] = np.logical_or.reduceat(rows, off[:-1]) if rows.size else False
         Z = res.phasors
         if Z.shape[0]:
             self.revolutions += Z.shape[0]
-            if self.baseline is None and self.config.baseline == "learn":
-                need = self.config.learn_revs - self._learn_n
-                take = Z[:need]
-                self._learn.append(take)
-                self._learn_n += take.shape[0]
-                if self._learn_n >= self.config.learn_revs:
-                    self.baseline = Baseline.from_revolutions(
-                        np.concatenate(self._learn), "learned", self.layout.names,
-                        {"advance_ratio": self.config.advance_ratio,
-                         "thrust_coefficient_over_solidity":
-                             self.config.thrust_coefficient_over_solidity})
-                    self._learn = []
-                    if self.config.baseline_save_path:
-                        self.baseline.save(self.config.baseline_save_path)
-            self.window.push(Z, res.rev)
+            ends = res.stamp_end_ns if res.stamp_end_ns is not None else res.stamp_ns
+            bad = self._bad_in(res.stamp_ns, ends)
+            self._prev_rev_end_ns = int(ends[-1])
+            pos = np.searchsorted(rev_all, res.rev)
+            missing = np.isnan(Z).any(axis=2)                        # (R, C)
+            incomplete = np.zeros(Z.shape[0], dtype=bool)
+            for i, cols in enumerate(self._stream_cols):
+                incomplete |= present[i, pos] & missing[:, cols].any(axis=1)
+            few = (self.reference_samples > 0) & (
+                res.n_samples < (1.0 - self.config.max_sample_loss) * self.reference_samples)
+            incomplete &= ~bad
+            few &= ~bad & ~incomplete
+            for key, m in (("excluded_bad_input", bad), ("excluded_incomplete", incomplete),
+                           ("excluded_few_samples", few)):
+                self._count(key, int(m.sum()))
+            clean = ~(bad | incomplete | few)
+            if clean.any():
+                self._excluded_since_used = int(clean.size - 1 - np.flatnonzero(clean)[-1])
+                self._admit(Z[clean], res.rev[clean], res.n_samples[clean])
+            else:
+                self._excluded_since_used += int(clean.size)
         self.last_batch = res
         return res
+
+    # -- using clean revolutions ----------------------------------------------------------
+    def _scatter_var(self, ref) -> np.ndarray:
+        """Revolution-to-revolution variance ``(C, H)`` (complex, E|z - mean|^2): from
+        ``ref (R, C, H)`` pooled per channel, never below the learned baseline's, plus the
+        isolation's noise floor squared."""
+        L = self.layout
+        var = np.zeros(ref.shape[1:])
+        if ref.shape[0] >= 2:
+            _, se, n = average_phasors(ref)
+            var = pooled_sigma(se) ** 2 * np.maximum(n, 1)
+        b = self.baseline
+        if b is not None and b.n_revolutions > 1:
+            var = np.maximum(var, pooled_sigma(b.std_error) ** 2 * b.n_revolutions)
+        floor = self.config.isolation.noise_floor * L.scale[:, None]
+        return var + floor ** 2
+
+    def _agree(self, Zb, ref) -> np.ndarray:
+        """Which revolutions ``Zb (k, C, H)`` fit the mean of ``ref (R, C, H)``: their
+        whitened chi-square is within ``change_sigma`` standard deviations of its
+        expectation, or no entry moved by more than the isolation's ``detection_threshold``
+        (a change the isolation could not see is no reason to restart); ``(k,)`` bool."""
+        R = ref.shape[0]
+        m = average_phasors(ref)[0] if R > 1 else ref[0]
+        var = self._scatter_var(ref) * (1.0 + 1.0 / R)
+        d = Zb - m
+        ok = np.isfinite(d)
+        ad = np.where(ok, np.abs(np.where(ok, d, 0)), 0.0)
+        chi = (ad ** 2 / var).sum(axis=(1, 2))
+        E = ok.sum(axis=(1, 2))
+        within = chi <= E + self.config.change_sigma * np.sqrt(2.0 * E)
+        thr = self.config.isolation.detection_threshold * self.layout.scale[:, None]
+        material = (ad > thr).any(axis=(1, 2))
+        return within | ~material | (E == 0)
+
+    def _admit(self, Z, revs, ns) -> None:
+        """Clean revolutions ``Z (R, C, H)`` in order: the change-point test (module
+        docstring) against the window, then learning and averaging. The reference of the
+        test is the window as it stands at the start of a run (recomputed after a
+        restart), so a batch costs a few array operations, not one per revolution."""
+        R = Z.shape[0]
+        test_on = self.config.change_sigma > 0
+        i = 0
+        while i < R:
+            ref = self.window.contents()
+            testing = test_on and ref.shape[0] >= self.MIN_TEST_REVS
+            agree = self._agree(Z[i:], ref) if testing else np.ones(R - i, dtype=bool)
+            seg = []
+            j = i
+            while j < R:
+                item = (Z[j], int(revs[j]), int(ns[j]))
+                if not testing:
+                    if self._suspect is not None:
+                        seg.append(self._suspect)
+                        self._suspect = None
+                    seg.append(item)
+                    j += 1
+                    if test_on and ref.shape[0] + len(seg) >= self.MIN_TEST_REVS:
+                        break                      # enough to test from now on
+                    continue
+                if agree[j - i]:
+                    if self._suspect is not None:  # it was a lone outlier
+                        self._suspect = None
+                        self._count("excluded_outlier")
+                    seg.append(item)
+                    j += 1
+                    continue
+                if self._suspect is None:
+                    self._suspect = item
+                    j += 1
+                    continue
+                first, self._suspect = self._suspect, None   # two in a row: a change
+                self._push_many(seg)
+                seg = []
+                self.restart_averaging(f"a change of the rotor response at revolution "
+                                       f"{first[1]}")
+                seg = [first, item]
+                j += 1
+                break
+            self._push_many(seg)
+            i = j
+
+    def _push_many(self, items) -> None:
+        """Learn and average revolutions ``[(phasors (C, H), rev, n_samples)]``."""
+        if not items:
+            return
+        Zs = np.stack([z for z, _, _ in items])
+        revs = np.array([r for _, r, _ in items], dtype=np.int64)
+        self.revolutions_used += len(items)
+        self._counts.extend(n for _, _, n in items)
+        if len(self._counts) >= 4:
+            self.reference_samples = max(self.reference_samples,
+                                         float(np.median(self._counts)))
+        if self.baseline is None and self.config.baseline == "learn":
+            need = self.config.learn_revs - self._learn_n
+            take = Zs[:need]
+            self._learn.append(take)
+            self._learn_n += take.shape[0]
+            if self._learn_n >= self.config.learn_revs:
+                self.baseline = Baseline.from_revolutions(
+                    np.concatenate(self._learn), "learned", self.layout.names,
+                    {"advance_ratio": self.config.advance_ratio,
+                     "thrust_coefficient_over_solidity":
+                         self.config.thrust_coefficient_over_solidity})
+                self._learn = []
+                if self.config.baseline_save_path:
+                    self.baseline.save(self.config.baseline_save_path)
+        self.window.push(Zs, revs)
+        if self.window.full:
+            self._restart_pending_msg = ""
 
     # -- statistics ---------------------------------------------------------------------
     @property
@@ -353,13 +794,22 @@ class HumsCore:
         cfg = self.config
         if self.baseline is None:
             if cfg.baseline == "learn":
-                if self.revolutions == 0:
-                    return Verdict("waiting", OK, "waiting for rotor data")
+                if self.revolutions_used == 0 and self._learn_n == 0:
+                    return Verdict("waiting", OK, "waiting for rotor data" if
+                                   self.revolutions == 0 else "waiting for clean rotor data "
+                                   "(see the data status)")
                 return Verdict("learning", OK, f"learning the baseline: {self._learn_n}/"
                                f"{cfg.learn_revs} revolutions")
             return Verdict("waiting", OK, "waiting for the model baseline (feature map "
                            f"{self.map_state})")
+        if self._suspect is not None and self.window.full:
+            return Verdict("changing", WARN, f"the rotor response changed at revolution "
+                           f"{self._suspect[1]} beyond the noise of the average: confirming "
+                           "(no verdict until it is confirmed or dismissed)")
         if not self.window.full:
+            if self._restart_pending_msg:
+                return Verdict("averaging", WARN, f"re-averaging after {self._restart_pending_msg}"
+                               f": {self.window.count}/{self.window.length} revolutions")
             return Verdict("averaging", OK, f"averaging: {self.window.count}/"
                            f"{self.window.length} revolutions")
         mean, se, _ = self.window.mean()
@@ -390,6 +840,7 @@ class HumsCore:
                          f"(largest {name} {n}/rev at {val:.2g} x Table 2 bound)")
             return v
         b, r = iso.best, iso.runner_up
+        assert b is not None                    # detected: there is a best hypothesis
         ru = f"; runner-up {r.describe()} ({r.probability:.2f})" if r else ""
         if iso.poor_match:
             v.state = "poor_match"
@@ -403,49 +854,70 @@ class HumsCore:
         return v
 
     # -- diagnostics content ------------------------------------------------------------
+    def status_name(self, task: str) -> str:
+        """``"<node name>: <task>"`` of this monitor."""
+        return wire.status_name(self.config.node_name, task)
+
     def reports(self, stale: bool = False, stale_for_s: float = 0.0,
-                verdict: Verdict | None = None) -> list:
+                verdict: Verdict | None = None, clock_warning: str = "") -> list:
         """The four kinds of status (ROS-free): fault isolation, track and balance, one per
-        blade, data. ``stale``: no data for a while (the caller's clock decides)."""
+        blade, data. ``stale``: no data for a while (the caller's clock decides);
+        ``clock_warning``: a time-source problem the caller found (data status WARN)."""
         v = verdict or self.evaluate()
-        out = [self._isolation_report(v, stale), self._track_report(v)]
+        data = self._data_report(stale, stale_for_s, clock_warning)
+        out = [self._isolation_report(v, stale, data.level == ERROR), self._track_report(v)]
         out += [self._blade_report(v, k) for k in range(1, self.layout.n_blades + 1)]
-        out.append(self._data_report(stale, stale_for_s))
+        out.append(data)
         return out
 
-    def _isolation_report(self, v: Verdict, stale: bool) -> StatusReport:
+    def _isolation_report(self, v: Verdict, stale: bool, data_unusable: bool = False) \
+            -> StatusReport:
         vals = [("state", v.state), ("baseline", self.baseline.source if self.baseline else
                                      f"{self.config.baseline} (pending)"),
-                ("averaged_revolutions", str(self.window.count)),
+                ("averaged_revolutions", self.window.count),
+                ("averaging_restarts", self.averaging_restarts),
                 ("feature_map", self.map_state)]
+        if self.restart_reason:
+            vals.append(("last_restart_reason", self.restart_reason))
         if self.baseline is not None and self.feature_map is not None \
                 and self.baseline.source != "model":
             # a learned/loaded baseline far from the map's model: flight condition mismatch?
-            d = np.abs(self.baseline.phasors - self.feature_map.baseline) / self.layout.scale[:, None]
-            vals.append(("baseline_vs_model_max_x_table2", f"{float(np.nanmax(d)):.3g}"))
+            d = (np.abs(self.baseline.phasors - self.feature_map.baseline)
+                 / self.layout.scale[:, None])
+            if np.isfinite(d).any():
+                vals.append(("baseline_vs_model_max_x_table2", float(np.nanmax(d))))
         iso = v.isolation
         if iso is not None:
-            vals += [("changed_entries", str(iso.n_changed)),
-                     ("explained_chi2", f"{iso.explained_chi2:.4g}"),
+            vals += [("changed_entries", iso.n_changed),
+                     ("explained_chi2", iso.explained_chi2),
                      ("largest_change", f"{iso.largest[0]} {iso.largest[1]}/rev"),
-                     ("largest_change_x_table2", f"{iso.largest[2]:.4g}")]
-            for tag, h in (("fault", iso.best), ("runner_up", iso.runner_up)):
-                if h is not None:
-                    vals += [(f"{tag}_kind", h.kind),
-                             (f"{tag}_blades", ",".join(str(b) for b in h.blades)),
-                             (f"{tag}_magnitude", f"{h.magnitude:.4g}"),
-                             (f"{tag}_unit", h.unit),
-                             (f"{tag}_confidence", f"{h.probability:.3f}"),
-                             (f"{tag}_unexplained", f"{h.relative_residual:.3g}")]
-            if iso.best is not None:
-                vals.append(("poor_match", str(iso.poor_match).lower()))
-        msg = v.message + (" (stale: no new data)" if stale else "")
-        return StatusReport(NAME_PREFIX + "fault isolation", v.level, msg, vals)
+                     ("largest_change_x_table2", iso.largest[2])]
+            if v.state in ("fault", "poor_match"):
+                for tag, h in (("fault", iso.best), ("runner_up", iso.runner_up)):
+                    if h is not None:
+                        vals += [(f"{tag}_kind", h.kind),
+                                 (f"{tag}_blades", ",".join(str(b) for b in h.blades)),
+                                 (f"{tag}_magnitude", h.magnitude),
+                                 (f"{tag}_magnitude_unit", h.unit),
+                                 (f"{tag}_confidence", h.probability),
+                                 (f"{tag}_unexplained", h.relative_residual)]
+                vals.append(("poor_match", bool(iso.poor_match)))
+        msg = v.message
+        if self._excluded_since_used:
+            msg += (f" (the last {self._excluded_since_used} revolutions were not used: "
+                    "bad data, see the data status)")
+        elif data_unusable:
+            msg += " (no usable new data: see the data status)"
+        if stale:
+            msg += " (stale: no new data)"
+        return StatusReport(self.status_name(wire.TASK_ISOLATION), v.level, msg,
+                            _values(vals), wire.HW_ROTOR)
 
     def _track_report(self, v: Verdict) -> StatusReport:
-        name = NAME_PREFIX + "track and balance"
+        name = self.status_name(wire.TASK_TRACK)
         if v.mean is None:
-            return StatusReport(name, OK, "no averaged data yet", [])
+            return StatusReport(name, OK, "no averaged data yet", [], wire.HW_ROTOR)
+        assert v.delta is not None
         L = self.layout
         vals, worst_c, words = [], NEGLIGIBLE, []
         for ch in ("hub_fx", "hub_fy", "hub_fz", "hub_mx", "hub_my", "hub_mz"):
@@ -455,38 +927,40 @@ class HumsCore:
                 if np.isfinite(level) else NEGLIGIBLE
             kind = L.kind[c]
             paper = level * units.TO_PAPER[kind]
-            unit = "N" if kind == "force" else "N m"
-            vals += [(f"{ch}_1p", f"{level:.4g} {unit}"),
-                     (f"{ch}_1p_paper", f"{paper:.4g} {units.PAPER_UNIT[kind]}"),
-                     (f"{ch}_1p_class", ["negligible", "moderate", "significant"][cls]),
-                     (f"{ch}_1p_change", f"{float(np.abs(v.delta[c, 1])):.4g} {unit}")]
+            si, pu = _unit_key(units.SI_UNIT[kind]), units.PAPER_UNIT[kind]
+            vals += [(f"{ch}_1p_{si}", level), (f"{ch}_1p_{_unit_key(pu)}", paper),
+                     (f"{ch}_1p_class", _CLASS_WORD[cls]),
+                     (f"{ch}_1p_change_{si}", float(np.abs(v.delta[c, 1])))]
             worst_c = max(worst_c, cls)
             if cls >= MODERATE:
-                words.append(f"{ch[4:].upper()} {paper:.0f} {units.PAPER_UNIT[kind]}")
+                words.append(f"{ch[4:].upper()} {paper:.0f} {pu}")
         if worst_c == NEGLIGIBLE:
             msg = "1/rev hub forces and moments negligible (Table 2): in track and balance"
         else:
-            msg = (f"1/rev hub loads {['', 'moderate', 'significant'][worst_c]}: "
+            msg = (f"1/rev hub loads {_CLASS_WORD[worst_c]}: "
                    + ", ".join(words) + " — rotor out of track or balance")
-        return StatusReport(name, {NEGLIGIBLE: OK, MODERATE: WARN, SIGNIFICANT: ERROR}[worst_c],
-                            msg, vals)
+        return StatusReport(name, _CLASS_LEVEL[worst_c], msg, _values(vals), wire.HW_ROTOR)
 
     def _blade_report(self, v: Verdict, k: int) -> StatusReport:
-        name = f"{NAME_PREFIX}blade {k}"
+        name = self.status_name(wire.task_blade(k))
+        hw = wire.hw_blade(k)
         if v.classes is None:
-            return StatusReport(name, OK, "no averaged data yet", [])
+            return StatusReport(name, OK, "no averaged data yet", [], hw)
+        assert v.delta is not None
         L, cl = self.layout, v.classes
         vals, tip_cols = [], []
         for ch in TIP_CHANNELS + LOAD_CHANNELS:
-            c = L.index[f"blade_{k}/{ch}"]
+            c = L.index[wire.blade_joint(k, ch)]
             if ch in TIP_CHANNELS:
                 tip_cols.append(c)
             d = np.abs(np.nan_to_num(v.delta[c]))
             n = int(np.argmax(d))
+            si = _unit_key(units.SI_UNIT[L.kind[c]])
             vals += [(f"{ch}_change", cl.cell(c, "magnitude")),
                      (f"{ch}_phase_change", cl.cell(c, "phase")),
-                     (f"{ch}_largest_delta", f"{d[n]:.4g} at {n}/rev"),
-                     (f"{ch}_largest_delta_x_table2", f"{d[n] / L.scale[c]:.4g}")]
+                     (f"{ch}_largest_delta_{si}", d[n]),
+                     (f"{ch}_largest_delta_harmonic", n),
+                     (f"{ch}_largest_delta_x_table2", d[n] / L.scale[c])]
         w = cl.worst(tip_cols)
         cells = []
         for c in tip_cols:
@@ -496,41 +970,83 @@ class HumsCore:
                 cells.append(f"{L.quantity[c]} " + " ".join(parts))
         msg = ("tip response unchanged (Table 2 negligible)" if not cells
                else "tip response changed (Table 2): " + "; ".join(cells))
-        return StatusReport(name, {NEGLIGIBLE: OK, MODERATE: WARN, SIGNIFICANT: ERROR}[w], msg,
-                            vals)
+        return StatusReport(name, _CLASS_LEVEL[w], msg, _values(vals), hw)
 
-    def _data_report(self, stale: bool, stale_for_s: float) -> StatusReport:
+    def _quality_counts(self) -> dict:
+        c = dict(self.quality)
+        c["revolutions_used"] = self.revolutions_used
+        c["skipped"] = sum(self.skipped.values())
+        return c
+
+    def _data_report(self, stale: bool, stale_for_s: float, clock_warning: str = "") \
+            -> StatusReport:
         js = self.joiner.stats
         rate = self.sample_rate_hz
         w = self.rotor_speed_rad_s
         spr = rate / (w / (2 * np.pi)) if np.isfinite(rate) and np.isfinite(w) and w > 0 \
             else float("nan")
         skipped = sum(self.skipped.values())
-        vals = [("sample_rate_hz", f"{rate:.1f}"), ("samples_per_rev", f"{spr:.1f}"),
-                ("rotor_speed_rad_s", f"{w:.4g}"),
-                ("revolutions_processed", str(self.revolutions)),
-                ("revolutions_skipped", str(skipped)),
-                ("skipped_too_few_samples", str(self.skipped["samples"])),
-                ("skipped_azimuth_gap", str(self.skipped["gap"])),
-                ("skipped_all_nan", str(self.skipped["nan"])),
-                ("leading_partial_revolutions", str(self.segmenter.leading_partial)),
-                ("channel_fits_dropped", str(self.channel_fits_dropped)),
-                ("nan_values", str(js.nan_values)), ("nan_samples", str(js.nan_rows)),
-                ("duplicates", str(js.duplicates)), ("late_samples", str(js.late)),
-                ("azimuth_interpolated", str(js.interpolated)),
-                ("unsynchronised", str(js.unsynchronised)),
-                ("buffer_overflow", str(self.tach.overflow + self.loads.overflow
-                                        + self.hub.overflow)),
-                ("stream_restarts", str(self.joiner.restarts)),
-                ("last_stamp_s", f"{self.last_stamp_ns * 1e-9:.3f}")]
-        name = NAME_PREFIX + "data"
+        excluded = sum(self.quality[k] for k in EXCLUDED)
+        # problems of the last quality_hold_reports reports
+        now = self._quality_counts()
+        then = self._quality_snaps[0] if self._quality_snaps else dict.fromkeys(now, 0)
+        self._quality_snaps.append(now)
+        recent = {k: now[k] - then.get(k, 0) for k in now}
+        vals: list = [("sample_rate_hz", rate), ("samples_per_rev", spr),
+                ("reference_samples_per_rev", self.reference_samples or None),
+                ("rotor_speed_rad_s", w),
+                ("revolutions_processed", self.revolutions),
+                ("revolutions_used", self.revolutions_used),
+                ("revolutions_skipped", skipped),
+                ("revolutions_excluded", excluded)]
+        vals += [(f"revolutions_{k}", self.quality[k]) for k in EXCLUDED]
+        vals += [("skipped_too_few_samples", self.skipped["samples"]),
+                 ("skipped_azimuth_gap", self.skipped["gap"]),
+                 ("skipped_all_nan", self.skipped["nan"]),
+                 ("leading_partial_revolutions", self.segmenter.leading_partial),
+                 ("channel_fits_dropped", self.channel_fits_dropped)]
+        vals += [(k, self.quality[k]) for k in INPUT_PROBLEMS]
+        vals += [("nan_values", js.nan_values), ("nan_samples", js.nan_rows),
+                 ("duplicates", js.duplicates), ("late_samples", js.late),
+                 ("azimuth_interpolated", js.interpolated),
+                 ("unsynchronised", js.unsynchronised),
+                 ("buffer_overflow", self.tach.overflow + self.loads.overflow
+                  + self.hub.overflow),
+                 ("stream_restarts", self.joiner.restarts),
+                 ("averaging_restarts", self.averaging_restarts),
+                 ("last_stamp_s", self.last_stamp_ns * 1e-9 if self.last_stamp_ns else None)]
+        if clock_warning:
+            vals.append(("clock_warning", clock_warning))
+        name = self.status_name(wire.TASK_DATA)
+        vals = _values(vals)
         if stale:
-            return StatusReport(name, STALE, f"no rotor data for {stale_for_s:.1f} s", vals)
-        if self.revolutions == 0 and self.tach.total == 0:
-            return StatusReport(name, STALE, "no rotor data received yet", vals)
-        total = self.revolutions + skipped
-        level = WARN if total and skipped > 0.1 * total else OK
-        msg = (f"{rate:.0f} samples/s, {self.revolutions} revolutions processed, "
-               f"{skipped} skipped, {js.nan_values} NaN values")
-        return StatusReport(name, level, msg, vals)
-
+            return StatusReport(name, STALE, f"no rotor data for {stale_for_s:.1f} s", vals,
+                                wire.HW_SENSORS)
+        if self.revolutions == 0 and self.tach.total == 0 and not any(
+                self.quality[k] for k in INPUT_PROBLEMS):
+            return StatusReport(name, STALE, "no rotor data received yet", vals,
+                                wire.HW_SENSORS)
+        problems = [(recent[k], INPUT_PROBLEMS[k]) for k in INPUT_PROBLEMS if recent[k]]
+        hard = sum(recent[k] for k in INPUT_PROBLEMS if k not in WARN_ONLY)
+        used = recent["revolutions_used"]
+        lost = recent["skipped"] + sum(recent[k] for k in EXCLUDED)
+        if (hard or lost) and used == 0:
+            level, head = ERROR, "rotor data unusable"
+        elif lost > used:
+            level, head = ERROR, "most rotor data unusable"
+        elif problems or lost > 0.1 * (used + lost) or clock_warning:
+            level, head = WARN, "rotor data degraded"
+        else:
+            level, head = OK, ""
+        stats = (f"{rate:.0f} samples/s, {self.revolutions} revolutions processed, "
+                 f"{self.revolutions_used} used, {skipped} skipped, {excluded} excluded")
+        if level == OK:
+            msg = stats + f", {js.nan_values} NaN values"
+        else:
+            parts = [f"{n} {what}" for n, what in problems]
+            if lost:
+                parts.append(f"{lost} of the last {lost + used} revolutions not used")
+            if clock_warning:
+                parts.append(clock_warning)
+            msg = f"{head}: " + "; ".join(parts) + f" ({stats})"
+        return StatusReport(name, level, msg, vals, wire.HW_SENSORS)

@@ -37,14 +37,17 @@ from pathlib import Path
 
 from rotor_sim import bag_io
 from rotor_sim.bag_io import BagError
+from rotor_sim.wire import TASK_DATA, TASK_ISOLATION
 
 from .core import HumsConfig, HumsCore
 from .records import FAULT_STATES, FeatureRecorder, label_text, verdict_label
 
 HEALTHY = ("healthy", ())
 UNKNOWN = ("unknown", ())
-ISOLATION_STATUS = "rotor_hums: fault isolation"
-DATA_STATUS = "rotor_hums: data"
+#: the HUMS statuses read here, matched by task (``wire.task_of``): any node name, and bags
+#: recorded before the rename (``rotor_hums: fault isolation``) read the same
+ISOLATION_STATUS = TASK_ISOLATION
+DATA_STATUS = TASK_DATA
 DEFAULT_CHUNK = 16
 
 

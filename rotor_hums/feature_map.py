@@ -24,12 +24,23 @@ condition, the magnitudes and a hash of the physics code and rotor configuration
 (:func:`cache_key`), and can be built in a background thread or process
 (:class:`BackgroundBuild`; ``python -m rotor_hums.feature_map`` builds one from a shell).
 
+**A cached map is never trusted unchecked.** :meth:`FeatureMap.load` raises
+:class:`FeatureMapError` (a ``ValueError``) unless the file reads, its format version is
+:data:`MAP_VERSION`, a SHA-256 checksum over every array (name, dtype, shape, bytes) and
+the metadata matches the one stored at save time, the channel list is the layout's, the
+baseline is ``(C, H)`` and every entry's magnitudes ``(M,)`` and signatures ``(M, C, H)``
+with finite values, and (when given) the cache key and the flight condition are the ones
+asked for. :func:`load_or_build` and :class:`BackgroundBuild` rebuild on any such error
+(and say why in the log); a node started with an explicit map path reports the reason
+instead of using the map.
+
 Shapes: ``M`` magnitudes of a kind, ``C`` channels, ``H`` harmonics.
 """
 from __future__ import annotations
 
 import hashlib
 import json
+import logging
 import os
 import time
 from dataclasses import dataclass, field
@@ -39,9 +50,43 @@ import numpy as np
 
 from .channels import DEFAULT_LAYOUT, ChannelLayout, solution_phasors
 
-#: bump when the map's content or layout changes
-MAP_VERSION = 2
+#: bump when the map's content or layout changes (3: content checksum in the metadata)
+MAP_VERSION = 3
 MAGNITUDE_FACTORS = (0.5, 1.0, 2.0)
+#: relative tolerance of the flight-condition check of a loaded map
+FLIGHT_RTOL = 1e-9
+
+log = logging.getLogger(__name__)
+
+
+class FeatureMapError(ValueError):
+    """A map file that must not be used (unreadable, wrong version, shape, checksum, ...)."""
+
+
+def content_checksum(arrays: dict, meta: dict) -> str:
+    """SHA-256 hex digest of a map's arrays (sorted by name: name, dtype, shape, bytes) and
+    its metadata (canonical JSON, without the ``checksum`` field itself)."""
+    h = hashlib.sha256()
+    m = {k: v for k, v in meta.items() if k != "checksum"}
+    h.update(json.dumps(m, sort_keys=True).encode())
+    for name in sorted(arrays):
+        a = np.ascontiguousarray(arrays[name])
+        h.update(name.encode())
+        h.update(a.dtype.str.encode())
+        h.update(json.dumps(list(a.shape)).encode())
+        h.update(a.tobytes())
+    return h.hexdigest()
+
+
+def flight_matches(flight: dict, advance_ratio: float, ct_sigma: float) -> bool:
+    """Whether a map's ``flight`` dict is the condition (``mu``, ``C_T/sigma``) asked for."""
+    try:
+        mu = float(flight["advance_ratio"])
+        ct = float(flight["thrust_coefficient_over_solidity"])
+    except (KeyError, TypeError, ValueError):
+        return False
+    return bool(np.isclose(mu, advance_ratio, rtol=FLIGHT_RTOL, atol=1e-12)
+                and np.isclose(ct, ct_sigma, rtol=FLIGHT_RTOL, atol=1e-12))
 
 
 def map_magnitudes(kind: str, factors=MAGNITUDE_FACTORS) -> np.ndarray:
@@ -167,8 +212,16 @@ class FeatureMap:
         return out
 
     # -- file ---------------------------------------------------------------------------
+    def _arrays(self) -> dict:
+        arrays = {"baseline": self.baseline}
+        for e in self.entries.values():
+            arrays[f"{e.kind}.magnitudes"] = e.magnitudes
+            arrays[f"{e.kind}.signatures"] = e.signatures
+        return arrays
+
     def save(self, path) -> Path:
-        """Write a compressed ``.npz`` (arrays plus a JSON ``meta`` string)."""
+        """Write a compressed ``.npz`` (arrays plus a JSON ``meta`` string with the content
+        checksum); written to a temporary name and renamed, so a reader never sees half."""
         p = Path(path)
         p.parent.mkdir(parents=True, exist_ok=True)
         meta = {"version": MAP_VERSION, "key": self.key, "flight": self.flight,
@@ -176,29 +229,96 @@ class FeatureMap:
                 "build_time_s": self.build_time_s, "failed": self.failed,
                 "entries": [{"kind": e.kind, "blades": list(e.blades), "unit": e.unit,
                              "solve_time_s": e.solve_time_s} for e in self.entries.values()]}
-        arrays = {"baseline": self.baseline, "meta": np.array(json.dumps(meta))}
-        for e in self.entries.values():
-            arrays[f"{e.kind}.magnitudes"] = e.magnitudes
-            arrays[f"{e.kind}.signatures"] = e.signatures
+        arrays = self._arrays()
+        meta["checksum"] = content_checksum(arrays, meta)
         tmp = p.with_name(p.name + f".{os.getpid()}.tmp.npz")
-        np.savez_compressed(tmp, **arrays)
+        np.savez_compressed(tmp, meta=np.array(json.dumps(meta)), **arrays)
         tmp.replace(p)
         return p
 
     @classmethod
-    def load(cls, path) -> "FeatureMap":
-        with np.load(path, allow_pickle=False) as f:
-            meta = json.loads(str(f["meta"]))
-            if meta.get("version") != MAP_VERSION:
-                raise ValueError(f"{path}: feature map version {meta.get('version')}, "
-                                 f"expected {MAP_VERSION}")
-            entries = {}
-            for e in meta["entries"]:
-                k = e["kind"]
-                entries[k] = MapEntry(k, tuple(e["blades"]), f[f"{k}.magnitudes"],
-                                      f[f"{k}.signatures"], e["unit"], e["solve_time_s"])
-            return cls(meta["flight"], f["baseline"], entries, meta["key"], meta["n_blades"],
-                       tuple(meta["channels"]), meta["build_time_s"], meta["failed"])
+    def load(cls, path, key: str | None = None, flight: tuple | None = None) -> FeatureMap:
+        """Read and validate a map file (see the module docstring).
+
+        Parameters
+        ----------
+        path : path-like
+            The ``.npz`` written by :meth:`save`.
+        key : str, optional
+            The :func:`cache_key` the map must have been built for.
+        flight : (float, float), optional
+            ``(advance_ratio, thrust_coefficient_over_solidity)`` it must be built for.
+
+        Raises
+        ------
+        FeatureMapError
+            With the reason, for anything that makes the file unusable.
+        """
+        try:
+            with np.load(path, allow_pickle=False) as f:
+                meta = json.loads(str(f["meta"]))
+                arrays = {k: f[k] for k in f.files if k != "meta"}
+        except FeatureMapError:
+            raise
+        except Exception as exc:                      # noqa: BLE001 - zip, zlib, OS, JSON
+            raise FeatureMapError(f"{path}: unreadable feature map ({exc!r})") from None
+        if not isinstance(meta, dict) or meta.get("version") != MAP_VERSION:
+            got = meta.get("version") if isinstance(meta, dict) else None
+            raise FeatureMapError(f"{path}: feature map version {got}, expected {MAP_VERSION}")
+        try:
+            fm = cls._from_content(meta, arrays)
+        except (KeyError, TypeError, ValueError) as exc:
+            raise FeatureMapError(f"{path}: malformed feature map ({exc!r})") from None
+        if meta.get("checksum") != content_checksum(arrays, meta):
+            raise FeatureMapError(f"{path}: content checksum mismatch (corrupt or edited)")
+        problem = fm.validate()
+        if problem:
+            raise FeatureMapError(f"{path}: {problem}")
+        if key is not None and fm.key != key:
+            raise FeatureMapError(f"{path}: built for cache key {fm.key[:16]}..., expected "
+                                  f"{key[:16]}... (other code, configuration or condition)")
+        if flight is not None and not flight_matches(fm.flight, *flight):
+            raise FeatureMapError(f"{path}: built for flight condition {fm.flight}, expected "
+                                  f"advance_ratio {flight[0]:g}, C_T/sigma {flight[1]:g}")
+        return fm
+
+    @classmethod
+    def _from_content(cls, meta: dict, arrays: dict) -> FeatureMap:
+        entries = {}
+        for e in meta["entries"]:
+            k = e["kind"]
+            entries[k] = MapEntry(k, tuple(int(b) for b in e["blades"]),
+                                  arrays[f"{k}.magnitudes"], arrays[f"{k}.signatures"],
+                                  str(e["unit"]), float(e["solve_time_s"]))
+        return cls(dict(meta["flight"]), arrays["baseline"], entries, str(meta["key"]),
+                   int(meta["n_blades"]), tuple(meta["channels"]),
+                   float(meta["build_time_s"]), dict(meta["failed"]))
+
+    def validate(self) -> str:
+        """'' when the content is consistent: the layout's channels, ``(C, H)`` baseline,
+        ``(M,)`` positive magnitudes and ``(M, C, H)`` signatures, all finite; else why not."""
+        from rotor_sim.faults import FAULT_KINDS
+        layout = ChannelLayout(self.n_blades)
+        if tuple(self.channels) != layout.names:
+            return "channel list differs from the HUMS layout"
+        b = np.asarray(self.baseline)
+        if b.ndim != 2 or b.shape[0] != layout.n_channels or b.shape[1] < 2:
+            return f"baseline shape {b.shape}, expected ({layout.n_channels}, H)"
+        if not np.isfinite(b).all():
+            return "non-finite baseline values"
+        if not self.entries:
+            return "no fault entries"
+        for kind, e in self.entries.items():
+            if kind not in FAULT_KINDS:
+                return f"unknown fault kind {kind!r}"
+            m, sig = np.asarray(e.magnitudes), np.asarray(e.signatures)
+            if m.ndim != 1 or m.size == 0 or not np.isfinite(m).all() or (m <= 0).any():
+                return f"{kind}: magnitudes {m.shape} not a positive finite vector"
+            if sig.shape != (m.size,) + b.shape:
+                return f"{kind}: signatures shape {sig.shape}, expected {(m.size,) + b.shape}"
+            if not np.isfinite(sig).all():
+                return f"{kind}: non-finite signature values"
+        return ""
 
 
 # -- building ---------------------------------------------------------------------------
@@ -333,24 +453,31 @@ def load_or_build(advance_ratio: float = 0.3, thrust_coefficient_over_solidity: 
                   progress=None) -> FeatureMap:
     """The cached map for this condition and code version, built (and cached) if absent."""
     p = cache_path(advance_ratio, thrust_coefficient_over_solidity, cache_dir, factors, n_harmonics)
-    if p.is_file():
-        try:
-            fm = FeatureMap.load(p)
-            if fm.key == cache_key(advance_ratio, thrust_coefficient_over_solidity, factors,
-                                   n_harmonics):
-                return fm
-        except (OSError, ValueError, KeyError):
-            pass                                    # unreadable or stale: rebuild
+    key = cache_key(advance_ratio, thrust_coefficient_over_solidity, factors, n_harmonics)
+    fm = load_cached(p, key, (advance_ratio, thrust_coefficient_over_solidity))
+    if fm is not None:
+        return fm
     fm = build_feature_map(advance_ratio, thrust_coefficient_over_solidity, factors,
-                           n_harmonics=n_harmonics, progress=progress,
-                           key=cache_key(advance_ratio, thrust_coefficient_over_solidity,
-                                         factors, n_harmonics))
+                           n_harmonics=n_harmonics, progress=progress, key=key)
     try:
         fm.save(p)
         _prune(p)
     except OSError:
         pass                                        # read-only cache: keep it in memory
     return fm
+
+
+def load_cached(path, key: str, flight: tuple) -> FeatureMap | None:
+    """The validated map at ``path`` (see :meth:`FeatureMap.load`), or None when it is
+    missing or unusable (the reason is logged: the caller rebuilds)."""
+    p = Path(path)
+    if not p.is_file():
+        return None
+    try:
+        return FeatureMap.load(p, key=key, flight=flight)
+    except FeatureMapError as exc:
+        log.warning("feature map cache not used, rebuilding: %s", exc)
+        return None
 
 
 def _prune(path: Path, keep: int = 3) -> None:
@@ -391,14 +518,10 @@ class BackgroundBuild:
         self._thread = None
         self._log = None
         self.started = time.monotonic()
-        try:
-            if self.path.is_file():
-                fm = FeatureMap.load(self.path)
-                if fm.key == cache_key(*self.args):
-                    self._map = fm
-                    return
-        except (OSError, ValueError, KeyError):
-            pass
+        self.key = cache_key(*self.args)
+        self._map = load_cached(self.path, self.key, self.args)
+        if self._map is not None:
+            return
         if mode == "process":
             import subprocess
             import sys
@@ -429,9 +552,9 @@ class BackgroundBuild:
                 return False
             if rc == 0:
                 try:
-                    self._map = FeatureMap.load(self.path)
-                except (OSError, ValueError, KeyError) as exc:
-                    self._error = f"built map unreadable: {exc!r}"
+                    self._map = FeatureMap.load(self.path, key=self.key, flight=self.args)
+                except FeatureMapError as exc:
+                    self._error = f"built map unusable: {exc}"
             else:
                 self._log.seek(0)
                 tail = self._log.read().decode(errors="replace").strip().splitlines()[-3:]

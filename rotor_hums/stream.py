@@ -83,6 +83,7 @@ class JoinStats:
     nan_values: int = 0       # NaN values in channel data (each left out of its fit)
     nan_rows: int = 0         # rows with at least one NaN value
     bad_tach: int = 0         # tach rows with a non-finite azimuth
+    tach_backwards: int = 0   # tach rows whose azimuth went back (rejected)
 
 
 def _sort_unique(stamp, rows):
@@ -104,6 +105,12 @@ class StreamJoiner:
     stream's message for that stamp was lost (or carried NaN).
     """
 
+    #: a tach step below this (rad) is a rotor turning backwards: the sample is rejected
+    BACKWARDS_TOL_RAD = 1e-6
+    #: passes of the backwards-sample rejection per call (each drops the first sample of
+    #: every backwards run); what is left after them is rejected at once
+    MAX_UNWRAP_PASSES = 64
+
     def __init__(self, n_channels: int, columns, max_interp_gap_rad: float = 0.5):
         self.C = n_channels
         self.columns = tuple(np.asarray(c, dtype=np.intp) for c in columns)
@@ -118,6 +125,7 @@ class StreamJoiner:
         self.omega_rad_s: float = float("nan")
         self.restarts = 0                    # times the stamps jumped back (replay loop)
         self.restart_after_ns = int(1e9)
+        self.rejected_ns: list = []          # stamps of rejected tach rows (for the caller)
 
     def restart(self):
         """Forget the unwrapping state and the processed front (after a stream outage)."""
@@ -130,17 +138,11 @@ class StreamJoiner:
         return int(sum(p.size for p in self._pending))
 
     # -- unwrapping ---------------------------------------------------------------------
-    def _unwrap(self, t, psi, omega):
-        """Continuous azimuth of time-sorted tach samples, continuing the previous call.
-
-        Between two samples the azimuth advances by the wrapped difference plus the whole
-        turns that the rotor speed (tach velocity) predicts for the time step, so a long
-        outage does not lose count; without a speed the smallest step is taken.
-        """
-        good_w = omega[np.isfinite(omega) & (omega > 0)]
-        if good_w.size:
-            self.omega_rad_s = float(np.median(good_w))
-        w = self.omega_rad_s
+    def _steps(self, t, psi, omega_rad_s):
+        """Azimuth steps of time-sorted tach samples from the last accepted one: the wrapped
+        difference plus the whole turns the rotor speed predicts for the time step (so a
+        long outage does not lose count); without a speed the smallest step is taken."""
+        w = omega_rad_s
         first = self._last_t is None
         t_prev = np.concatenate(([t[0] if first else self._last_t], t[:-1]))
         p_prev = np.concatenate(([psi[0] if first else np.mod(self._last_u, TWO_PI)], psi[:-1]))
@@ -150,12 +152,49 @@ class StreamJoiner:
         else:
             m = np.round(-d / TWO_PI)
         step = d + TWO_PI * m
-        base = psi[0] if first else self._last_u
         if first:
             step[0] = 0.0
+        return step
+
+    def _unwrap(self, t, psi, omega):
+        """Continuous azimuth of time-sorted tach samples, continuing the previous call.
+
+        Returns ``(u (k,), keep (n,) bool)``: the rotor never turns backwards, so a sample
+        whose azimuth goes back from the last accepted one is rejected (``keep`` false,
+        counted in ``stats.tach_backwards``) and the next is unwrapped from the last
+        accepted sample instead.
+        """
+        good_w = omega[np.isfinite(omega) & (omega > 0)]
+        if good_w.size:
+            self.omega_rad_s = float(np.median(good_w))
+        keep = np.ones(t.size, dtype=bool)
+        for _ in range(self.MAX_UNWRAP_PASSES):
+            idx = np.flatnonzero(keep)
+            if idx.size == 0:
+                break
+            step = self._steps(t[idx], psi[idx], self.omega_rad_s)
+            back = step < -self.BACKWARDS_TOL_RAD
+            if not back.any():
+                break
+            # drop only the first backwards sample of each run: the samples after it are
+            # judged again against the last accepted one in the next pass
+            first_back = back & ~np.r_[False, back[:-1]]
+            keep[idx[first_back]] = False
+        else:
+            idx = np.flatnonzero(keep)
+            if idx.size:
+                step = self._steps(t[idx], psi[idx], self.omega_rad_s)
+                keep[idx[step < -self.BACKWARDS_TOL_RAD]] = False
+        idx = np.flatnonzero(keep)
+        self.stats.tach_backwards += int(t.size - idx.size)
+        if idx.size == 0:
+            return np.empty(0), keep
+        step = self._steps(t[idx], psi[idx], self.omega_rad_s)
+        step = np.maximum(step, 0.0)
+        base = psi[idx[0]] if self._last_t is None else self._last_u
         u = base + np.cumsum(step)
-        self._last_t, self._last_u = int(t[-1]), float(u[-1])
-        return u
+        self._last_t, self._last_u = int(t[idx[-1]]), float(u[-1])
+        return u, keep
 
     # -- join ---------------------------------------------------------------------------
     def join(self, tach, loads, hub, active=(True, True, True), final: bool = False):
@@ -203,6 +242,8 @@ class StreamJoiner:
         (tt, tr), (lt, lr), (ht, hr) = parts
         ok = np.isfinite(tr[:, 0])
         st.bad_tach += int((~ok).sum())
+        if not ok.all():
+            self.rejected_ns.append(tt[~ok])
         tt, tr = tt[ok], tr[ok]
         stamps = np.union1d(np.union1d(tt, lt), ht)
         if stamps.size == 0:
@@ -211,7 +252,11 @@ class StreamJoiner:
         values = np.full((stamps.size, self.C), np.nan)
         az = np.full(stamps.size, np.nan)
         if tt.size:
-            u = self._unwrap(tt, tr[:, 0], tr[:, 1])
+            u, keep = self._unwrap(tt, tr[:, 0], tr[:, 1])
+            if not keep.all():
+                self.rejected_ns.append(tt[~keep])
+                tt, tr = tt[keep], tr[keep]
+        if tt.size:
             i = np.searchsorted(stamps, tt)
             az[i] = u
             values[np.ix_(i, self.columns[0])] = tr[:, 2:]

@@ -1,12 +1,14 @@
 """Shared, cached physics for the HUMS tests (imported by test_hums_*.py).
 
 Everything expensive is computed once per test session (``functools.lru_cache``); the
-feature map is also cached on disk under ``.pytest_cache/d/sh60_hums`` keyed by the
-physics code version, so later runs load it in milliseconds.
+feature map is cached on disk in :data:`CACHE_DIR`, a pytest temp dir that ``conftest.py``
+sets for the session (outside pytest: a fixed directory under the system temp dir), never the
+repository.
 """
 from __future__ import annotations
 
 import functools
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -17,26 +19,27 @@ from rotor_hums.synthetic import synthetic_stream
 from rotor_sim.api import solve_rotor, solve_with_faults
 from rotor_sim.faults import FAULT_KINDS, FaultSpec
 
-CACHE_DIR = Path(__file__).resolve().parents[1] / ".pytest_cache" / "d" / "sh60_hums"
+#: feature-map cache of the tests (``conftest.py``: ``tmp_path_factory.mktemp('sh60_hums')``)
+CACHE_DIR: Path = Path(tempfile.gettempdir()) / "sh60_hums_test_cache"
 KINDS = tuple(FAULT_KINDS)
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def baseline():
     return solve_rotor()
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def feature_map():
     return load_or_build(cache_dir=CACHE_DIR)
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def fault_solution(kind: str, blades: tuple, magnitude: float):
     return solve_with_faults([FaultSpec(kind, blades, magnitude)], baseline=baseline())
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def mixed_solution(specs: tuple):
     return solve_with_faults([FaultSpec(*s) for s in specs], baseline=baseline())
 

@@ -4,8 +4,12 @@ from geometry_msgs.msg import WrenchStamped
 from rclpy.serialization import serialize_message
 from sensor_msgs.msg import JointState
 
-from rotor_hums.cdr import (decode_joint_states, decode_wrench_stampeds, parse_joint_state,
-                            parse_wrench_stamped)
+from rotor_hums.cdr import (
+    decode_joint_states,
+    decode_wrench_stampeds,
+    parse_joint_state,
+    parse_wrench_stamped,
+)
 
 
 def _js(sec, names, pos, vel=(), eff=(), frame=""):
@@ -60,3 +64,17 @@ def test_wrench_batch():
     st, vals = decode_wrench_stampeds(msgs)
     np.testing.assert_array_equal(st, 1_000_000_000 + np.arange(20))
     np.testing.assert_allclose(vals[:, 2], 1000.0 + np.arange(20))
+
+
+def test_malformed_messages_are_counted_never_raised():
+    names = ["rotor/azimuth", "blade_1/tip_flap"]
+    good = [_js(i, names, [0.1 * i, 2.0], [27.05, 0.0]) for i in range(10)]
+    bad = [b"", b"\x00", b"\x00\x01\x00\x00", b"\x00\x07\x00\x00" + bytes(40),
+           good[0][:30], b"\x00\x01\x00\x00\xff\xff\xff\x7f",
+           b"\x00\x01\x00\x00" + bytes(range(256))]
+    problems = {}
+    groups = decode_joint_states(good[:5] + bad + good[5:], "position", problems)
+    assert sum(g[0].size for g in groups) == 10 and problems["malformed"] == len(bad)
+    problems = {}
+    st, vals = decode_wrench_stampeds([b"\x00\x01"] + [good[0][:17]], problems)
+    assert st.size == 0 and vals.shape == (0, 6) and problems["malformed"] == 2

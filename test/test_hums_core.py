@@ -1,19 +1,29 @@
 """HumsCore: averaging, baselines, message ingestion, statistics and report content."""
+import hums_support as hs
 import numpy as np
 import pytest
 
-import hums_support as hs
 from rotor_hums.averaging import PhasorWindow, average_phasors
 from rotor_hums.baseline import Baseline
 from rotor_hums.channels import DEFAULT_LAYOUT as L
 from rotor_hums.channels import solution_phasors
 from rotor_hums.core import ERROR, OK, STALE, WARN, HumsConfig, HumsCore, pooled_sigma
 from rotor_hums.synthetic import TEST_NOISE, synthetic_stream
+from rotor_sim import wire
+from rotor_sim.wire import (
+    HW_ROTOR,
+    HW_SENSORS,
+    TASK_DATA,
+    TASK_ISOLATION,
+    TASK_TRACK,
+    hw_blade,
+    status_name,
+    task_blade,
+    task_of,
+)
 
-TIP = ["rotor/azimuth"] + [n for n in L.names if n.split("/")[-1] in
-                           ("tip_flap", "tip_lag", "tip_twist")]
-LOADS = [n for n in L.names if n.split("/")[-1] in ("pitch_link", "lag_damper",
-                                                    "flap_moment_15")]
+TIP = wire.tip_joint_names(4)
+LOADS = wire.load_joint_names(4)
 
 
 def test_average_of_complex_phasors_and_its_standard_error():
@@ -104,21 +114,27 @@ def _publish_messages(core, s, nan_every=0, lost_tach=()):
         core.add_hub(t, *s.values[j, L.hub_columns])
 
 
-def test_message_ingestion_equals_the_batch_path_and_counts_nans():
+def test_message_ingestion_equals_the_batch_path_and_bad_values_exclude_revolutions():
     s = synthetic_stream(hs.baseline(), 6, psi0=0.2)
     a = HumsCore()
     a.feed(s.stamp_ns, s.azimuth, s.values, s.omega)
     b = HumsCore()
-    _publish_messages(b, s, nan_every=17, lost_tach=(70, 71))
+    _publish_messages(b, s, lost_tach=(70, 71))
     b.process(final=False)
-    assert b.revolutions == a.revolutions == 6
-    assert b.joiner.stats.nan_values == len(range(0, len(s), 17))
+    assert b.revolutions == a.revolutions == b.revolutions_used == 6
     assert b.joiner.stats.interpolated == 2
     za, zb = a.window.contents(), b.window.contents()
-    # equal up to the leakage of content above 8/rev where a sample is missing (NaN)
+    # equal up to the leakage of content above 8/rev where a tach sample is missing
     assert np.max(np.abs(za - zb) / L.scale[:, None]) < 2e-3
-    clean = L.index["hub_fz"]                  # no NaN and no lost sample in this channel
+    clean = L.index["hub_fz"]                  # no lost sample in this channel
     assert np.max(np.abs(za[:, clean] - zb[:, clean])) / L.scale[clean] < 1e-9
+    # NaN inside received messages: counted, and every revolution holding one is left out
+    c = HumsCore()
+    _publish_messages(c, s, nan_every=17)
+    c.process(final=False)
+    assert c.joiner.stats.nan_values == c.quality["nonfinite_values"] == len(range(0, len(s), 17))
+    assert c.revolutions == 6 and c.revolutions_used == 0
+    assert c.quality["excluded_bad_input"] == 6 and c.window.count == 0
 
 
 def test_messages_with_other_joint_order_and_extra_joints():
@@ -144,10 +160,11 @@ def test_a_silent_stream_does_not_block_the_others():
     ti = [L.index[n] for n in TIP[1:]]
     for j in range(len(s)):
         t = int(s.stamp_ns[j])
-        core.add_tip_state(t, TIP, [s.azimuth[j]] + list(s.values[j, ti]), [s.omega])
+        core.add_tip_state(t, TIP, [s.azimuth[j]] + list(s.values[j, ti]),
+                           [s.omega] + [0.0] * 12)
         core.add_hub(t, *s.values[j, L.hub_columns])
     core.process(active=(True, False, True))
-    assert core.revolutions == 4
+    assert core.revolutions == core.revolutions_used == 4
     z = core.window.contents()[-1]
     assert np.isnan(z[L.index["blade_1/pitch_link"]]).all()
     assert np.isfinite(z[L.index["hub_fz"]]).all()
@@ -155,32 +172,44 @@ def test_a_silent_stream_does_not_block_the_others():
 
 def test_reports_carry_the_verdict_track_and_balance_blades_and_data():
     sol = hs.fault_solution("chordwise_imbalance", (3,), 1.0)
-    core, v = hs.run_core(sol, noise=TEST_NOISE)
-    reps = {r.name: r for r in core.reports(verdict=v)}
-    assert set(reps) == {"rotor_hums: fault isolation", "rotor_hums: track and balance",
-                         "rotor_hums: blade 1", "rotor_hums: blade 2", "rotor_hums: blade 3",
-                         "rotor_hums: blade 4", "rotor_hums: data"}
-    iso = reps["rotor_hums: fault isolation"]
+    core, v = hs.run_core(sol, noise=TEST_NOISE, node_name="hums_a")
+    reps = {task_of(r.name): r for r in core.reports(verdict=v)}
+    assert [r.name for r in core.reports(verdict=v)] == [
+        status_name("hums_a", t)
+        for t in (TASK_ISOLATION, TASK_TRACK, *map(task_blade, (1, 2, 3, 4)), TASK_DATA)]
+    iso = reps[TASK_ISOLATION]
     vals = dict(iso.values)
     assert iso.level in (WARN, ERROR)
     assert "chordwise imbalance on blade 3" in iso.message
     assert vals["fault_kind"] == "chordwise_imbalance" and vals["fault_blades"] == "3"
     assert float(vals["fault_confidence"]) > 0.9
-    tb = reps["rotor_hums: track and balance"]
+    assert vals["fault_magnitude_unit"] and float(vals["fault_magnitude"]) > 0
+    tb = reps[TASK_TRACK]
     assert tb.level in (WARN, ERROR) and "out of track or balance" in tb.message
-    assert dict(tb.values)["hub_fz_1p_class"] in ("moderate", "significant")
-    b3 = reps["rotor_hums: blade 3"]
+    tbv = dict(tb.values)
+    assert tbv["hub_fz_1p_class"] in ("moderate", "significant")
+    assert float(tbv["hub_fx_1p_N"]) > 0 and float(tbv["hub_mx_1p_N_m"]) >= 0
+    assert float(tbv["hub_fx_1p_lb"]) == pytest.approx(float(tbv["hub_fx_1p_N"]) / 4.4482216,
+                                                        rel=1e-4)
+    b3 = reps[task_blade(3)]
     assert b3.level in (WARN, ERROR) and "tip response changed" in b3.message
-    assert reps["rotor_hums: blade 1"].level == OK
-    data = dict(reps["rotor_hums: data"].values)
+    assert float(dict(b3.values)["tip_flap_largest_delta_m"]) >= 0
+    assert reps[task_blade(1)].level == OK
+    data = dict(reps[TASK_DATA].values)
     assert int(data["revolutions_processed"]) >= 24
     assert int(data["duplicates"]) == 0          # feed() drops repeated stamps silently
     assert float(data["samples_per_rev"]) == pytest.approx(64, rel=0.15)
+    # hardware ids per device; every value a plain number or word, never 'nan'
+    assert iso.hardware_id == tb.hardware_id == HW_ROTOR
+    assert reps[TASK_DATA].hardware_id == HW_SENSORS
+    assert [reps[task_blade(k)].hardware_id for k in range(1, 5)] == [hw_blade(k)
+                                                                      for k in range(1, 5)]
     for r in reps.values():
-        assert r.hardware_id == "main_rotor"
-        assert all(isinstance(k, str) and isinstance(x, str) for k, x in r.values)
-    stale = {r.name: r for r in core.reports(stale=True, stale_for_s=3.0)}
-    assert stale["rotor_hums: data"].level == STALE
+        for k, x in r.values:
+            assert isinstance(k, str) and isinstance(x, str)
+            assert x.lower() not in ("nan", "inf", "-inf") and not x.endswith((" N", " N m"))
+    stale = {task_of(r.name): r for r in core.reports(stale=True, stale_for_s=3.0)}
+    assert stale[TASK_DATA].level == STALE
 
 
 def test_healthy_reports_are_ok():

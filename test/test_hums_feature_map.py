@@ -1,15 +1,29 @@
 """The fault feature map: content, blade-rotation symmetry against real solves, caching."""
+import dataclasses
+import json
 import subprocess
 import sys
+import time
 
+import hums_support as hs
 import numpy as np
 import pytest
 
-import hums_support as hs
 from rotor_hums.channels import DEFAULT_LAYOUT as L
 from rotor_hums.channels import solution_phasors
-from rotor_hums.feature_map import (BackgroundBuild, FeatureMap, cache_key, cache_path,
-                                    map_magnitudes, rotate_blade_sets, rotate_phasors)
+from rotor_hums.feature_map import (
+    MAP_VERSION,
+    BackgroundBuild,
+    FeatureMap,
+    FeatureMapError,
+    cache_key,
+    cache_path,
+    content_checksum,
+    load_or_build,
+    map_magnitudes,
+    rotate_blade_sets,
+    rotate_phasors,
+)
 from rotor_sim.faults import FAULT_KINDS
 
 
@@ -69,8 +83,8 @@ def test_hypotheses_cover_every_blade_once(fm):
 
 def test_save_load_roundtrip_and_cache_key(fm, tmp_path):
     p = fm.save(tmp_path / "m.npz")
-    fm2 = FeatureMap.load(p)
-    assert fm2.key == fm.key and fm2.flight == fm.flight
+    fm2 = FeatureMap.load(p, key=fm.key, flight=(0.3, 0.0726))
+    assert fm2.key == fm.key and fm2.flight == fm.flight and fm2.validate() == ""
     for k in fm.entries:
         np.testing.assert_array_equal(fm2.entries[k].signatures, fm.entries[k].signatures)
     assert cache_key(0.3, 0.0726) == fm.key
@@ -88,3 +102,124 @@ def test_command_line_build_finds_the_cached_map(fm):
                          timeout=120)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip().splitlines()[-1] == str(cache_path(0.3, 0.0726, hs.CACHE_DIR))
+
+
+# ---------------------------------------------------------------- cache validation
+def _resave(p, edit):
+    """Load ``p`` unchecked-by-checksum, apply ``edit(fm)`` and save it properly (a valid
+    checksum over invalid content, so the content checks themselves are exercised)."""
+    with np.load(p, allow_pickle=False) as f:
+        meta = json.loads(str(f["meta"]))
+        arrays = {k: f[k] for k in f.files if k != "meta"}
+    fm = FeatureMap._from_content(meta, arrays)
+    edit(fm)
+    fm.save(p)
+
+
+def _truncated(p):
+    p.write_bytes(p.read_bytes()[: p.stat().st_size // 2])
+
+
+def _nan_filled(p):
+    def edit(fm):
+        for e in fm.entries.values():
+            e.signatures = np.full_like(e.signatures, np.nan)
+    _resave(p, edit)
+
+
+def _wrong_shape(p):
+    def edit(fm):
+        e = fm.entries["torsion_crack"]
+        e.signatures = e.signatures[:, :20]
+    _resave(p, edit)
+
+
+def _bad_checksum(p):
+    with np.load(p, allow_pickle=False) as f:
+        arrays = {k: f[k] for k in f.files}
+    arrays["baseline"] = arrays["baseline"] * (1 + 1e-12)     # content changed, meta kept
+    tmp = p.with_name("edited.npz")
+    np.savez_compressed(tmp, **arrays)
+    tmp.replace(p)
+
+
+def _other_flight(p):
+    def edit(fm):
+        fm.flight = dict(fm.flight, advance_ratio=0.25)
+    _resave(p, edit)
+
+
+def _other_key(p):
+    def edit(fm):
+        fm.key = "0" * 64
+    _resave(p, edit)
+
+
+def _old_version(p):
+    with np.load(p, allow_pickle=False) as f:
+        arrays = {k: f[k] for k in f.files}
+    meta = json.loads(str(arrays["meta"]))
+    meta["version"] = MAP_VERSION - 1
+    arrays["meta"] = np.array(json.dumps(meta))
+    tmp = p.with_name("edited.npz")
+    np.savez_compressed(tmp, **arrays)
+    tmp.replace(p)
+
+
+def _not_a_map(p):
+    p.write_text("not a feature map")
+
+
+CORRUPTIONS = {"truncated": (_truncated, "unreadable"), "NaN-filled": (_nan_filled, "non-finite"),
+               "wrong shape": (_wrong_shape, "shape"), "bad checksum": (_bad_checksum, "checksum"),
+               "other flight condition": (_other_flight, "flight condition"),
+               "other cache key": (_other_key, "cache key"),
+               "old format version": (_old_version, "version"),
+               "not a map": (_not_a_map, "unreadable")}
+
+
+@pytest.fixture
+def fast_build(fm, monkeypatch):
+    """The physics build replaced by a copy of the session's map; the calls are counted."""
+    import rotor_hums.feature_map as F
+    calls = []
+
+    def build(advance_ratio=0.3, thrust_coefficient_over_solidity=0.0726, *args, key="",
+              **kw):
+        calls.append(key)
+        return dataclasses.replace(fm, key=key)
+    monkeypatch.setattr(F, "build_feature_map", build)
+    return calls
+
+
+@pytest.mark.parametrize("case", list(CORRUPTIONS))
+def test_a_bad_cache_file_is_rebuilt_never_trusted(fm, fast_build, tmp_path, case):
+    corrupt, reason = CORRUPTIONS[case]
+    key, flight = cache_key(0.3, 0.0726), (0.3, 0.0726)
+    p = cache_path(0.3, 0.0726, tmp_path)
+    dataclasses.replace(fm, key=key).save(p)
+    assert load_or_build(0.3, 0.0726, tmp_path).key == key and fast_build == []  # valid: used
+    corrupt(p)
+    with pytest.raises(FeatureMapError, match=reason):
+        FeatureMap.load(p, key=key, flight=flight)
+    got = load_or_build(0.3, 0.0726, tmp_path)               # no exception: rebuilt
+    assert fast_build == [key] and got.key == key and got.validate() == ""
+    FeatureMap.load(p, key=key, flight=flight)               # and the cache is good again
+    # a node's background build (thread mode) does the same
+    corrupt(p)
+    b = BackgroundBuild(0.3, 0.0726, tmp_path, mode="thread")
+    deadline = time.monotonic() + 120
+    while not b.done() and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert b.result().key == key and len(fast_build) == 2
+
+
+def test_checksum_covers_every_array_and_the_metadata(fm):
+    arrays = fm._arrays()
+    meta = {"version": MAP_VERSION, "key": fm.key}
+    c = content_checksum(arrays, meta)
+    assert c == content_checksum(dict(reversed(list(arrays.items()))), dict(meta))
+    assert c != content_checksum(arrays, dict(meta, key="x"))
+    other = dict(arrays, baseline=arrays["baseline"].astype(np.complex64))
+    assert c != content_checksum(other, meta)
+    assert c == content_checksum(arrays, dict(meta, checksum="ignored"))

@@ -7,16 +7,21 @@ harmonics: per revolution within 1.5 % of the Table 2 negligible bound, and 0.15
 averaging 40 revolutions (the leakage changes from revolution to revolution, so it averages
 out and shows up in the scatter the isolation whitens with). Evenly sampled: 1e-9.
 """
-import numpy as np
-import pytest
-
 import hums_support as hs
+import numpy as np
+
 from rotor_hums.channels import DEFAULT_LAYOUT as L
-from rotor_hums.channels import sample_solution, solution_phasors, solution_table
+from rotor_hums.channels import solution_phasors
 from rotor_hums.core import HumsConfig, HumsCore
-from rotor_hums.harmonic_fit import (FitSettings, RevolutionFitter, design_matrix,
-                                     fit_revolution, mag_phase_to_phasors,
-                                     own_azimuth_factors, phasors_to_mag_phase)
+from rotor_hums.harmonic_fit import (
+    FitSettings,
+    RevolutionFitter,
+    design_matrix,
+    fit_revolution,
+    mag_phase_to_phasors,
+    own_azimuth_factors,
+    phasors_to_mag_phase,
+)
 from rotor_hums.stream import RevolutionSegmenter, StreamJoiner
 from rotor_hums.synthetic import synthetic_stream
 from rotor_sim.api import BLADE_CHANNELS

@@ -11,10 +11,9 @@ hub forces 20 N, hub moments 20 N m, pitch link and lag damper 20 N, flap moment
 0.5-6 % of a Table 2 bound) need 64 averaged and 64 learned revolutions; the other nine
 kinds are isolated with the default 8.
 """
-import numpy as np
+import hums_support as hs
 import pytest
 
-import hums_support as hs
 from rotor_hums.core import ERROR, OK, WARN
 from rotor_hums.synthetic import TEST_NOISE
 

@@ -239,10 +239,32 @@ def test_bad_start_up_configuration_is_one_clear_line(tmp_path):
     """An unreadable baseline file: exit status 2 and a one-line reason, no traceback."""
     import subprocess
     import sys
-    env = dict(os.environ, ROS_DOMAIN_ID=str(graph_support.reserve_domain("test_hums_node:bad_config")))
+    env = dict(os.environ,
+               ROS_DOMAIN_ID=str(graph_support.reserve_domain("test_hums_node:bad_config")))
     r = subprocess.run([sys.executable, "-m", "rotor_hums.ros.hums_node", "--ros-args", "-p",
                         f"baseline:={tmp_path / 'missing.json'}"],
                        capture_output=True, text=True, timeout=60, env=env)
     assert r.returncode == 2
     lines = [ln for ln in r.stderr.splitlines() if ln.strip() and "RTPS_TRANSPORT_SHM" not in ln]
     assert len(lines) == 1 and "invalid configuration" in lines[0] and "Traceback" not in r.stderr
+
+
+def test_typed_subscriptions_count_undecodable_messages(ctx):
+    """raw_subscriptions false: an undecodable message is counted, the node keeps going."""
+    hums = HumsNode(context=ctx, parameter_overrides=[
+        Parameter("feature_map", value="none"), Parameter("raw_subscriptions", value=False)])
+    src = Source(ctx)
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(hums)
+    ex.add_node(src)
+    try:
+        assert _spin_until(ex, lambda: src.tip.get_subscription_count() >= 1, 10.0)
+        s = synthetic_stream(hs.baseline(), 3)
+        _stream(ex, src, s, 10**9)
+        src.tip.publish(b"\x00\x01\x00\x00 not a JointState")
+        assert _spin_until(ex, lambda: hums.core.quality["malformed_messages"] >= 1, 30.0)
+        assert hums.core.tach.total > 0
+    finally:
+        ex.shutdown()
+        hums.destroy_node()
+        src.destroy_node()

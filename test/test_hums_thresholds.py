@@ -1,12 +1,17 @@
 """Table 2 classification of harmonic changes (reuses rotor_sim.change_classes)."""
+import hums_support as hs
 import numpy as np
 import pytest
 
-import hums_support as hs
 from rotor_hums.channels import DEFAULT_LAYOUT as L
 from rotor_hums.channels import solution_phasors
-from rotor_hums.thresholds import (MODERATE, NEGLIGIBLE, NOT_APPLICABLE, SIGNIFICANT,
-                                   classify_changes)
+from rotor_hums.thresholds import (
+    MODERATE,
+    NEGLIGIBLE,
+    NOT_APPLICABLE,
+    SIGNIFICANT,
+    classify_changes,
+)
 from rotor_sim import units
 from rotor_sim.change_classes import harmonic_change
 

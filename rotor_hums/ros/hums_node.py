@@ -3,16 +3,28 @@
 Subscribes (sensor-data QoS, deeper queue) to ``/rotor/blade_tip_state`` and
 ``/rotor/blade_loads`` (sensor_msgs/JointState) and ``/rotor/hub_wrench``
 (geometry_msgs/WrenchStamped); publishes diagnostic_msgs/DiagnosticArray on
-``/diagnostics`` (reliable) at ``publish_rate`` Hz of ROS time (``use_sim_time`` works),
-statuses ``rotor_hums: fault isolation``, ``rotor_hums: track and balance``,
-``rotor_hums: blade <k>``, ``rotor_hums: data`` with ``hardware_id`` ``main_rotor``.
+``/diagnostics`` (reliable) at ``publish_rate`` Hz of ROS time (``use_sim_time`` works).
+Status names follow diagnostic_updater, ``"<node name>: <task>"`` with the tasks of
+:mod:`rotor_sim.wire` (``fault isolation``, ``track and balance``, ``blade <k>``,
+``data``), so a renamed node (``__node:=``) is told apart; ``hardware_id`` is the device:
+``main_rotor`` (isolation, track and balance), ``main_rotor/blade_<k>``,
+``main_rotor/sensors`` (data). Values are plain numbers with the unit in the key.
 
 Callbacks do minimal work: with ``raw_subscriptions`` (default) they append the serialised
 message to a list, and a steady-clock timer (``process_rate`` Hz) decodes the batch with
 numpy (:mod:`rotor_hums.cdr`), then joins, segments and fits; otherwise each message object
-is copied into preallocated buffers. the fault feature map is loaded from the cache or
-built in a child process at start. If ROS time stops (the sim stopped publishing
-``/clock``) a steady-clock watchdog keeps ``/diagnostics`` going, so STALE is reported.
+is copied into preallocated buffers. The fault feature map is loaded from the cache or
+built in a child process at start.
+
+Bad input (undecodable messages, NaN/inf, unknown or missing joints, name/value length
+mismatches, zero stamps, a tach running backwards, lost samples) never stops the node and
+never produces a fault verdict: :class:`~rotor_hums.core.HumsCore` counts it, leaves the
+revolutions it touches out of the averages and reports it on the ``data`` status
+(WARN/ERROR with counts). A steady-clock tick (10 Hz) watches the input: the ``data``
+status turns STALE ``stale_timeout`` after the last message, in wall time or ROS time,
+whichever is first, and is published at once (also when ROS time has stopped because the
+sim stopped publishing ``/clock``). With ``use_sim_time`` and no ``/clock`` within
+``clock_timeout`` s a warning is logged and reported on the ``data`` status.
 
 ``feature_log:=<path>`` records the monitor's features and verdicts to a bag
 (:class:`rotor_hums.records.FeatureLog`): one ``HarmonicFeatures`` per fitted revolution
@@ -23,16 +35,21 @@ from __future__ import annotations
 
 import time
 
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import WrenchStamped
-from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
-                                SetParametersResult)
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+    SetParametersResult,
+)
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, qos_profile_sensor_data
+from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 
+from rotor_sim import wire
 from rotor_sim.ros import runtime
 from rotor_sim.wire import HUMS_NODE
 
@@ -93,8 +110,16 @@ PARAMETERS = {
     "feature_map_cache_dir": ("", _str("feature map cache ('' = $XDG_CACHE_HOME/sh60_rotor)")),
     "publish_rate": (1.0, _float("/diagnostics rate (Hz of ROS time)", 0.01, 100.0)),
     "process_rate": (20.0, _float("rate of the fitting timer (Hz, steady clock)", 0.1, 1000.0)),
-    "stale_timeout": (2.0, _float("seconds without data before the data status is STALE",
-                                  0.1, 3600.0)),
+    "stale_timeout": (1.5, _float("seconds without data (wall or ROS time, whichever is "
+                                  "first) before the data status is STALE", 0.1, 3600.0)),
+    "clock_timeout": (3.0, _float("with use_sim_time: wall seconds without a /clock message "
+                                  "before a warning (log and data status)", 0.1, 3600.0)),
+    "max_sample_loss": (0.25, _float("fraction of the reference sample count a revolution may "
+                                     "lack and still be used", 0.0, 0.9)),
+    "change_sigma": (6.0, _float("change-point test of the averaging window: standard "
+                                 "deviations of its chi-square (0 = off)", 0.0, 1000.0)),
+    "restart_gap": (1.0, _float("a gap in the data stamps longer than this (s) restarts the "
+                                "averaging", 0.0, 3600.0)),
     "stream_timeout": (0.5, _float("wall seconds after which a silent stream no longer holds "
                                    "back the others", 0.01, 60.0)),
     "qos_depth": (2000, _int("subscription queue depth (sensor-data QoS otherwise)", 1, 1000000)),
@@ -112,8 +137,11 @@ PARAMETERS = {
 class HumsNode(Node):
     """Health and usage monitoring of the rotor streams (see the module docstring)."""
 
+    #: period of the steady-clock watch of staleness, /clock and ROS-time stops (s)
+    TICK_S = 0.1
+
     def __init__(self, **kwargs):
-        super().__init__("hums_node", **kwargs)
+        super().__init__(HUMS_NODE, **kwargs)
         for name, (default, desc) in PARAMETERS.items():
             self.declare_parameter(name, default, desc)
         p = {name: self.get_parameter(name).value for name in PARAMETERS}
@@ -128,7 +156,9 @@ class HumsNode(Node):
                             max_gap_deg=p["max_gap_deg"]),
             isolation=IsolationSettings(p["detection_threshold"], p["detection_sigma"],
                                         p["detection_chi2"], p["noise_floor"],
-                                        p["poor_match_threshold"]))
+                                        p["poor_match_threshold"]),
+            node_name=self.get_name(), max_sample_loss=p["max_sample_loss"],
+            change_sigma=p["change_sigma"], restart_gap_s=p["restart_gap"])
         self.core = HumsCore(cfg)
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
@@ -136,21 +166,28 @@ class HumsNode(Node):
                          durability=qos_profile_sensor_data.durability,
                          history=HistoryPolicy.KEEP_LAST, depth=p["qos_depth"])
         self._raw = ([], [], []) if p["raw_subscriptions"] else None
+        # always raw at the DDS level: an undecodable message must reach our code (a
+        # typed subscription would raise inside the executor and end the process)
+        types = ((JointState, wire.TIP_STATE), (JointState, wire.BLADE_LOADS),
+                 (WrenchStamped, wire.HUB_WRENCH))
         cbs = ((r.append for r in self._raw) if self._raw is not None
-               else (self._on_tip, self._on_loads, self._on_hub))
-        raw = self._raw is not None
-        for (typ, topic), cb in zip(((JointState, "/rotor/blade_tip_state"),
-                                     (JointState, "/rotor/blade_loads"),
-                                     (WrenchStamped, "/rotor/hub_wrench")), cbs):
-            self.create_subscription(typ, topic, cb, qos, raw=raw)
-        self.pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+               else (self._typed(cb, typ) for cb, (typ, _) in
+                     zip((self._on_tip, self._on_loads, self._on_hub), types)))
+        for (typ, topic), cb in zip(types, cbs):
+            self.create_subscription(typ, topic, cb, qos, raw=True)
+        self.pub = self.create_publisher(DiagnosticArray, wire.DIAGNOSTICS, 10)
 
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._rx_total = [0, 0, 0]
         self._rx_time = [None, None, None]        # monotonic time of the last new rows
+        self._rx_msgs = 0                         # messages received (any, bad ones too)
+        self._rx_msgs_seen = 0
         self._last_data_mono = None
         self._last_data_ros = None
         self._last_publish_mono = time.monotonic()
+        self._published_stale = None              # data status STALE in the last publish
+        self._start_mono = time.monotonic()
+        self._clock_warning = ""
         self._map_build = None
         self.last_published: DiagnosticArray | None = None
         self.feature_log = None
@@ -165,7 +202,7 @@ class HumsNode(Node):
         self._start_feature_map(p)
         self.create_timer(1.0 / p["process_rate"], self._process, clock=self._steady)
         self.create_timer(1.0 / p["publish_rate"], self._publish)
-        self.create_timer(1.0, self._watchdog, clock=self._steady)
+        self.create_timer(self.TICK_S, self._tick, clock=self._steady)
         self.get_logger().info(
             f"hums_node: baseline={p['baseline']}, average_revs={p['average_revs']}, "
             f"feature map {self.core.map_state}")
@@ -187,9 +224,9 @@ class HumsNode(Node):
             if not isinstance(v, float) or v != v:
                 return SetParametersResult(successful=False,
                                            reason=f"{prm.name} must be a finite double")
-        for prm in params:
-            if prm.name in RUNTIME:
-                setattr(iso, prm.name, float(prm.value))
+        changes = {prm.name: float(prm.value) for prm in params if prm.name in RUNTIME}
+        if changes and any(getattr(iso, k) != v for k, v in changes.items()):
+            self.core.reconfigure(**changes)          # the averaging restarts
         return SetParametersResult(successful=True)
 
     def _start_feature_map(self, p):
@@ -197,10 +234,12 @@ class HumsNode(Node):
         if fm == "none":
             return
         if fm not in ("auto", "thread"):
-            try:
-                self.core.set_feature_map(FeatureMap.load(fm))
+            try:                                      # validated, for this flight condition
+                self.core.set_feature_map(FeatureMap.load(fm, flight=(
+                    p["advance_ratio"], p["thrust_coefficient_over_solidity"])))
             except (OSError, ValueError, KeyError) as exc:
-                self.core.map_failed(f"cannot read {fm}: {exc}")
+                self.core.map_failed(f"cannot use {fm}: {exc}")
+                self.get_logger().error(f"feature map: {exc}")
             return
         try:
             self._map_build = BackgroundBuild(p["advance_ratio"],
@@ -227,16 +266,32 @@ class HumsNode(Node):
             self.get_logger().error(f"feature map: {exc}")
 
     # -- callbacks: copy and return -----------------------------------------------------
+    def _typed(self, callback, msg_type):
+        """A raw callback that deserialises to ``msg_type`` and calls ``callback``; an
+        undecodable message is counted as malformed (raw_subscriptions false)."""
+        def on_bytes(data):
+            try:
+                msg = deserialize_message(data, msg_type)
+            except Exception:                         # noqa: BLE001 - bad bytes, any error
+                self._rx_msgs += 1
+                self.core.count_malformed()
+                return
+            callback(msg)
+        return on_bytes
+
     def _on_tip(self, msg):
+        self._rx_msgs += 1
         s = msg.header.stamp
         self.core.add_tip_state(s.sec * 1_000_000_000 + s.nanosec, msg.name, msg.position,
                                 msg.velocity)
 
     def _on_loads(self, msg):
+        self._rx_msgs += 1
         s = msg.header.stamp
         self.core.add_loads(s.sec * 1_000_000_000 + s.nanosec, msg.name, msg.effort)
 
     def _on_hub(self, msg):
+        self._rx_msgs += 1
         s = msg.header.stamp
         f, t = msg.wrench.force, msg.wrench.torque
         self.core.add_hub(s.sec * 1_000_000_000 + s.nanosec, f.x, f.y, f.z, t.x, t.y, t.z)
@@ -250,22 +305,24 @@ class HumsNode(Node):
             k = len(lst)
             batches.append(lst[:k])
             del lst[:k]
+            self._rx_msgs += k
         try:
             self.core.add_serialized(*batches)
-        except (ValueError, IndexError, UnicodeDecodeError) as exc:
-            self.get_logger().error(f"undecodable message: {exc!r}", throttle_duration_sec=5.0)
+        except Exception as exc:                      # noqa: BLE001 - bad data never kills
+            self.core.count_malformed(sum(len(b) for b in batches))
+            self.get_logger().error(f"undecodable messages: {exc!r}",
+                                    throttle_duration_sec=5.0)
 
     def _process(self):
         self._decode_raw()
         now = time.monotonic()
         bufs = (self.core.tach, self.core.loads, self.core.hub)
-        fresh = False
         for i, b in enumerate(bufs):
             if b.total != self._rx_total[i]:
                 self._rx_total[i] = b.total
                 self._rx_time[i] = now
-                fresh = True
-        if fresh:
+        if self._rx_msgs != self._rx_msgs_seen:       # anything arrived, bad data too
+            self._rx_msgs_seen = self._rx_msgs
             self._last_data_mono = now
             self._last_data_ros = self.get_clock().now().nanoseconds
         tmo = self.params["stream_timeout"]
@@ -286,8 +343,9 @@ class HumsNode(Node):
         age = max(wall, ros)
         return age > self.params["stale_timeout"], age
 
-    def _publish(self):
-        self._process()
+    def _publish(self, process: bool = True):
+        if process:
+            self._process()
         stale, age = self._stale()
         arr = DiagnosticArray()
         now = self.get_clock().now()
@@ -296,7 +354,9 @@ class HumsNode(Node):
         verdict = self.core.evaluate()
         if self.feature_log is not None:
             self._log(self.feature_log.add_verdict, verdict, now.nanoseconds, stale)
-        for r in self.core.reports(stale=stale, stale_for_s=age, verdict=verdict):
+        self._published_stale = stale
+        for r in self.core.reports(stale=stale, stale_for_s=age, verdict=verdict,
+                                   clock_warning=self._clock_warning):
             st = DiagnosticStatus(level=bytes([r.level]), name=r.name, message=r.message,
                                   hardware_id=r.hardware_id)
             st.values = [KeyValue(key=k, value=v) for k, v in r.values]
@@ -305,10 +365,32 @@ class HumsNode(Node):
         self._last_publish_mono = time.monotonic()
         self.last_published = arr
 
-    def _watchdog(self):
-        """Publish on the steady clock when ROS time has stopped (no /clock)."""
-        if time.monotonic() - self._last_publish_mono > 1.5 / self.params["publish_rate"] + 0.5:
-            self._publish()
+    def _check_clock(self):
+        """With use_sim_time: warn once when no /clock arrived within clock_timeout."""
+        if not self.get_parameter("use_sim_time").value:
+            self._clock_warning = ""
+            return
+        if self.get_clock().now().nanoseconds > 0:
+            if self._clock_warning:
+                self.get_logger().info("/clock received: ROS time runs")
+            self._clock_warning = ""
+        elif not self._clock_warning and \
+                time.monotonic() - self._start_mono > self.params["clock_timeout"]:
+            self._clock_warning = (f"use_sim_time is true but no {wire.CLOCK} message in "
+                                   f"{self.params['clock_timeout']:g} s")
+            self.get_logger().warning(self._clock_warning)
+
+    def _tick(self):
+        """Steady clock: STALE is published as soon as it is due (in wall or ROS time),
+        and /diagnostics keeps going when ROS time has stopped (no /clock)."""
+        self._check_clock()
+        self._process()
+        stale, _ = self._stale()
+        stale = stale and self._last_data_mono is not None
+        overdue = time.monotonic() - self._last_publish_mono > \
+            1.5 / self.params["publish_rate"] + 0.5
+        if overdue or (self._published_stale is not None and stale != self._published_stale):
+            self._publish(process=False)
 
     def _log(self, fn, *args):
         """Write to the feature log; a failing log is closed and reported, never fatal."""

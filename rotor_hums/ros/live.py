@@ -11,8 +11,13 @@ import threading
 import time
 from dataclasses import dataclass, field
 
-ISOLATION = "rotor_hums: fault isolation"
-GROUND_TRUTH = "rotor_sim: ground truth"
+from rotor_sim import wire as _wire
+
+#: the HUMS's fault-isolation status (the LivePair's HUMS node has the default name)
+ISOLATION = _wire.status_name(_wire.HUMS_NODE, _wire.TASK_ISOLATION)
+#: the sim's statuses (the LivePair's sim node has the default name)
+GROUND_TRUTH = _wire.status_name(_wire.SIM_NODE, _wire.TASK_TRUTH)
+SIM_SOLVER = _wire.status_name(_wire.SIM_NODE, _wire.TASK_SOLVER)
 
 
 @dataclass
@@ -122,8 +127,13 @@ class LivePair:
                     self.history.append((self.sim_time_s, s.name, level, s.message))
 
     def status(self, name: str) -> StatusView | None:
+        """The last status of a task (``'fault isolation'``) or of a full status name
+        (``'hums_node: data'``, or an old ``'rotor_hums: data'``): matched by
+        :func:`rotor_sim.wire.task_of`, so any node name fits; None before it is seen."""
+        task = _wire.task_of(name)
         with self._lock:
-            return self.statuses.get(name)
+            found = [v for k, v in self.statuses.items() if _wire.task_of(k) == task]
+        return max(found, key=lambda v: v.received_mono) if found else None
 
     def set_faults(self, faults: dict) -> tuple:
         """Set sim parameters, e.g. ``{'faults': ['track_split']}``; returns (ok, reason)."""

@@ -1,0 +1,303 @@
+"""Bad input is a data problem, never a fault (issue 9, point 5), in process and fast.
+
+A ``HumsCore`` with the fault feature map learns a healthy rotor from serialised (CDR)
+messages, exactly as ``hums_node``'s raw subscriptions deliver them, then gets one kind of
+abuse: undecodable bytes, NaN/inf, unknown or missing joint names, a tach running
+backwards, half the samples lost, zero hub stamps, name/position length mismatch. Each
+must end in a WARN/ERROR ``data`` status whose values count the problem, with no
+exception, no fault named by the isolation status and the abused revolutions left out of
+the averages; clean data afterwards brings the data status back to OK. Then the
+averaging: a fault switch at a revolution boundary, a stream restart, a gap and a
+configuration change restart the window, so no old verdict outlives the change.
+"""
+import math
+
+import hums_support as hs
+import numpy as np
+import pytest
+from geometry_msgs.msg import WrenchStamped
+from rclpy.serialization import serialize_message
+from sensor_msgs.msg import JointState
+
+from rotor_hums.channels import DEFAULT_LAYOUT as L
+from rotor_hums.core import ERROR, OK, WARN, HumsConfig, HumsCore
+from rotor_hums.records import FAULT_STATES
+from rotor_hums.synthetic import TEST_NOISE, synthetic_stream
+from rotor_sim import wire
+
+TIP = wire.tip_joint_names(4)
+LOADS = wire.load_joint_names(4)
+TI = [L.index[n] for n in TIP[1:]]
+LI = [L.index[n] for n in LOADS]
+SPR = 64                                      # samples per revolution of the streams
+
+
+def messages(s, mutate=None):
+    """The three rotor topics of a synthetic stream as CDR bytes: ``(tip, loads, hub)``.
+    ``mutate(j, tip, loads, hub)`` may change the messages of instant ``j`` (return False to
+    drop the instant, or replace a message by ``bytes``)."""
+    out = ([], [], [])
+    for j in range(len(s)):
+        sec, nsec = divmod(int(s.stamp_ns[j]), 1_000_000_000)
+        m = JointState()
+        m.header.stamp.sec, m.header.stamp.nanosec = sec, nsec
+        m.name = list(TIP)
+        m.position = [float(s.azimuth[j])] + [float(x) for x in s.values[j, TI]]
+        m.velocity = [float(s.omega)] + [0.0] * 12
+        m2 = JointState()
+        m2.header.stamp = m.header.stamp
+        m2.name = list(LOADS)
+        m2.effort = [float(x) for x in s.values[j, LI]]
+        w = WrenchStamped()
+        w.header.stamp = m.header.stamp
+        w.header.frame_id = wire.HUB_FRAME
+        f = s.values[j, L.hub_columns]
+        w.wrench.force.x, w.wrench.force.y, w.wrench.force.z = map(float, f[:3])
+        w.wrench.torque.x, w.wrench.torque.y, w.wrench.torque.z = map(float, f[3:])
+        msgs = [m, m2, w]
+        if mutate is not None and mutate(j, msgs) is False:
+            continue
+        for o, x in zip(out, msgs):
+            if x is not None:
+                o.append(x if isinstance(x, bytes) else serialize_message(x))
+    return out
+
+
+class Rotor:
+    """A continuous synthetic rotor: successive :meth:`revs` calls continue stamps and
+    azimuth (the solution may change between calls: a fault switch at a boundary)."""
+
+    def __init__(self, seed=0, noise=TEST_NOISE, t0_s=100.0):
+        self.rng = np.random.default_rng(seed)
+        self.noise = noise
+        self.t_ns = int(t0_s * 1e9)
+        self.psi = 0.05
+
+    def revs(self, sol, n, **kw):
+        s = synthetic_stream(sol, n, SPR, t0_ns=self.t_ns, psi0=self.psi, noise=self.noise,
+                             rng=self.rng, **kw)
+        dt = 2 * math.pi / SPR / s.omega
+        self.t_ns += int(round(n * SPR * dt * 1e9))
+        self.psi = float(np.mod(self.psi + 2 * math.pi * n, 2 * math.pi))
+        return s
+
+
+def feed(core, s, mutate=None, chunk=SPR):
+    """Feed a stream in node-like batches (one revolution of instants per batch)."""
+    tip, loads, hub = messages(s, mutate)
+    for i in range(0, max(len(tip), len(loads), len(hub)), chunk):
+        core.add_serialized(tip[i:i + chunk], loads[i:i + chunk], hub[i:i + chunk])
+        core.process()
+
+
+def by_task(reports):
+    return {wire.task_of(r.name): r for r in reports}
+
+
+@pytest.fixture
+def learned():
+    """A core that learned a healthy rotor and reports it healthy (and its rotor)."""
+    core = HumsCore(HumsConfig(quality_hold_reports=3), feature_map=hs.feature_map())
+    rotor = Rotor()
+    feed(core, rotor.revs(hs.baseline(), 26))
+    v = core.evaluate()
+    assert v.state == "healthy", v.message
+    core.reports()
+    return core, rotor
+
+
+def _no_fault_named(rep):
+    vals = dict(rep.values)
+    assert vals["state"] not in FAULT_STATES, rep.message
+    assert "fault_kind" not in vals, rep.message
+
+
+# ---------------------------------------------------------------- the abuse cases
+def _truncate(j, msgs):
+    if j % 7 == 0:
+        msgs[0] = serialize_message(msgs[0])[:37]               # cut inside the names
+
+
+def _garbage(j, msgs):
+    if j % 5 == 0:
+        msgs[1] = b"\x00\x01\x00\x00" + bytes(range(200))     # CDR header, then nonsense
+        msgs[2] = b"\x00\x01"                                   # shorter than a header
+
+
+def _nan_inf(j, msgs):
+    if j % 3 == 0:
+        p = list(msgs[0].position)
+        p[2] = float("nan")
+        msgs[0].position = p
+        e = list(msgs[1].effort)
+        e[1] = float("inf")
+        msgs[1].effort = e
+
+
+def _renamed(j, msgs):
+    msgs[0].name = [n.replace("blade_3", "blade_9") for n in msgs[0].name]
+
+
+def _no_azimuth(j, msgs):
+    msgs[0].name = ["rotor/azimuth_deg"] + list(msgs[0].name[1:])
+
+
+def _backwards(j, msgs):
+    p = list(msgs[0].position)
+    p[0] = float(np.mod(-p[0], 2 * math.pi))
+    msgs[0].position = p
+    v = list(msgs[0].velocity)
+    v[0] = -v[0]
+    msgs[0].velocity = v
+
+
+def _zero_hub_stamps(j, msgs):
+    msgs[2].header.stamp.sec, msgs[2].header.stamp.nanosec = 0, 0
+
+
+def _length_mismatch(j, msgs):
+    msgs[0].position = list(msgs[0].position)[:-2]
+
+
+_drop_rng = np.random.default_rng(7)
+
+
+def _drop_half(j, msgs):
+    return False if _drop_rng.random() < 0.5 else None
+
+
+#: case -> (mutation, data-status counters that must count it)
+CASES = {
+    "truncated CDR": (_truncate, ("malformed_messages",)),
+    "garbage CDR": (_garbage, ("malformed_messages",)),
+    "NaN and inf": (_nan_inf, ("nonfinite_values",)),
+    "unknown joint names": (_renamed, ("missing_joint_messages", "unknown_joint_messages")),
+    "no azimuth joint": (_no_azimuth, ("missing_joint_messages",)),
+    "tach backwards": (_backwards, ("tach_backwards_samples",)),
+    "zero hub stamps": (_zero_hub_stamps, ("invalid_stamp_messages",)),
+    "name/position length mismatch": (_length_mismatch, ("length_mismatch_messages",)),
+    "50 % samples dropped": (_drop_half, ("revolutions_excluded_few_samples",)),
+}
+
+
+@pytest.mark.parametrize("case", list(CASES))
+def test_bad_input_is_a_data_problem_never_a_fault(learned, case):
+    core, rotor = learned
+    mutate, counters = CASES[case]
+    used0 = core.revolutions_used
+    feed(core, rotor.revs(hs.baseline(), 10), mutate)        # must not raise
+    reps = by_task(core.reports())
+    data = reps[wire.TASK_DATA]
+    vals = dict(data.values)
+    assert data.level in (WARN, ERROR), (case, data.message)
+    assert data.hardware_id == wire.HW_SENSORS
+    for c in counters:
+        assert int(vals[c]) > 0, (case, c, data.message)
+    assert "not used" in data.message or any(w in data.message for w in ("undecodable",
+                                                                         "non-finite",
+                                                                         "joint", "stamp",
+                                                                         "tach", "length"))
+    _no_fault_named(reps[wire.TASK_ISOLATION])
+    # the abused revolutions were not averaged: at most the one the abuse started in
+    # (its first samples were clean) and none after it
+    assert core.revolutions_used - used0 <= 1, (case, core.revolutions_used - used0)
+    # clean data again: the revolutions are used and the data status clears
+    feed(core, rotor.revs(hs.baseline(), 12))
+    for _ in range(core.config.quality_hold_reports + 1):
+        feed(core, rotor.revs(hs.baseline(), 1))
+        reps = by_task(core.reports())
+    assert reps[wire.TASK_DATA].level == OK, (case, reps[wire.TASK_DATA].message)
+    assert core.revolutions_used - used0 >= 10
+    iso = reps[wire.TASK_ISOLATION]
+    assert dict(iso.values)["state"] == "healthy", (case, iso.message)
+
+
+def test_a_lone_malformed_message_is_counted_and_the_rest_of_the_batch_used(learned):
+    core, rotor = learned
+    tip, loads, hub = messages(rotor.revs(hs.baseline(), 2))
+    tip.insert(5, b"\x00\x01\x00\x00\xff\xff\xff\x7f")           # a name count of 2^31
+    core.add_serialized(tip, loads, hub)
+    core.process()
+    assert core.quality["malformed_messages"] == 1
+    assert core.revolutions >= 26 + 1
+
+
+# ---------------------------------------------------------------- averaging restarts
+def _verdicts_revolution_by_revolution(core, rotor, sol, n):
+    out = []
+    for _ in range(n):
+        feed(core, rotor.revs(sol, 1))
+        v = core.evaluate()
+        kind = v.isolation.best.kind if (v.state in FAULT_STATES and v.isolation) else None
+        out.append((v.state, v.level, kind,
+                    v.isolation.best.probability if kind else math.nan))
+    return out
+
+
+def test_a_fault_switch_restarts_the_window_and_the_old_fault_is_not_reported(learned):
+    """Chordwise imbalance on blade 3, then (at a revolution boundary) friction in the lag
+    hinge of blade 2: once the switch is in the data, no verdict names the old fault; the
+    new one is named after one window (change-point restart, not a mixed window)."""
+    core, rotor = learned
+    a = hs.fault_solution("chordwise_imbalance", (3,), 1.0)
+    b = hs.fault_solution("friction_lag_hinge", (2,), 300.0)
+    before = _verdicts_revolution_by_revolution(core, rotor, a, 12)
+    assert before[-1][2] == "chordwise_imbalance", before[-1]
+    restarts = core.averaging_restarts
+    after = _verdicts_revolution_by_revolution(core, rotor, b, 14)
+    assert core.averaging_restarts == restarts + 1, core.restart_reason
+    assert "change of the rotor response" in core.restart_reason
+    # the first revolution after the switch may still complete with the old verdict (the
+    # switch is only seen when that revolution is fitted); after it, never again
+    for _state, _level, kind, _conf in after[1:]:
+        assert kind != "chordwise_imbalance", after
+    states = [s for s, *_ in after]
+    assert "changing" in states[:3] and "averaging" in states, states
+    assert after[-1][2] == "friction_lag_hinge", after[-1]
+    # while re-averaging: WARN, no fault named
+    assert all(level == WARN and kind is None for state, level, kind, _ in after
+               if state in ("changing", "averaging")), after
+
+
+def test_back_to_healthy_after_a_fault_without_an_old_verdict(learned):
+    core, rotor = learned
+    a = hs.fault_solution("track_split", (1, 3), 0.25)
+    before = _verdicts_revolution_by_revolution(core, rotor, a, 12)
+    assert before[-1][2] == "track_split", before[-1]
+    after = _verdicts_revolution_by_revolution(core, rotor, hs.baseline(), 12)
+    assert all(kind is None for _, _, kind, _ in after[1:]), after
+    assert after[-1][0] == "healthy"
+
+
+def test_stream_restart_gap_and_reconfiguration_restart_the_averaging(learned):
+    core, rotor = learned
+    n0 = core.averaging_restarts
+    rotor.t_ns += int(5e9)                                      # a 5 s outage
+    feed(core, rotor.revs(hs.baseline(), 3))
+    assert core.averaging_restarts == n0 + 1 and "gap" in core.restart_reason
+    v = core.evaluate()
+    assert v.state == "averaging" and v.level == WARN and "gap" in v.message
+    feed(core, rotor.revs(hs.baseline(), 8))
+    assert core.evaluate().state == "healthy"
+    rotor.t_ns -= int(60e9)                                     # a replay loops back
+    feed(core, rotor.revs(hs.baseline(), 3))
+    assert core.averaging_restarts == n0 + 2 and "restart" in core.restart_reason
+    feed(core, rotor.revs(hs.baseline(), 8))
+    assert core.evaluate().state == "healthy"
+    core.reconfigure(detection_sigma=7.0)
+    assert core.averaging_restarts == n0 + 3 and core.config.isolation.detection_sigma == 7.0
+    assert core.evaluate().state == "averaging"
+    with pytest.raises(KeyError):
+        core.reconfigure(no_such_setting=1.0)
+
+
+def test_a_lone_outlier_revolution_is_dropped_not_a_restart(learned):
+    core, rotor = learned
+    n0, used0 = core.averaging_restarts, core.revolutions_used
+    feed(core, rotor.revs(hs.baseline(), 2))
+    feed(core, rotor.revs(hs.fault_solution("chordwise_imbalance", (1,), 1.0), 1))
+    feed(core, rotor.revs(hs.baseline(), 3))
+    assert core.averaging_restarts == n0
+    assert core.quality["excluded_outlier"] == 1
+    assert core.revolutions_used - used0 >= 4
+    assert core.evaluate().state == "healthy"
