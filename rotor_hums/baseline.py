@@ -53,14 +53,14 @@ class Baseline:
 
     @classmethod
     def from_revolutions(cls, Z, source: str = "learned", channels=DEFAULT_LAYOUT.names,
-                         flight: dict | None = None) -> "Baseline":
+                         flight: dict | None = None) -> Baseline:
         """Average of fitted revolutions ``Z (R, C, H)``."""
         mean, se, n = average_phasors(Z)
         return cls(mean, se, int(np.asarray(Z).shape[0]), source, tuple(channels), flight)
 
     @classmethod
     def from_solution(cls, sol, layout: ChannelLayout = DEFAULT_LAYOUT,
-                      n_harmonics: int = 8) -> "Baseline":
+                      n_harmonics: int = 8) -> Baseline:
         """The physics' periodic solution (noise-free: zero standard error)."""
         z = solution_phasors(sol, layout, n_harmonics)
         f = sol.flight
@@ -87,7 +87,7 @@ class Baseline:
         return p
 
     @classmethod
-    def load(cls, path, layout: ChannelLayout = DEFAULT_LAYOUT) -> "Baseline":
+    def load(cls, path, layout: ChannelLayout = DEFAULT_LAYOUT) -> Baseline:
         """Read a baseline file; its channels are reordered to ``layout`` (missing -> NaN)."""
         d = json.loads(Path(path).read_text())
         if d.get("format") != FORMAT or d.get("version") != VERSION:

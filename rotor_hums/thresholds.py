@@ -18,9 +18,18 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from rotor_sim.change_classes import (CLASS_NAMES, MODERATE, NEGLIGIBLE, NOT_APPLICABLE,
-                                   PHASE_PRESENCE_FRACTION, PHASE_THRESHOLDS_DEG,
-                                   SIGNIFICANT, SYMBOLS, classify, wrap_deg)
+from rotor_sim.change_classes import (
+    CLASS_NAMES,
+    MODERATE,
+    NEGLIGIBLE,
+    NOT_APPLICABLE,
+    PHASE_PRESENCE_FRACTION,
+    PHASE_THRESHOLDS_DEG,
+    SIGNIFICANT,
+    SYMBOLS,
+    classify,
+    wrap_deg,
+)
 
 from .channels import DEFAULT_LAYOUT, ChannelLayout
 

@@ -113,7 +113,7 @@ def solve_with_faults(specs=(), flight: FlightCondition = FlightCondition(),
     at the same condition; solved here when omitted) supplies the lag-damper freeplay
     reference velocity and a warm start (its trim state, modal response and trim Jacobian).
     """
-    from .faults import apply_faults    # faults imports baseline; keep api import-light
+    from .faults import apply_faults  # faults imports baseline; keep api import-light
     rotor = rotor or baseline_rotor()
     if baseline is None:
         baseline = solve_rotor(rotor, flight, options, aircraft)

@@ -42,9 +42,10 @@ import functools
 import os
 import struct
 import sys
+from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Iterable, Iterator, NamedTuple
+from typing import NamedTuple
 
 from . import wire
 
@@ -121,7 +122,7 @@ def custom_msg_files() -> dict[str, Path]:
     return found
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def typestore():
     """ROS 2 Jazzy standard types (pinned) + the package's record types (cached)."""
     from rosbags.typesys import Stores, get_types_from_msg, get_typestore
@@ -265,8 +266,14 @@ def stamp_ns(msg) -> int | None:
 def qos(reliability: str = "reliable", durability: str = "volatile",
         history: str = "keep_last", depth: int = 10):
     """A rosbags ``Qos`` (what ``metadata.yaml`` stores as offered_qos_profiles)."""
-    from rosbags.interfaces import (Qos, QosDurability, QosHistory, QosLiveliness,
-                                    QosReliability, QosTime)
+    from rosbags.interfaces import (
+        Qos,
+        QosDurability,
+        QosHistory,
+        QosLiveliness,
+        QosReliability,
+        QosTime,
+    )
     zero = QosTime(0, 0)
     return Qos(QosHistory[history.upper()], int(depth), QosReliability[reliability.upper()],
                QosDurability[durability.upper()], zero, zero, QosLiveliness.AUTOMATIC, zero,

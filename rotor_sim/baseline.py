@@ -47,7 +47,7 @@ def config_dir() -> Path:
         + " (set SH60_ROTOR_CONFIG to the folder holding sh60_rotor.yaml)")
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def load_config(path: str | None = None) -> dict:
     p = Path(path) if path else config_dir() / "sh60_rotor.yaml"
     with open(p) as f:
@@ -107,7 +107,7 @@ class RotorDefinition:
     def disk_area_m2(self) -> float:
         return np.pi * self.radius_m ** 2
 
-    def with_blades(self, blades) -> "RotorDefinition":
+    def with_blades(self, blades) -> RotorDefinition:
         return dataclasses.replace(self, blades=tuple(blades))
 
 

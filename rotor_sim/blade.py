@@ -93,7 +93,7 @@ class SectionTable:
             out[name] = np.interp(radius_m, self.radius_m, getattr(self, name))
         return out
 
-    def scaled(self, mass_factor: float = 1.0, stiffness_factor: float = 1.0) -> "SectionTable":
+    def scaled(self, mass_factor: float = 1.0, stiffness_factor: float = 1.0) -> SectionTable:
         return dataclasses.replace(
             self,
             mass_kg_m=self.mass_kg_m * mass_factor,

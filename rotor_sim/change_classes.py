@@ -156,7 +156,7 @@ def harmonic_change(baseline, damaged, channel: str, blade: int | None = None,
 
     ``blade`` (1-based) selects a blade channel; hub channels take ``None``.
     """
-    from .api import CHANNEL_KIND    # api imports this module's users; avoid a cycle
+    from .api import CHANNEL_KIND  # api imports this module's users; avoid a cycle
     bm, bp = baseline.harmonics(channel, n_max)
     dm, dp = damaged.harmonics(channel, n_max)
     if bm.ndim == 2:

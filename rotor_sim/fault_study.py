@@ -95,6 +95,7 @@ def change_norm(changes: dict, channels=TIP_CHANNELS + HUB_CHANNELS) -> float:
     """Size of a change: RMS over channels and harmonics 0-8 of the phasor differences,
     each normalised by its Table 2 'moderate' threshold (dimensionless)."""
     import numpy as np
+
     from .change_classes import thresholds_si
     vals = [changes[ch].delta_complex_mag / thresholds_si(changes[ch].kind)[0] for ch in channels]
     return float(np.sqrt(np.mean(np.square(np.concatenate(vals)))))
@@ -115,7 +116,9 @@ def crack_frequency_trend(damages, location_over_r: float = 0.3, n_elements: int
     Returns ``(damages (n,), ratios (n, 3))`` in the order flap, lag, torsion.
     """
     import dataclasses
+
     import numpy as np
+
     from .baseline import baseline_blade
     from .blade import StiffnessChange
     from .faults import CRACK_LENGTH_OVER_R

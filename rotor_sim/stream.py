@@ -34,9 +34,9 @@ Blade channels of blade ``k`` are the values of that blade at the instant blade 
 from __future__ import annotations
 
 import threading
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from types import MappingProxyType
-from typing import Mapping
 
 import numpy as np
 

@@ -10,8 +10,12 @@ import json
 import numpy as np
 
 from . import units
-from .change_classes import (CLASS_NAMES, PHASE_PRESENCE_FRACTION, PHASE_THRESHOLDS_DEG,
-                          THRESHOLDS_PAPER)
+from .change_classes import (
+    CLASS_NAMES,
+    PHASE_PRESENCE_FRACTION,
+    PHASE_THRESHOLDS_DEG,
+    THRESHOLDS_PAPER,
+)
 from .fault_study import TIP_CHANNELS, FaultStudy
 
 TABLES = (

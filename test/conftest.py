@@ -48,6 +48,27 @@ def module_ros_domain_id(request):
     graph_support.release_domain(key)
 
 
+# ---------------------------------------------------------------- feature-map cache
+@pytest.fixture(scope="session", autouse=True)
+def feature_map_cache_dir(request, tmp_path_factory):
+    """The HUMS feature-map cache of the whole session, in-process and in child processes
+    (``$SH60_ROTOR_CACHE``, which the installed tools read): pytest's own cache dir when the
+    cache plugin is on (kept between runs; the map is validated on load, never trusted),
+    else a session temp dir. Never the user's ``~/.cache``."""
+    import hums_support
+    cache = getattr(request.config, "cache", None)
+    d = cache.mkdir("sh60_feature_map") if cache is not None else \
+        tmp_path_factory.mktemp("sh60_feature_map")
+    old = os.environ.get("SH60_ROTOR_CACHE")
+    os.environ["SH60_ROTOR_CACHE"] = str(d)
+    hums_support.CACHE_DIR = d
+    yield d
+    if old is None:
+        os.environ.pop("SH60_ROTOR_CACHE", None)
+    else:
+        os.environ["SH60_ROTOR_CACHE"] = old
+
+
 def pytest_sessionfinish(session, exitstatus):
     if graph_support.TIMINGS:
         try:

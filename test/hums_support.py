@@ -19,7 +19,7 @@ from rotor_hums.synthetic import synthetic_stream
 from rotor_sim.api import solve_rotor, solve_with_faults
 from rotor_sim.faults import FAULT_KINDS, FaultSpec
 
-#: feature-map cache of the tests (``conftest.py``: ``tmp_path_factory.mktemp('sh60_hums')``)
+#: feature-map cache of the tests (``conftest.py``'s session fixture ``feature_map_cache_dir``)
 CACHE_DIR: Path = Path(tempfile.gettempdir()) / "sh60_hums_test_cache"
 KINDS = tuple(FAULT_KINDS)
 

@@ -667,10 +667,11 @@ def test_replay_stops_on_signal(tool_domain, case):
 
 
 @pytest.fixture(scope="module")
-def demo_feature_map():
-    """rotor_demo builds the HUMS feature map first (cached): build it here once."""
+def demo_feature_map(feature_map_cache_dir):
+    """rotor_demo builds the HUMS feature map first (cached in $SH60_ROTOR_CACHE, the
+    session's dir): build it here once."""
     from rotor_hums.feature_map import load_or_build
-    return load_or_build(0.3, 0.0726)
+    return load_or_build(cache_dir=feature_map_cache_dir)
 
 
 @pytest.mark.node

@@ -18,11 +18,11 @@ import subprocess
 import sys
 from pathlib import Path
 
+import graph_support
+import hums_support as hs
 import numpy as np
 import pytest
 
-import graph_support
-import hums_support as hs
 from rotor_hums import evaluate as E
 from rotor_hums.cli import evaluate as cli
 from rotor_hums.feature_map import cache_path

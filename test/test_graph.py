@@ -46,16 +46,16 @@ OBSERVE_S = 12.0         # data window over the start-up window (>= 10 s)
 
 # ------------------------------------------------------------------------ fixtures
 @pytest.fixture(scope="session")
-def feature_map_cache(tmp_path_factory):
-    """A session cache dir holding the HUMS feature map, built once by the installed
-    ``hums_feature_map`` (the cold-build time is recorded)."""
-    d = tmp_path_factory.mktemp("feature_map_cache")
+def feature_map_cache(feature_map_cache_dir):
+    """The session's feature-map cache dir (conftest), the map made ready by the installed
+    ``hums_feature_map`` (built when missing or invalid; the time is recorded)."""
+    d = feature_map_cache_dir
     t0 = time.monotonic()
     r = subprocess.run([gs.executable("hums_feature_map"), "--cache-dir", str(d)],
                        capture_output=True, text=True, timeout=1200,
                        env=dict(os.environ, OPENBLAS_NUM_THREADS="1"))   # no ROS in it
     assert r.returncode == 0, f"hums_feature_map failed:\n{r.stdout[-2000:]}\n{r.stderr[-2000:]}"
-    gs.record("feature_map_cold_build_s", round(time.monotonic() - t0, 2))
+    gs.record("feature_map_ready_s", round(time.monotonic() - t0, 2))
     assert list(d.glob("*.npz")), f"no map written to {d}"
     return d
 

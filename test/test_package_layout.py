@@ -4,7 +4,6 @@ Also guards the design rule that the physics and HUMS cores import without rclpy
 (only the thin node adapters, modules named ``*node``, may import it at the top).
 """
 import configparser
-import fnmatch
 import importlib
 import importlib.metadata
 import json

@@ -8,8 +8,7 @@ import numpy as np
 import pytest
 
 from rotor_sim.harmonics import harmonics
-from rotor_sim.stream import (NOISE_CHANNELS, TWO_PI, PeriodicStream, PeriodicSynthesis,
-                              Realism)
+from rotor_sim.stream import NOISE_CHANNELS, TWO_PI, PeriodicStream, PeriodicSynthesis, Realism
 
 N = 64
 BLADE = ("tip_flap", "tip_lag", "tip_twist", "pitch_link", "lag_damper", "flap_moment_15")

@@ -12,7 +12,7 @@ import scipy.integrate
 
 from rotor_sim import baseline, trim
 from rotor_sim.blade import BladeDefinition, SectionTable
-from rotor_sim.structure import NODE_DOF, V, V1, W, W1, BladeStructure
+from rotor_sim.structure import NODE_DOF, V1, W1, BladeStructure, V, W
 
 DATA = Path(__file__).resolve().parent / "data"
 LB_KG = 0.45359237          # avoirdupois pound, typed here independently of rotor_sim.units

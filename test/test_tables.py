@@ -9,8 +9,16 @@ import numpy as np
 import pytest
 
 from rotor_sim import units
-from rotor_sim.change_classes import (MODERATE, NEGLIGIBLE, NOT_APPLICABLE, SIGNIFICANT,
-                                   HarmonicChange, classify, thresholds_si, wrap_deg)
+from rotor_sim.change_classes import (
+    MODERATE,
+    NEGLIGIBLE,
+    NOT_APPLICABLE,
+    SIGNIFICANT,
+    HarmonicChange,
+    classify,
+    thresholds_si,
+    wrap_deg,
+)
 from rotor_sim.tables import TABLES, markdown_table, raw_csv, raw_json
 
 DOCS = Path(__file__).resolve().parents[1] / "docs"

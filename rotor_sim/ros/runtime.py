@@ -28,7 +28,7 @@ import signal
 import sys
 import threading
 import time
-from typing import Callable
+from collections.abc import Callable
 
 from ..blas import limit_blas_threads
 
