@@ -6,8 +6,8 @@ and fed into a :class:`~rotor_hums.core.HumsCore` (baseline learned from the fir
 chunks of ``chunk`` sample instants; after every chunk that completes a revolution the
 verdict is taken, so the verdict history has (at least) one entry per revolution.
 
-**Live** (:func:`rotor_hums.ros.live_evaluate.evaluate_live`, the ROS wing): the bag is replayed with
-:class:`rotor_sim.ros.bag_node.BagReplayer` (``rate`` x real time, its ``/clock``) into a
+**Live** (:func:`rotor_hums.ros.live_evaluate.evaluate_live`, the ROS wing): the bag is
+replayed with the ROS wing's ``BagReplayer`` (``rate`` x real time, its ``/clock``) into a
 :class:`~rotor_hums.ros.hums_node.HumsNode` running in the same process with
 ``use_sim_time`` on a private ROS domain; its ``/diagnostics`` fault-isolation statuses
 are captured and scored the same way.

@@ -51,7 +51,8 @@ SYMBOLS = {NEGLIGIBLE: "~", MODERATE: "○", SIGNIFICANT: "●"}
 def thresholds_si(kind: str) -> tuple[float, float]:
     """Table 2 magnitude thresholds of a physical kind (length/angle/force/moment) in SI."""
     if kind not in THRESHOLDS_PAPER:
-        raise KeyError(f"no Table 2 threshold for kind {kind!r}; valid: {', '.join(THRESHOLDS_PAPER)}")
+        raise KeyError(f"no Table 2 threshold for kind {kind!r}; "
+                       f"valid: {', '.join(THRESHOLDS_PAPER)}")
     lo, hi = THRESHOLDS_PAPER[kind]
     f = units.TO_PAPER[kind]
     return lo / f, hi / f

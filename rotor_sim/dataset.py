@@ -5,11 +5,12 @@ default flight condition (mu 0.3, C_T/sigma 0.0726), seen through the sensors of
 ``config/params_dataset_sensors.yaml``: modest noise on every channel (the realistic
 levels of ``config/params_noisy_sensors.yaml`` x 0.15, so that the three small cracks are
 detectable and isolable within the bag's 32 faulted revolutions), +-0.2 % rotor-speed
-drift, 1 % dropped sample instants. A fault bag streams the healthy rotor for ``healthy_revs`` revolutions;
-the fault is then set through the node's ``faults`` parameter and switched in by the node
-at the boundary of revolution ``healthy_revs``, and ``fault_revs`` faulted revolutions
-follow. The fault's blade(s) and magnitude come from ``config/fault_<kind>.yaml`` (paper
-magnitudes; blades spread over 1-4). Each scenario has its own fixed seed.
+drift, 1 % dropped sample instants. A fault bag streams the healthy rotor for
+``healthy_revs`` revolutions; the fault is then set through the node's ``faults``
+parameter and switched in by the node at the boundary of revolution ``healthy_revs``, and
+``fault_revs`` faulted revolutions follow. The fault's blade(s) and magnitude come from
+``config/fault_<kind>.yaml`` (paper magnitudes; blades spread over 1-4). Each scenario has
+its own fixed seed.
 
 :mod:`rotor_sim.ros.bag_node` streams a scenario through the real :class:`RotorSimNode` code
 (its publishing loop with capturing publishers, in simulated time, flat out) and
@@ -59,9 +60,10 @@ class Scenario:
     def blades(self) -> tuple:
         if self.kind is None:
             return ()
+        default = FAULT_KINDS[self.kind].default_blades
         if self.kind == "track_split":
-            return tuple(self.settings.get("track_split.blades", FAULT_KINDS[self.kind].default_blades))
-        return (int(self.settings.get(f"{self.kind}.blade", FAULT_KINDS[self.kind].default_blades[0])),)
+            return tuple(self.settings.get("track_split.blades", default))
+        return (int(self.settings.get(f"{self.kind}.blade", default[0])),)
 
     @property
     def magnitude(self):

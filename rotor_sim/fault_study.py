@@ -144,6 +144,7 @@ def crack_frequency_trend(damages, location_over_r: float = 0.3, n_elements: int
     ratios = []
     for d in np.asarray(damages, dtype=float):
         f = 1.0 - d
-        b = dataclasses.replace(blade, stiffness_changes=(StiffnessChange(lo, hi, f, f, f, "crack"),))
+        crack = StiffnessChange(lo, hi, f, f, f, "crack")
+        b = dataclasses.replace(blade, stiffness_changes=(crack,))
         ratios.append(first_three(b) / ref)
     return np.asarray(damages, dtype=float), np.array(ratios)

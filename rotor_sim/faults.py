@@ -96,7 +96,8 @@ class FaultSpec:
         mag = k.default_magnitude if self.magnitude is None else float(self.magnitude)
         lo, hi = k.magnitude_range
         if not np.isfinite(mag) or not lo <= mag <= hi:
-            raise ValueError(f"{self.kind}.magnitude must be within [{lo}, {hi}] ({k.unit}), got {mag}")
+            raise ValueError(f"{self.kind}.magnitude must be within [{lo}, {hi}] ({k.unit}), "
+                             f"got {mag}")
         blades = tuple(self.blades) or k.default_blades
         loc = k.default_location if self.location is None else float(self.location)
         lo, hi = LOCATION_RANGE
@@ -139,10 +140,12 @@ def apply_to_blade(blade: BladeDefinition, spec: FaultSpec, baseline_lag_rate_1p
         return rep(blade, stiffness_changes=blade.stiffness_changes + (ch,))
     if k == "freeplay_pitch_control":
         band = np.deg2rad(mag)
-        nl = RootNonlinearity("pitch", "freeplay_spring", band, FREEPLAY_SMOOTHING_FRACTION * band, k)
+        nl = RootNonlinearity("pitch", "freeplay_spring", band,
+                              FREEPLAY_SMOOTHING_FRACTION * band, k)
     elif k == "freeplay_lag_damper":
         band = mag * baseline_lag_rate_1p
-        nl = RootNonlinearity("lag", "freeplay_damper", band, FREEPLAY_SMOOTHING_FRACTION * band, k)
+        nl = RootNonlinearity("lag", "freeplay_damper", band,
+                              FREEPLAY_SMOOTHING_FRACTION * band, k)
     else:
         dof = {"friction_lag_hinge": "lag", "friction_flap_hinge": "flap",
                "friction_pitch_control": "pitch"}[k]
@@ -150,7 +153,8 @@ def apply_to_blade(blade: BladeDefinition, spec: FaultSpec, baseline_lag_rate_1p
     return rep(blade, root_nonlinearities=blade.root_nonlinearities + (nl,))
 
 
-def apply_faults(rotor: RotorDefinition, specs, baseline_lag_rate_1p: float = 0.0) -> RotorDefinition:
+def apply_faults(rotor: RotorDefinition, specs,
+                 baseline_lag_rate_1p: float = 0.0) -> RotorDefinition:
     """A rotor with every fault of ``specs`` applied to its blades."""
     blades = list(rotor.blades)
     for spec in specs:

@@ -75,7 +75,7 @@ class ForceSummation:
         q, qd, qdd = resp.q, resp.qd, resp.qdd
         kin = m.kinematics_and_loads(q, qd, op, resp.psi, alpha_lag=resp.alpha_lag)
         E = lambda a, P: np.einsum("bnm,bsm->bns", a, P)            # noqa: E731
-        w, v, phi = kin["w"], E(q, m.phi_v), kin["phi"]
+        w, v = kin["w"], E(q, m.phi_v)
         w1, v1 = kin["w1"], E(q, m.phi_v1)
         w1d, v1d = E(qd, m.phi_w1), E(qd, m.phi_v1)
         vd = E(qd, m.phi_v)

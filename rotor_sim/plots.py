@@ -88,7 +88,8 @@ def crack_figure(damages, ratios, path: Path, location_over_r: float = 0.3, dpi:
         ax.plot(damages, ratios[:, j], style, ms=3, lw=1.2, label=f"first {name}")
     ax.set_xlabel("crack damage D (fraction of stiffness lost over 1 % of R)")
     ax.set_ylabel("non-rotating frequency / undamaged")
-    ax.set_title(f"Crack at x = {location_over_r} (cantilevered blade, EI_flap, EI_lag, GJ reduced)",
+    ax.set_title(f"Crack at x = {location_over_r} "
+                 "(cantilevered blade, EI_flap, EI_lag, GJ reduced)",
                  fontsize=9)
     ax.set_xlim(0, 1)
     ax.set_ylim(0, 1.05)

@@ -16,16 +16,21 @@ def trim_report(sol: RotorSolution) -> str:
     lines = [
         f"Flight condition: mu = {sol.flight.advance_ratio:.3f}, "
         f"CT/sigma = {sol.flight.thrust_coefficient_over_solidity:.4f} "
-        f"(density {sol.density_kg_m3:.4f} kg/m^3, Lock number {lock_number(b, sol.density_kg_m3):.2f})",
-        f"Trim ({'converged' if tr.converged else 'NOT converged'} in {tr.iterations} Newton-Broyden "
-        f"iterations, {tr.rotor_solves} rotor solves, max residual {np.max(np.abs(tr.residual)):.1e}):",
-        f"  collective theta0 (0.75R) {t['theta0']:7.3f} deg   lateral cyclic theta1c {t['theta1c']:7.3f} deg"
+        f"(density {sol.density_kg_m3:.4f} kg/m^3, "
+        f"Lock number {lock_number(b, sol.density_kg_m3):.2f})",
+        f"Trim ({'converged' if tr.converged else 'NOT converged'} in {tr.iterations} "
+        f"Newton-Broyden iterations, {tr.rotor_solves} rotor solves, "
+        f"max residual {np.max(np.abs(tr.residual)):.1e}):",
+        f"  collective theta0 (0.75R) {t['theta0']:7.3f} deg   "
+        f"lateral cyclic theta1c {t['theta1c']:7.3f} deg"
         f"   longitudinal cyclic theta1s {t['theta1s']:7.3f} deg",
-        f"  fuselage pitch {t['pitch']:7.3f} deg (nose down +)   roll {t['roll']:7.3f} deg (right down +)",
-        f"  inflow lambda0 {t['lambda0']:.5f}  lambda_c {t['lambda_c']:.5f}  lambda_s {t['lambda_s']:.5f}"
-        f"  ({sol.options.inflow})",
+        f"  fuselage pitch {t['pitch']:7.3f} deg (nose down +)   "
+        f"roll {t['roll']:7.3f} deg (right down +)",
+        f"  inflow lambda0 {t['lambda0']:.5f}  lambda_c {t['lambda_c']:.5f}  "
+        f"lambda_s {t['lambda_s']:.5f}  ({sol.options.inflow})",
         f"  rotor CT {L.thrust_coefficient:.5f}, torque {L.torque_n_m / 1e3:.2f} kN m, power "
-        f"{L.torque_n_m * sol.model.omega / 1e3:.0f} kW, tail-rotor force {tr.tail_rotor_force_n:.0f} N, "
+        f"{L.torque_n_m * sol.model.omega / 1e3:.0f} kW, "
+        f"tail-rotor force {tr.tail_rotor_force_n:.0f} N, "
         f"fuselage drag {tr.fuselage_drag_n:.0f} N",
     ]
     return "\n".join(lines)
@@ -55,14 +60,16 @@ def harmonic_table(sol: RotorSolution, blade: int = 0, n_max: int = 8, paper_uni
 
 
 def component_report(sol: RotorSolution, blade: int = 0) -> str:
-    out = ["Component loads, blade 1 (paper Eqs. 7-8: steady = (max+min)/2, vibratory = (max-min)/2):"]
+    out = ["Component loads, blade 1 (paper Eqs. 7-8: steady = (max+min)/2, "
+           "vibratory = (max-min)/2):"]
     for name, label in (("pitch_link", "pitch-link load"), ("lag_damper", "lag-damper load"),
                         ("flap_moment_15", "flap bending moment at 15% R")):
         s, v = sol.steady_vibratory(name)
         kind = CHANNEL_KIND[name]
         f = units.TO_PAPER[kind]
         u = units.PAPER_UNIT[kind]
-        out.append(f"  {label:<30} steady {s[blade] * f:10.1f} {u:<5} vibratory {v[blade] * f:10.1f} {u}")
+        out.append(f"  {label:<30} steady {s[blade] * f:10.1f} {u:<5} "
+                   f"vibratory {v[blade] * f:10.1f} {u}")
     return "\n".join(out)
 
 
@@ -72,5 +79,6 @@ def fig5_summary(sol: RotorSolution, blade: int = 0) -> str:
     for name, fac, unit in (("tip_lag", 1 / units.IN_M, "in"), ("tip_flap", 1 / units.IN_M, "in"),
                             ("tip_twist", 1 / units.DEG_RAD, "deg")):
         mag, _ = sol.harmonics(name, 4)
-        out.append(f"  {name:<10} " + "  ".join(f"{n}/rev {mag[blade, n] * fac:7.3f} {unit}" for n in range(5)))
+        out.append(f"  {name:<10} " + "  ".join(f"{n}/rev {mag[blade, n] * fac:7.3f} {unit}"
+                                                for n in range(5)))
     return "\n".join(out)

@@ -241,7 +241,7 @@ def time_march_periodic(model: RotorModel, op: OperatingPoint, n_time: int | Non
     eps_scale = 1e-6
     it = 0
     err = np.inf
-    for it in range(1, max_iter + 1):
+    for _ in range(1, max_iter + 1):
         scale = np.maximum(np.abs(y), 1e-3 * (np.max(np.abs(y)) + 1e-6))
         eps = eps_scale * scale                                   # (Nb, ns)
         copies = np.repeat(y[:, None, :], ns + 1, axis=1)

@@ -38,7 +38,8 @@ class ModelOptions:
         if self.inflow not in INFLOW_MODELS:
             raise ValueError(f"inflow must be one of {INFLOW_MODELS}, not {self.inflow!r}")
         if self.aero not in ("quasi_steady", "leishman_beddoes"):
-            raise ValueError(f"aero must be 'quasi_steady' or 'leishman_beddoes', not {self.aero!r}")
+            raise ValueError("aero must be 'quasi_steady' or 'leishman_beddoes', "
+                             f"not {self.aero!r}")
         if self.n_time % 4 or self.n_time < 16:
             raise ValueError("n_time must be a multiple of 4 and at least 16")
 
@@ -84,7 +85,8 @@ class RotorModel:
         self.density = density_kg_m3
         self.structures = [BladeStructure(b, self.omega, options.n_elements) for b in rotor.blades]
         self.bases: list[ModalBasis] = [
-            s.modal_basis(options.n_flap, options.n_lag, options.n_torsion) for s in self.structures]
+            s.modal_basis(options.n_flap, options.n_lag, options.n_torsion)
+            for s in self.structures]
         self._stack()
         self.root = RootElements(rotor.blades, self)
 
@@ -149,7 +151,8 @@ class RotorModel:
             prod = w1[:, :, None] * w1[:, None, :] + v1[:, :, None] * v1[:, None, :]   # (S, j, k)
             order = np.argsort(s.radius_m)
             cum = np.zeros_like(prod)
-            cum[order] = _cumulative_inboard(prod[order].reshape(n, -1), lw[order]).reshape(prod[order].shape)
+            inboard = _cumulative_inboard(prod[order].reshape(n, -1), lw[order])
+            cum[order] = inboard.reshape(prod[order].shape)
             A = np.einsum("s,si,sjk->ijk", s.mass_kg, v, cum)
             # H_k(x) = int_x^R m phi_v,k ; tension from radial Coriolis 2 Omega H_k qdot_k
             mv = s.mass_kg[:, None] * v

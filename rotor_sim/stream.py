@@ -154,7 +154,8 @@ class Realism:
             if k not in NOISE_CHANNELS:
                 raise ValueError(f"unknown noise channel {k!r}; valid: {', '.join(NOISE_CHANNELS)}")
             if not (np.isfinite(v) and v >= 0.0):
-                raise ValueError(f"noise.{k} must be a finite std >= 0 ({NOISE_CHANNELS[k]}), got {v}")
+                raise ValueError(f"noise.{k} must be a finite std >= 0 "
+                                 f"({NOISE_CHANNELS[k]}), got {v}")
         if not (np.isfinite(self.rotor_speed_drift) and 0.0 <= self.rotor_speed_drift <= 0.05):
             raise ValueError(f"rotor_speed_drift must be a fraction within [0, 0.05], "
                              f"got {self.rotor_speed_drift}")

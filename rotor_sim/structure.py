@@ -35,7 +35,8 @@ MODE_KINDS = ("flap", "lag", "torsion")
 
 
 def build_mesh(blade: BladeDefinition, n_elements: int = 20) -> np.ndarray:
-    """Node radii (m) from hinge to tip: uniform, plus forced nodes, graded around short segments."""
+    """Node radii (m) from hinge to tip: uniform, plus forced nodes, graded around short
+    segments."""
     e, R = blade.hinge_offset_m, blade.radius_m
     nodes = list(np.linspace(e, R, n_elements + 1))
     forced = [x for x in blade.forced_nodes_m() if e < x < R]

@@ -57,7 +57,8 @@ def markdown_report(study: FaultStudy, command: str = "rotor_tables") -> str:
         f"{f.thrust_coefficient_over_solidity}, propulsive trim (each fault re-trimmed to the "
         "same condition), SH-60 baseline rotor (`config/sh60_rotor.yaml`).",
         f"* Baseline trim: θ0 = {trim['theta0']:.2f}°, θ1c = {trim['theta1c']:.2f}°, "
-        f"θ1s = {trim['theta1s']:.2f}°, shaft pitch {trim['pitch']:.2f}°, roll {trim['roll']:.2f}°.",
+        f"θ1s = {trim['theta1s']:.2f}°, shaft pitch {trim['pitch']:.2f}°, "
+        f"roll {trim['roll']:.2f}°.",
         f"* Model: {study.options.n_elements} beam elements per blade, "
         f"{study.options.n_flap} flap / {study.options.n_lag} lag / {study.options.n_torsion} "
         f"torsion modes, {study.options.n_time}-point periodic solution, "
@@ -162,8 +163,9 @@ def raw_csv(study: FaultStudy) -> str:
 def raw_json(study: FaultStudy) -> str:
     f = study.flight
     doc = {
-        "flight_condition": {"advance_ratio": f.advance_ratio,
-                             "thrust_coefficient_over_solidity": f.thrust_coefficient_over_solidity},
+        "flight_condition": {
+            "advance_ratio": f.advance_ratio,
+            "thrust_coefficient_over_solidity": f.thrust_coefficient_over_solidity},
         "baseline_trim_deg": study.baseline.trim_deg,
         "thresholds_paper": THRESHOLDS_PAPER, "phase_thresholds_deg": PHASE_THRESHOLDS_DEG,
         "harmonic_convention": "x = A0 + sum_n A_n cos(n psi - phase_n), psi = blade-1 azimuth; "

@@ -120,7 +120,8 @@ def test_lenient_decode_of_trailing_bytes():
     m = J(header=_header(7), name=["a", "bb"], position=np.array([1.0, 2.0]),
           velocity=np.array([3.0, 4.0]), effort=np.array([], dtype=float))
     data = bytes(TS.serialize_cdr(m, msgtype)) + b"\x01\x02\x03\x04\x05\x06\x07\x08"
-    with pytest.raises(Exception):
+    from rosbags.serde import SerdeError
+    with pytest.raises(SerdeError):
         TS.deserialize_cdr(data, msgtype)           # rosbags' strict check
     d = bag_io.deserialize_cdr(data, msgtype)
     assert d.name == ["a", "bb"] and list(d.velocity) == [3.0, 4.0]

@@ -79,7 +79,8 @@ def _decode_independently(bag_dir: Path):
 def test_reference_bag_decodes_with_independent_reader(entry):
     bag = BAGS / entry["bag"]
     msgs = _decode_independently(bag)
-    assert {t: len(v) for t, v in msgs.items()} == {t: v["count"] for t, v in entry["topics"].items()}
+    counts = {t: v["count"] for t, v in entry["topics"].items()}
+    assert {t: len(v) for t, v in msgs.items()} == counts
     assert set(msgs) == set(bag_io.RECORD_TOPICS)
     total = 0
     for topic, items in msgs.items():

@@ -226,7 +226,8 @@ def test_harmonic_balance_and_time_marching_agree_on_the_change(kind, baseline_s
     tm = time_march_periodic(model, sol.trim.op)
     base_model = baseline_solution.model
     for key, kind_u in (("v", "length"), ("w", "length"), ("phi", "angle")):
-        tip = lambda q, m: np.einsum("bnm,bm->bn", q, m.tip[key])[0]   # noqa: E731
+        def tip(q, m, key=key):
+            return np.einsum("bnm,bm->bn", q, m.tip[key])[0]
         hb_d = harmonics(tip(sol.trim.response.q, model))[0] - \
             harmonics(tip(baseline_solution.trim.response.q, base_model))[0]
         tm_d = harmonics(tip(tm.q, model))[0] - harmonics(tip(baseline_time_march.q, base_model))[0]

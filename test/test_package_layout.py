@@ -121,7 +121,8 @@ def test_data_files_install_every_shipped_file():
     installed = {f for files in dict(SETUP['data_files']).values() for f in files}
     shipped = [f.relative_to(ROOT).as_posix() for d in ('config', 'msg', 'launch')
                for f in sorted((ROOT / d).glob('*')) if f.is_file() and f.name != 'README.md']
-    assert any(f.startswith('config/') for f in shipped) and any(f.startswith('msg/') for f in shipped)
+    assert any(f.startswith('config/') for f in shipped)
+    assert any(f.startswith('msg/') for f in shipped)
     missing = sorted(set(shipped) - installed)
     assert not missing, f'not installed by setup.py data_files: {missing}'
 
@@ -138,7 +139,8 @@ def test_installed_console_scripts_match_setup_py():
     try:
         dist = importlib.metadata.distribution(PKG)
     except importlib.metadata.PackageNotFoundError:
-        pytest.fail(f'{PKG} is not pip-installed in this environment: run the tests with `make test`')
+        pytest.fail(f'{PKG} is not pip-installed in this environment: '
+                    'run the tests with `make test`')
     installed = {ep.name: ep.value for ep in dist.entry_points if ep.group == 'console_scripts'}
     assert installed == CONSOLE_SCRIPTS, 'stale install: re-run `pip install -e .`'
     bindir = Path(sys.executable).parent

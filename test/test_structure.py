@@ -73,7 +73,7 @@ def blade(rotor):
     return rotor.blades[0]
 
 
-# ----------------------------------------------------------------------------- rigid articulated limit
+# ------------------------------------------------------------------ rigid articulated limit
 @pytest.mark.parametrize("omega", [27.0, 13.5])
 def test_rigid_articulated_flap_and_lag_frequencies(omega):
     e = 0.0466
@@ -211,7 +211,8 @@ def test_baseline_lock_number_with_trim_density(rotor, blade):
     # the density must make the weight equal C_T/sigma = 0.0726 of the paper
     W = 16500.0 * 4.4482216152605
     A = np.pi * rotor.radius_m ** 2
-    assert W / (rho * A * rotor.tip_speed_m_s ** 2 * rotor.solidity) == pytest.approx(0.0726, rel=1e-6)
+    ct_over_sigma = W / (rho * A * rotor.tip_speed_m_s ** 2 * rotor.solidity)
+    assert ct_over_sigma == pytest.approx(0.0726, rel=1e-6)
     assert baseline.lock_number(blade, rho) == pytest.approx(8.0, rel=0.02)
     # Lock number again, with an independently integrated flap inertia
     e = blade.hinge_offset_m

@@ -49,7 +49,8 @@ def main(argv=None):
     print(f"  model assembly (FE + modes, 4 blades)     {t_model * 1e3:8.1f} ms")
     print(f"  periodic solve, cold start ({cold.iterations} Newton it.) {t_cold * 1e3:8.1f} ms")
     print(f"  periodic solve, warm + reused Jacobian    {t_warm * 1e3:8.1f} ms")
-    print(f"  full baseline trim (best / median)        {t_trim * 1e3:8.1f} / {t_trim_med * 1e3:.1f} ms")
+    print(f"  full baseline trim (best / median)        {t_trim * 1e3:8.1f} / "
+          f"{t_trim_med * 1e3:.1f} ms")
     print(f"  rotor solves per trim                     {tr.rotor_solves:8d}")
     print(f"  solve_rotor() end to end (model + trim)   {t_api * 1e3:8.1f} ms")
     if not a.skip_time_marching:
@@ -70,7 +71,8 @@ def main(argv=None):
             import io
             with contextlib.redirect_stdout(io.StringIO()):
                 tables_main(["--out", tmp, "--quiet"])
-            print(f"  rotor_tables end to end (solves, tables, 13 plots) {time.perf_counter() - t0:6.2f} s")
+            print("  rotor_tables end to end (solves, tables, 13 plots) "
+                  f"{time.perf_counter() - t0:6.2f} s")
     _hums_figures()
     if not a.skip_ros:
         _ros_figures()
@@ -87,8 +89,10 @@ def _hums_figures():
         print(f"  (HUMS figures skipped: {exc})")
         return
     r = benchmark_core()
-    print(f"  HUMS core (fit 0-8/rev, 30 channels, 64 samples/rev): {r['core_revs_per_s']:9.0f} revs/s")
-    print(f"  bare numpy FFT of the same data:                      {r['fft_revs_per_s']:9.0f} revs/s")
+    print("  HUMS core (fit 0-8/rev, 30 channels, 64 samples/rev): "
+          f"{r['core_revs_per_s']:9.0f} revs/s")
+    print("  bare numpy FFT of the same data:                      "
+          f"{r['fft_revs_per_s']:9.0f} revs/s")
     print(f"  HUMS ingest of serialised messages (batched decode):  "
           f"{r['serialized_ingest_revs_per_s']:9.0f} revs/s; one verdict {r['evaluate_ms']:.2f} ms")
 

@@ -46,7 +46,8 @@ def main(argv=None):
     if a.rate <= 0:
         ap.error("--rate must be > 0")
     kind = FAULT_KINDS[a.fault]
-    if a.magnitude is not None and not kind.magnitude_range[0] <= a.magnitude <= kind.magnitude_range[1]:
+    lo, hi = kind.magnitude_range
+    if a.magnitude is not None and not lo <= a.magnitude <= hi:
         ap.error(f"--magnitude for {a.fault} must be within {kind.magnitude_range} ({kind.unit})")
 
     from rotor_sim import wire

@@ -160,18 +160,18 @@ def evaluate_live(paths, feature_map_path, config: HumsConfig | None = None, *,
                 if not rep.wait_for_subscribers(15.0):
                     raise BagError("the HUMS node did not subscribe to the replayed topics "
                                    "within 15 s (ROS discovery)")
-                _wait(lambda: hums.pub.get_subscription_count() > 0, 5.0)
+                _wait(lambda h=hums: h.pub.get_subscription_count() > 0, 5.0)
                 time.sleep(0.3)
                 stats = rep.run()
                 sent = dict(stats.per_topic)
                 bufs = {bag_io.TIP_STATE: hums.core.tach, bag_io.BLADE_LOADS: hums.core.loads,
                         bag_io.HUB_WRENCH: hums.core.hub}
 
-                def received():
+                def received(bufs=bufs, sent=sent):
                     return {t: bufs[t].total + bufs[t].overflow for t in sent if t in bufs}
 
-                def raw_pending():
-                    return hums._raw is not None and any(len(x) for x in hums._raw)
+                def raw_pending(h=hums):
+                    return h._raw is not None and any(len(x) for x in h._raw)
                 # all data in (or no progress for 2 s), then one publish after it
                 last, last_change = None, time.monotonic()
                 while True:
@@ -186,7 +186,8 @@ def evaluate_live(paths, feature_map_path, config: HumsConfig | None = None, *,
                         break
                     time.sleep(0.02)
                 mark = time.monotonic()
-                _wait(lambda: lis.last_rx_mono > mark + 0.05, 5.0 + 2.0 / publish_rate)
+                _wait(lambda lis=lis, mark=mark: lis.last_rx_mono > mark + 0.05,
+                      5.0 + 2.0 / publish_rate)
                 rx = received()
             finally:
                 ex.shutdown(timeout_sec=2.0)
