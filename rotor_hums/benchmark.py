@@ -23,12 +23,14 @@ import time
 
 import numpy as np
 
+from rotor_sim.api import solve_rotor
+
 from .channels import DEFAULT_LAYOUT
 from .core import HumsConfig, HumsCore
+from .synthetic import synthetic_stream
 
 
 def _solution():
-    from rotor_sim.api import solve_rotor
     return solve_rotor()
 
 
@@ -36,7 +38,6 @@ def benchmark_core(n_revs: int = 4000, samples_per_rev: int = 64, chunk_revs: in
                    feature_map=None, solution=None, ingest_revs: int = 200,
                    repeat: int = 3) -> dict:
     """Figures (see the module docstring); ``solution`` defaults to the trimmed baseline."""
-    from .synthetic import synthetic_stream
     sol = solution or _solution()
     s = synthetic_stream(sol, n_revs, samples_per_rev, rng=0)
     step = chunk_revs * samples_per_rev
@@ -100,7 +101,7 @@ def benchmark_core(n_revs: int = 4000, samples_per_rev: int = 64, chunk_revs: in
 def _ros_serialized_ingest(*args):
     """The serialised-message ingest figure (needs rclpy; NaN without it)."""
     try:
-        from .ros.ingest_benchmark import serialized_ingest
+        from .ros.ingest_benchmark import serialized_ingest  # the ROS wing: rclpy optional
     except ImportError:
         return float("nan")
     return serialized_ingest(*args)

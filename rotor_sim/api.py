@@ -15,6 +15,7 @@ import numpy as np
 
 from . import units
 from .baseline import Aircraft, RotorDefinition, baseline_aircraft, baseline_rotor
+from .faults import apply_faults
 from .harmonics import MAX_HARMONIC, harmonics
 from .loads import ForceSummation, RotorLoads, steady_vibratory
 from .response import time_march_periodic
@@ -113,7 +114,6 @@ def solve_with_faults(specs=(), flight: FlightCondition = FlightCondition(),
     at the same condition; solved here when omitted) supplies the lag-damper freeplay
     reference velocity and a warm start (its trim state, modal response and trim Jacobian).
     """
-    from .faults import apply_faults  # faults imports baseline; keep api import-light
     rotor = rotor or baseline_rotor()
     if baseline is None:
         baseline = solve_rotor(rotor, flight, options, aircraft)

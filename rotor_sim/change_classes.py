@@ -32,6 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import units
+from .api import CHANNEL_KIND
 
 #: Table 2 magnitude thresholds (moderate from, significant above) in the paper's units
 THRESHOLDS_PAPER = {"length": (0.25, 0.50), "angle": (0.25, 0.50),
@@ -157,7 +158,6 @@ def harmonic_change(baseline, damaged, channel: str, blade: int | None = None,
 
     ``blade`` (1-based) selects a blade channel; hub channels take ``None``.
     """
-    from .api import CHANNEL_KIND  # api imports this module's users; avoid a cycle
     bm, bp = baseline.harmonics(channel, n_max)
     dm, dp = damaged.harmonics(channel, n_max)
     if bm.ndim == 2:

@@ -8,13 +8,19 @@ component loads. :mod:`rotor_sim.tables` turns it into the paper's Tables 3-5.
 """
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass, field
 
+import numpy as np
+
 from .api import BLADE_CHANNELS, HUB_CHANNELS, RotorSolution, solve_rotor, solve_with_faults
-from .change_classes import HarmonicChange, harmonic_change
-from .faults import FAULT_KINDS, FaultSpec
+from .baseline import baseline_blade
+from .blade import StiffnessChange
+from .change_classes import HarmonicChange, harmonic_change, thresholds_si
+from .faults import CRACK_LENGTH_OVER_R, FAULT_KINDS, FaultSpec
 from .rotor_model import ModelOptions
+from .structure import BladeStructure
 from .trim import FlightCondition
 
 TIP_CHANNELS = ("tip_lag", "tip_flap", "tip_twist")     # the paper's v, w, phi order
@@ -94,9 +100,6 @@ def run_fault_study(specs=None, flight: FlightCondition = FlightCondition(),
 def change_norm(changes: dict, channels=TIP_CHANNELS + HUB_CHANNELS) -> float:
     """Size of a change: RMS over channels and harmonics 0-8 of the phasor differences,
     each normalised by its Table 2 'moderate' threshold (dimensionless)."""
-    import numpy as np
-
-    from .change_classes import thresholds_si
     vals = [changes[ch].delta_complex_mag / thresholds_si(changes[ch].kind)[0] for ch in channels]
     return float(np.sqrt(np.mean(np.square(np.concatenate(vals)))))
 
@@ -115,14 +118,6 @@ def crack_frequency_trend(damages, location_over_r: float = 0.3, n_elements: int
     spar; ``'articulated'`` keeps the hinges (then the rigid flap/lag modes are skipped).
     Returns ``(damages (n,), ratios (n, 3))`` in the order flap, lag, torsion.
     """
-    import dataclasses
-
-    import numpy as np
-
-    from .baseline import baseline_blade
-    from .blade import StiffnessChange
-    from .faults import CRACK_LENGTH_OVER_R
-    from .structure import BladeStructure
     blade = blade or baseline_blade()
     R = blade.radius_m
     lo = (location_over_r - 0.5 * CRACK_LENGTH_OVER_R) * R

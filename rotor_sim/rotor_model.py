@@ -16,6 +16,7 @@ import numpy as np
 
 from . import aerodynamics
 from .baseline import RotorDefinition
+from .inflow import INFLOW_MODELS
 from .root_elements import RootElements
 from .structure import BladeStructure, ModalBasis
 
@@ -34,7 +35,6 @@ class ModelOptions:
     coriolis: bool = True             # flap-lag Coriolis coupling
 
     def validate(self):
-        from .inflow import INFLOW_MODELS
         if self.inflow not in INFLOW_MODELS:
             raise ValueError(f"inflow must be one of {INFLOW_MODELS}, not {self.inflow!r}")
         if self.aero not in ("quasi_steady", "leishman_beddoes"):

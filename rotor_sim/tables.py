@@ -17,6 +17,7 @@ from .change_classes import (
     THRESHOLDS_PAPER,
 )
 from .fault_study import TIP_CHANNELS, FaultStudy
+from .faults import FAULT_KINDS
 
 TABLES = (
     ("Table 3 — tip response of the damaged blade", TIP_CHANNELS, ("v", "w", "φ")),
@@ -100,7 +101,6 @@ def markdown_report(study: FaultStudy, command: str = "rotor_tables") -> str:
     out += ["", "## Fault settings and the largest changes", "",
             "| fault | blade(s) | magnitude | location x/R | largest change (paper units) | "
             "solve (s) |", "|---|---|---|---|---|---|"]
-    from .faults import FAULT_KINDS
     for case in study.cases:
         s = case.spec
         best = max(case.changes.values(),

@@ -1,13 +1,15 @@
 """One-line error reporting shared by the command-line tools (never a traceback)."""
 from __future__ import annotations
 
+import signal
 import sys
+
+from ..bag_io import BagError
 
 
 def report_error(prog: str, exc: BaseException) -> int:
     """Print ``exc`` as one line on stderr and return the exit status: 2 for bad input
     (:class:`~rotor_sim.bag_io.BagError`), 130 for Ctrl-C, 1 for anything else."""
-    from ..bag_io import BagError
     if isinstance(exc, KeyboardInterrupt):
         print(f"{prog}: interrupted", file=sys.stderr)
         return 130
@@ -25,7 +27,6 @@ def ignore_stop_signals():
     shuts down, so a second Ctrl-C arriving then (``ros2 launch`` sends one after the
     user's) would end a cleanly stopped process with -SIGINT instead of its exit status;
     an ignored signal is left ignored."""
-    import signal
     for sig in (signal.SIGINT, signal.SIGTERM):
         try:
             signal.signal(sig, signal.SIG_IGN)

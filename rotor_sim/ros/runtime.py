@@ -30,6 +30,16 @@ import threading
 import time
 from collections.abc import Callable
 
+import domain_coordinator
+import rclpy
+from rclpy.exceptions import (
+    InvalidParameterTypeException,
+    InvalidParameterValueException,
+    ParameterAlreadyDeclaredException,
+)
+from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor, SingleThreadedExecutor
+from rclpy.signals import SignalHandlerOptions
+
 from ..blas import limit_blas_threads
 
 #: how long the executor waits for work before it looks at the stop flag (s)
@@ -92,7 +102,6 @@ def private_domain_id(env_var: str | None = None) -> int:
     if env_var and os.environ.get(env_var):
         return int(os.environ[env_var])
     if not _PRIVATE_DOMAIN:
-        import domain_coordinator
         held = domain_coordinator.domain_id()
         _PRIVATE_DOMAIN.append((held.__enter__(), held))   # released at process exit
     return _PRIVATE_DOMAIN[0][0]
@@ -100,7 +109,6 @@ def private_domain_id(env_var: str | None = None) -> int:
 
 def make_executor(kind: str = "single", num_threads: int | None = None):
     """A supported rclpy executor: ``'single'`` or ``'multi'`` (never EventsExecutor)."""
-    from rclpy.executors import MultiThreadedExecutor, SingleThreadedExecutor
     if kind == "multi":
         return MultiThreadedExecutor(num_threads=num_threads)
     if kind == "single":
@@ -121,11 +129,6 @@ def _force_exit_after(seconds: float, who: str):
 
 def config_errors() -> tuple:
     """Exceptions that mean "invalid start-up configuration" (exit 2)."""
-    from rclpy.exceptions import (
-        InvalidParameterTypeException,
-        InvalidParameterValueException,
-        ParameterAlreadyDeclaredException,
-    )
     return (ValueError, OSError, InvalidParameterValueException,
             InvalidParameterTypeException, ParameterAlreadyDeclaredException)
 
@@ -152,9 +155,6 @@ def run(make_node: Callable, who: str, args=None, *, executor: str = "single",
     int
         The process exit status (see the module docstring).
     """
-    import rclpy
-    from rclpy.executors import ExternalShutdownException
-    from rclpy.signals import SignalHandlerOptions
 
     if blas_threads:
         limit_blas_threads(blas_threads)
