@@ -37,6 +37,7 @@ from pathlib import Path
 
 from rotor_sim import bag_io
 from rotor_sim.bag_io import BagError
+from rotor_sim.truth import GroundTruth
 from rotor_sim.wire import TASK_DATA, TASK_ISOLATION
 
 from .core import HumsConfig, HumsCore
@@ -215,7 +216,7 @@ def load_feature_map(path=None, progress=None):
     return load_or_build(cfg.advance_ratio, cfg.thrust_coefficient_over_solidity)
 
 
-def _decode_truth(diag_msgs, path) -> object:
+def _decode_truth(diag_msgs, path) -> GroundTruth:
     arrays = []
     for m in diag_msgs:
         try:
@@ -253,7 +254,12 @@ def evaluate_bag(path, feature_map, config: HumsConfig | None = None, *, chunk: 
     t0 = time.perf_counter()
     core = HumsCore(config, feature_map=feature_map)
     rec = FeatureRecorder(core) if (features or verdicts) else None
-    tip, loads, hub, diag, out_f, out_v = [], [], [], [], [], []
+    tip: list = []
+    loads: list = []
+    hub: list = []
+    diag: list = []
+    out_f: list = []
+    out_v: list = []
     steps = []
     n_msgs = 0
 

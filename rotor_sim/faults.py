@@ -99,10 +99,13 @@ class FaultSpec:
             raise ValueError(f"{self.kind}.magnitude must be within [{lo}, {hi}] ({k.unit}), "
                              f"got {mag}")
         blades = tuple(self.blades) or k.default_blades
-        loc = k.default_location if self.location is None else float(self.location)
-        lo, hi = LOCATION_RANGE
-        if k.default_location is not None and not (np.isfinite(loc) and lo <= loc <= hi):
-            raise ValueError(f"{self.kind}.location must be x/R within [{lo}, {hi}], got {loc}")
+        loc = None
+        if k.default_location is not None:           # located kinds only
+            loc = k.default_location if self.location is None else float(self.location)
+            lo, hi = LOCATION_RANGE
+            if not (np.isfinite(loc) and lo <= loc <= hi):
+                raise ValueError(f"{self.kind}.location must be x/R within [{lo}, {hi}], "
+                                 f"got {loc}")
         return FaultSpec(self.kind, blades, mag, loc)
 
 
@@ -113,8 +116,10 @@ def _segment(blade, centre_over_r, length_over_r):
 
 
 def apply_to_blade(blade: BladeDefinition, spec: FaultSpec, baseline_lag_rate_1p: float = 0.0):
-    """The blade with one (resolved) fault applied."""
-    k, mag = spec.kind, spec.magnitude
+    """The blade with one (resolved, :meth:`FaultSpec.resolved`) fault applied."""
+    if spec.magnitude is None:
+        raise ValueError("apply_to_blade needs a resolved FaultSpec (FaultSpec.resolved())")
+    k, mag = spec.kind, float(spec.magnitude)
     rep = dataclasses.replace
     if mag == 0.0:
         return blade          # a fault of zero size is no fault (and no mesh change)
@@ -133,10 +138,13 @@ def apply_to_blade(blade: BladeDefinition, spec: FaultSpec, baseline_lag_rate_1p
             lo, hi = blade.hinge_offset_m, blade.radius_m
         else:
             length = DEFECT_LENGTH_OVER_R if k == "stiffness_defect" else CRACK_LENGTH_OVER_R
+            if spec.location is None:
+                raise ValueError(f"{k} needs a location (a resolved FaultSpec)")
             lo, hi = _segment(blade, spec.location, length)
         f = 1.0 - mag
-        factors = {"torsion_crack": (1, 1, f), "bending_crack": (1, f, 1)}.get(k, (f, f, f))
-        ch = StiffnessChange(lo, hi, *factors, label=k)
+        flap, lag, torsion = {"torsion_crack": (1.0, 1.0, f),
+                              "bending_crack": (1.0, f, 1.0)}.get(k, (f, f, f))
+        ch = StiffnessChange(lo, hi, flap, lag, torsion, label=k)
         return rep(blade, stiffness_changes=blade.stiffness_changes + (ch,))
     if k == "freeplay_pitch_control":
         band = np.deg2rad(mag)

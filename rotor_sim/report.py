@@ -29,7 +29,7 @@ def trim_report(sol: RotorSolution) -> str:
         f"  inflow lambda0 {t['lambda0']:.5f}  lambda_c {t['lambda_c']:.5f}  "
         f"lambda_s {t['lambda_s']:.5f}  ({sol.options.inflow})",
         f"  rotor CT {L.thrust_coefficient:.5f}, torque {L.torque_n_m / 1e3:.2f} kN m, power "
-        f"{L.torque_n_m * sol.model.omega / 1e3:.0f} kW, "
+        f"{L.torque_n_m * sol.rotor.rotor_speed_rad_s / 1e3:.0f} kW, "
         f"tail-rotor force {tr.tail_rotor_force_n:.0f} N, "
         f"fuselage drag {tr.fuselage_drag_n:.0f} N",
     ]

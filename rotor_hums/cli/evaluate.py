@@ -126,6 +126,7 @@ def run(args) -> int:
         raise BagError(f"--json {args.json}: directory {Path(args.json).parent} does not exist")
 
     def bag_out(name) -> Path:
+        assert fbag is not None                      # only called with --features-bag
         return fbag if len(paths) == 1 else fbag / name
 
     config = HumsConfig(average_revs=args.average_revs, learn_revs=args.learn_revs)
@@ -166,14 +167,15 @@ def run(args) -> int:
                 def log_for(name):
                     logs[name] = bag_out(name) if fbag is not None else tmp / name
                     return str(logs[name])
+                feature_log_for = log_for
             else:
-                log_for = None
+                feature_log_for = None
             say(f"live: replay at {args.rate:g}x into hums_node (use_sim_time, "
                 f"average_revs {config.average_revs}, learn_revs {config.learn_revs})")
             from ..ros.live_evaluate import evaluate_live
             ev = evaluate_live(paths, map_file, config, rate=args.rate,
                                domain_id=args.domain_id, publish_rate=args.publish_rate,
-                               feature_log_for=log_for, on_result=on_result)
+                               feature_log_for=feature_log_for, on_result=on_result)
             if csv_out is not None:
                 for p, name in zip(paths, names):
                     truth = bag_io.ground_truth(p)
