@@ -10,8 +10,8 @@ setup(
     # Explicit on purpose: auto-discovery trips over config/, resource/, msg/ ...
     # Every new subpackage (a directory with __init__.py) MUST be added here,
     # or it will be missing from colcon/pip installs (test_package_layout checks).
-    packages=['rotor_sim', 'rotor_sim.cli', 'rotor_sim.ros', 'rotor_hums', 'rotor_hums.cli',
-              'rotor_hums.ros'],
+    packages=['rotor_sim', 'rotor_sim.bags', 'rotor_sim.cli', 'rotor_sim.ros', 'rotor_hums',
+              'rotor_hums.cli', 'rotor_hums.ros'],
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
@@ -40,7 +40,7 @@ setup(
             'rotor_tables = rotor_sim.cli.tables:main',
             'rotor_sim_node = rotor_sim.ros.rotor_sim_node:main',
             'hums_node = rotor_hums.ros.hums_node:main',
-            'hums_feature_map = rotor_hums.feature_map:main',
+            'hums_feature_map = rotor_hums.cli.feature_map:main',
         ],
     },
 )

@@ -24,9 +24,12 @@ import numpy as np
 
 from rotor_sim.api import BLADE_CHANNELS, CHANNEL_KIND, HUB_CHANNELS
 from rotor_sim.change_classes import thresholds_si
+from rotor_sim.harmonics import harmonics
 
 # joint names of the three streams: the wire contract (re-exported for the HUMS modules)
 from rotor_sim.wire import AZIMUTH_JOINT, HUB_FIELDS, LOAD_CHANNELS, TIP_CHANNELS  # noqa: F401
+
+from .harmonic_fit import mag_phase_to_phasors, own_azimuth_factors
 
 
 @dataclass(frozen=True)
@@ -161,9 +164,6 @@ def solution_phasors(sol, layout: ChannelLayout = DEFAULT_LAYOUT, n_harmonics: i
     From ``rotor_sim.harmonics`` (blade-1 reference, FFT of the 48-point solution), blade
     columns rotated to their own azimuth: ``z(own) = z(ref) e^{-i n 2 pi (k-1)/Nb}``.
     """
-    from rotor_sim.harmonics import harmonics
-
-    from .harmonic_fit import mag_phase_to_phasors, own_azimuth_factors
     _, vals = solution_table(sol, layout)
     mag, phase = harmonics(vals.T, n_harmonics)
     return mag_phase_to_phasors(mag, phase) * own_azimuth_factors(layout.azimuth_offset,

@@ -11,16 +11,16 @@ benchmark drive it the same way::
     # now and then (node: a 20 Hz timer; offline: at the end with final=True)
     batch = core.process()           # fitted revolutions (FitResult) of this call
     verdict = core.evaluate()        # Verdict: state, level, message, isolation, classes
-    reports = core.reports()         # StatusReport list for /diagnostics (ROS-free)
+    reports = status_reports(core, verdict=verdict)   # rotor_hums.reports: /diagnostics
 
 or, with samples already joined (``stamp_ns (M,)``, ``azimuth (M,)`` blade-1 azimuth
 wrapped to [0, 2 pi), ``values (M, C)`` in :class:`~rotor_hums.channels.ChannelLayout`
 order): ``core.feed(stamp_ns, azimuth, values, omega)``.
 
-Levels are ints (0 OK, 1 WARN, 2 ERROR, 3 STALE), as diagnostic_msgs defines them.
-Level rule of the verdict: OK healthy; WARN a change is detected (the verdict names it), or
-the rotor response changed and the window is re-averaging; ERROR when a Table 2
-*significant* magnitude change is present, or the monitor cannot work.
+Levels are those of :mod:`rotor_sim.status` (``OK`` 0 ... ``STALE`` 3, as diagnostic_msgs
+defines them). Level rule of the verdict: OK healthy; WARN a change is detected (the
+verdict names it), or the rotor response changed and the window is re-averaging; ERROR
+when a Table 2 *significant* magnitude change is present, or the monitor cannot work.
 
 **Bad input is a data problem, never a fault.** Every message is checked on ingestion
 (joint names against the expected ones, name/value lengths, a zero stamp, non-finite
@@ -54,27 +54,18 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from rotor_sim import units, wire
+from rotor_sim import wire
+from rotor_sim.flight import DEFAULT_ADVANCE_RATIO, DEFAULT_CT_SIGMA
+from rotor_sim.status import ERROR, OK, WARN
 
 from .averaging import PhasorWindow, average_phasors
 from .baseline import Baseline
+from .cdr import decode_joint_states, decode_wrench_stampeds
 from .channels import AZIMUTH_JOINT, LOAD_CHANNELS, TIP_CHANNELS, ChannelLayout
 from .harmonic_fit import FitResult, FitSettings, RevolutionFitter
 from .isolation import Isolation, IsolationSettings, Isolator, detect_changes
 from .stream import TWO_PI, RevolutionSegmenter, SampleBuffer, StreamJoiner
-from .thresholds import (
-    MODERATE,
-    NEGLIGIBLE,
-    SIGNIFICANT,
-    ChangeClasses,
-    classify_changes,
-    classify_levels,
-)
-
-OK, WARN, ERROR, STALE = 0, 1, 2, 3
-LEVEL_NAMES = {OK: "OK", WARN: "WARN", ERROR: "ERROR", STALE: "STALE"}
-_CLASS_LEVEL = {NEGLIGIBLE: OK, MODERATE: WARN, SIGNIFICANT: ERROR}
-_CLASS_WORD = ("negligible", "moderate", "significant")
+from .thresholds import SIGNIFICANT, ChangeClasses, classify_changes
 
 #: bad-input counters of the data status (key -> what its message calls them)
 INPUT_PROBLEMS = {
@@ -87,8 +78,6 @@ INPUT_PROBLEMS = {
     "tach_invalid_samples": "tach azimuths outside [0, 2 pi)",
     "tach_backwards_samples": "tach samples running backwards",
 }
-#: problems that only warn: the message's data are still used
-WARN_ONLY = ("unknown_joint_messages",)
 #: revolutions fitted but not used (key -> reason)
 EXCLUDED = {
     "excluded_bad_input": "bad input",
@@ -98,37 +87,6 @@ EXCLUDED = {
 }
 
 
-def _number(x, digits: int = 6):
-    """A plain number string (``%.6g``) or None for a non-finite value (left out)."""
-    try:
-        x = float(x)
-    except (TypeError, ValueError):
-        return None
-    return f"{x:.{digits}g}" if np.isfinite(x) else None
-
-
-def _unit_key(unit: str) -> str:
-    """A unit as a key suffix: ``'N m'`` -> ``'N_m'``, ``'lb-in'`` -> ``'lb_in'``."""
-    return unit.replace(" ", "_").replace("-", "_")
-
-
-def _values(pairs) -> list:
-    """``[(key, str)]`` of ``pairs``, numbers formatted by :func:`_number`, None left out."""
-    out = []
-    for k, v in pairs:
-        if isinstance(v, str):
-            out.append((k, v))
-        elif isinstance(v, (bool, np.bool_)):
-            out.append((k, "true" if v else "false"))
-        elif isinstance(v, (int, np.integer)):
-            out.append((k, str(int(v))))
-        elif v is not None:
-            n = _number(v)
-            if n is not None:
-                out.append((k, n))
-    return out
-
-
 @dataclass
 class HumsConfig:
     """Settings of the monitor (the node's parameters of the same names)."""
@@ -136,8 +94,8 @@ class HumsConfig:
     average_revs: int = 8
     baseline: str = "learn"              # 'learn' | 'model' | path to a baseline file
     learn_revs: int = 16
-    advance_ratio: float = 0.3
-    thrust_coefficient_over_solidity: float = 0.0726
+    advance_ratio: float = DEFAULT_ADVANCE_RATIO
+    thrust_coefficient_over_solidity: float = DEFAULT_CT_SIGMA
     baseline_save_path: str = ""         # where to write a learned baseline ('' = nowhere)
     n_blades: int = 4
     fit: FitSettings = field(default_factory=FitSettings)
@@ -153,18 +111,6 @@ class HumsConfig:
     restart_gap_s: float = 1.0
     #: the data status reports the problems of this many reports back
     quality_hold_reports: int = 5
-
-
-@dataclass
-class StatusReport:
-    """One DiagnosticStatus worth of content, ROS-free: values are ``(key, str)``, numbers
-    written plainly with the unit in the key, non-finite ones left out."""
-
-    name: str
-    level: int
-    message: str
-    values: list = field(default_factory=list)      # [(key, str)]
-    hardware_id: str = wire.HW_ROTOR
 
 
 @dataclass
@@ -256,7 +202,7 @@ class HumsCore:
         self.averaging_restarts = 0
         self.restart_reason = ""
         self._restart_pending_msg = ""        # why the window is refilling ('' = start-up)
-        self._excluded_since_used = 0
+        self.excluded_since_used = 0          # fitted revolutions not used since the last used one
         self._bad_pts: list = []              # arrays of bad stamps (ns)
         self._bad_iv: list = []               # (lo_ns, hi_ns) bad stamp intervals
         self._prev_rev_end_ns: int | None = None
@@ -503,7 +449,6 @@ class HumsCore:
     def add_serialized(self, tip=(), loads=(), hub=()) -> None:
         """Serialised (CDR) messages of the three topics, as raw subscriptions deliver.
         Never raises on bad bytes: undecodable messages are counted and marked."""
-        from .cdr import decode_joint_states, decode_wrench_stampeds
         front = self._ingest_front_ns
         self._call_fronts = dict(self._stream_front)
         problems: dict = {}
@@ -654,10 +599,10 @@ class HumsCore:
                 self._count(key, int(m.sum()))
             clean = ~(bad | incomplete | few)
             if clean.any():
-                self._excluded_since_used = int(clean.size - 1 - np.flatnonzero(clean)[-1])
+                self.excluded_since_used = int(clean.size - 1 - np.flatnonzero(clean)[-1])
                 self._admit(Z[clean], res.rev[clean], res.n_samples[clean])
             else:
-                self._excluded_since_used += int(clean.size)
+                self.excluded_since_used += int(clean.size)
         self.last_batch = res
         return res
 
@@ -853,200 +798,19 @@ class HumsCore:
         v.level = ERROR if significant else WARN
         return v
 
-    # -- diagnostics content ------------------------------------------------------------
-    def status_name(self, task: str) -> str:
-        """``"<node name>: <task>"`` of this monitor."""
-        return wire.status_name(self.config.node_name, task)
+    # -- data quality -------------------------------------------------------------------
+    def recent_quality(self) -> dict:
+        """Problem counts of the last ``quality_hold_reports`` calls (key -> count).
 
-    def reports(self, stale: bool = False, stale_for_s: float = 0.0,
-                verdict: Verdict | None = None, clock_warning: str = "") -> list:
-        """The four kinds of status (ROS-free): fault isolation, track and balance, one per
-        blade, data. ``stale``: no data for a while (the caller's clock decides);
-        ``clock_warning``: a time-source problem the caller found (data status WARN)."""
-        v = verdict or self.evaluate()
-        data = self._data_report(stale, stale_for_s, clock_warning)
-        out = [self._isolation_report(v, stale, data.level == ERROR), self._track_report(v)]
-        out += [self._blade_report(v, k) for k in range(1, self.layout.n_blades + 1)]
-        out.append(data)
-        return out
-
-    def _isolation_report(self, v: Verdict, stale: bool, data_unusable: bool = False) \
-            -> StatusReport:
-        vals = [("state", v.state), ("baseline", self.baseline.source if self.baseline else
-                                     f"{self.config.baseline} (pending)"),
-                ("averaged_revolutions", self.window.count),
-                ("averaging_restarts", self.averaging_restarts),
-                ("feature_map", self.map_state)]
-        if self.restart_reason:
-            vals.append(("last_restart_reason", self.restart_reason))
-        if self.baseline is not None and self.feature_map is not None \
-                and self.baseline.source != "model":
-            # a learned/loaded baseline far from the map's model: flight condition mismatch?
-            d = (np.abs(self.baseline.phasors - self.feature_map.baseline)
-                 / self.layout.scale[:, None])
-            if np.isfinite(d).any():
-                vals.append(("baseline_vs_model_max_x_table2", float(np.nanmax(d))))
-        iso = v.isolation
-        if iso is not None:
-            vals += [("changed_entries", iso.n_changed),
-                     ("explained_chi2", iso.explained_chi2),
-                     ("largest_change", f"{iso.largest[0]} {iso.largest[1]}/rev"),
-                     ("largest_change_x_table2", iso.largest[2])]
-            if v.state in ("fault", "poor_match"):
-                for tag, h in (("fault", iso.best), ("runner_up", iso.runner_up)):
-                    if h is not None:
-                        vals += [(f"{tag}_kind", h.kind),
-                                 (f"{tag}_blades", ",".join(str(b) for b in h.blades)),
-                                 (f"{tag}_magnitude", h.magnitude),
-                                 (f"{tag}_magnitude_unit", h.unit),
-                                 (f"{tag}_confidence", h.probability),
-                                 (f"{tag}_unexplained", h.relative_residual)]
-                vals.append(("poor_match", bool(iso.poor_match)))
-        msg = v.message
-        if self._excluded_since_used:
-            msg += (f" (the last {self._excluded_since_used} revolutions were not used: "
-                    "bad data, see the data status)")
-        elif data_unusable:
-            msg += " (no usable new data: see the data status)"
-        if stale:
-            msg += " (stale: no new data)"
-        return StatusReport(self.status_name(wire.TASK_ISOLATION), v.level, msg,
-                            _values(vals), wire.HW_ROTOR)
-
-    def _track_report(self, v: Verdict) -> StatusReport:
-        name = self.status_name(wire.TASK_TRACK)
-        if v.mean is None:
-            return StatusReport(name, OK, "no averaged data yet", [], wire.HW_ROTOR)
-        assert v.delta is not None
-        L = self.layout
-        vals, worst_c, words = [], NEGLIGIBLE, []
-        for ch in ("hub_fx", "hub_fy", "hub_fz", "hub_mx", "hub_my", "hub_mz"):
-            c = L.index[ch]
-            level = float(np.abs(v.mean[c, 1]))
-            cls = int(classify_levels(level, tuple(L.thresholds[c]))) \
-                if np.isfinite(level) else NEGLIGIBLE
-            kind = L.kind[c]
-            paper = level * units.TO_PAPER[kind]
-            si, pu = _unit_key(units.SI_UNIT[kind]), units.PAPER_UNIT[kind]
-            vals += [(f"{ch}_1p_{si}", level), (f"{ch}_1p_{_unit_key(pu)}", paper),
-                     (f"{ch}_1p_class", _CLASS_WORD[cls]),
-                     (f"{ch}_1p_change_{si}", float(np.abs(v.delta[c, 1])))]
-            worst_c = max(worst_c, cls)
-            if cls >= MODERATE:
-                words.append(f"{ch[4:].upper()} {paper:.0f} {pu}")
-        if worst_c == NEGLIGIBLE:
-            msg = "1/rev hub forces and moments negligible (Table 2): in track and balance"
-        else:
-            msg = (f"1/rev hub loads {_CLASS_WORD[worst_c]}: "
-                   + ", ".join(words) + " — rotor out of track or balance")
-        return StatusReport(name, _CLASS_LEVEL[worst_c], msg, _values(vals), wire.HW_ROTOR)
-
-    def _blade_report(self, v: Verdict, k: int) -> StatusReport:
-        name = self.status_name(wire.task_blade(k))
-        hw = wire.hw_blade(k)
-        if v.classes is None:
-            return StatusReport(name, OK, "no averaged data yet", [], hw)
-        assert v.delta is not None
-        L, cl = self.layout, v.classes
-        vals, tip_cols = [], []
-        for ch in TIP_CHANNELS + LOAD_CHANNELS:
-            c = L.index[wire.blade_joint(k, ch)]
-            if ch in TIP_CHANNELS:
-                tip_cols.append(c)
-            d = np.abs(np.nan_to_num(v.delta[c]))
-            n = int(np.argmax(d))
-            si = _unit_key(units.SI_UNIT[L.kind[c]])
-            vals += [(f"{ch}_change", cl.cell(c, "magnitude")),
-                     (f"{ch}_phase_change", cl.cell(c, "phase")),
-                     (f"{ch}_largest_delta_{si}", d[n]),
-                     (f"{ch}_largest_delta_harmonic", n),
-                     (f"{ch}_largest_delta_x_table2", d[n] / L.scale[c])]
-        w = cl.worst(tip_cols)
-        cells = []
-        for c in tip_cols:
-            mag, ph = cl.cell(c), cl.cell(c, "phase")
-            parts = ([mag] if mag != "~" else []) + ([f"phase {ph}"] if ph != "~" else [])
-            if parts:
-                cells.append(f"{L.quantity[c]} " + " ".join(parts))
-        msg = ("tip response unchanged (Table 2 negligible)" if not cells
-               else "tip response changed (Table 2): " + "; ".join(cells))
-        return StatusReport(name, _CLASS_LEVEL[w], msg, _values(vals), hw)
-
-    def _quality_counts(self) -> dict:
-        c = dict(self.quality)
-        c["revolutions_used"] = self.revolutions_used
-        c["skipped"] = sum(self.skipped.values())
-        return c
-
-    def _data_report(self, stale: bool, stale_for_s: float, clock_warning: str = "") \
-            -> StatusReport:
-        js = self.joiner.stats
-        rate = self.sample_rate_hz
-        w = self.rotor_speed_rad_s
-        spr = rate / (w / (2 * np.pi)) if np.isfinite(rate) and np.isfinite(w) and w > 0 \
-            else float("nan")
-        skipped = sum(self.skipped.values())
-        excluded = sum(self.quality[k] for k in EXCLUDED)
-        # problems of the last quality_hold_reports reports
-        now = self._quality_counts()
+        Keys: those of :data:`INPUT_PROBLEMS` and :data:`EXCLUDED`, ``revolutions_used``
+        and ``skipped``. Each call records the counters and returns their increase since
+        the oldest record kept, so one call per publication (the data status of
+        :func:`rotor_hums.reports.status_reports`) makes the data status clear
+        ``quality_hold_reports`` publications after the input is clean again.
+        """
+        now = dict(self.quality)
+        now["revolutions_used"] = self.revolutions_used
+        now["skipped"] = sum(self.skipped.values())
         then = self._quality_snaps[0] if self._quality_snaps else dict.fromkeys(now, 0)
         self._quality_snaps.append(now)
-        recent = {k: now[k] - then.get(k, 0) for k in now}
-        vals: list = [("sample_rate_hz", rate), ("samples_per_rev", spr),
-                ("reference_samples_per_rev", self.reference_samples or None),
-                ("rotor_speed_rad_s", w),
-                ("revolutions_processed", self.revolutions),
-                ("revolutions_used", self.revolutions_used),
-                ("revolutions_skipped", skipped),
-                ("revolutions_excluded", excluded)]
-        vals += [(f"revolutions_{k}", self.quality[k]) for k in EXCLUDED]
-        vals += [("skipped_too_few_samples", self.skipped["samples"]),
-                 ("skipped_azimuth_gap", self.skipped["gap"]),
-                 ("skipped_all_nan", self.skipped["nan"]),
-                 ("leading_partial_revolutions", self.segmenter.leading_partial),
-                 ("channel_fits_dropped", self.channel_fits_dropped)]
-        vals += [(k, self.quality[k]) for k in INPUT_PROBLEMS]
-        vals += [("nan_values", js.nan_values), ("nan_samples", js.nan_rows),
-                 ("duplicates", js.duplicates), ("late_samples", js.late),
-                 ("azimuth_interpolated", js.interpolated),
-                 ("unsynchronised", js.unsynchronised),
-                 ("buffer_overflow", self.tach.overflow + self.loads.overflow
-                  + self.hub.overflow),
-                 ("stream_restarts", self.joiner.restarts),
-                 ("averaging_restarts", self.averaging_restarts),
-                 ("last_stamp_s", self.last_stamp_ns * 1e-9 if self.last_stamp_ns else None)]
-        if clock_warning:
-            vals.append(("clock_warning", clock_warning))
-        name = self.status_name(wire.TASK_DATA)
-        vals = _values(vals)
-        if stale:
-            return StatusReport(name, STALE, f"no rotor data for {stale_for_s:.1f} s", vals,
-                                wire.HW_SENSORS)
-        if self.revolutions == 0 and self.tach.total == 0 and not any(
-                self.quality[k] for k in INPUT_PROBLEMS):
-            return StatusReport(name, STALE, "no rotor data received yet", vals,
-                                wire.HW_SENSORS)
-        problems = [(recent[k], INPUT_PROBLEMS[k]) for k in INPUT_PROBLEMS if recent[k]]
-        hard = sum(recent[k] for k in INPUT_PROBLEMS if k not in WARN_ONLY)
-        used = recent["revolutions_used"]
-        lost = recent["skipped"] + sum(recent[k] for k in EXCLUDED)
-        if (hard or lost) and used == 0:
-            level, head = ERROR, "rotor data unusable"
-        elif lost > used:
-            level, head = ERROR, "most rotor data unusable"
-        elif problems or lost > 0.1 * (used + lost) or clock_warning:
-            level, head = WARN, "rotor data degraded"
-        else:
-            level, head = OK, ""
-        stats = (f"{rate:.0f} samples/s, {self.revolutions} revolutions processed, "
-                 f"{self.revolutions_used} used, {skipped} skipped, {excluded} excluded")
-        if level == OK:
-            msg = stats + f", {js.nan_values} NaN values"
-        else:
-            parts = [f"{n} {what}" for n, what in problems]
-            if lost:
-                parts.append(f"{lost} of the last {lost + used} revolutions not used")
-            if clock_warning:
-                parts.append(clock_warning)
-            msg = f"{head}: " + "; ".join(parts) + f" ({stats})"
-        return StatusReport(name, level, msg, vals, wire.HW_SENSORS)
+        return {k: now[k] - then.get(k, 0) for k in now}

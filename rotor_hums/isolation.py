@@ -20,14 +20,15 @@ closed form per segment; its weighted residual ``r`` ranks the hypotheses.
 **Outputs.** The best and runner-up hypotheses (different kind or blades), the estimated
 magnitude, the relative residual ``rho`` (the fraction of the change, measured in Table 2
 units, that the best point leaves unexplained, after removing what noise alone would leave:
-an engineering measure, independent of how precise each channel is), and a confidence: posterior probabilities ``p_j ~ exp(-(r_j - r_min) / s)``
-over all hypotheses, with ``s = max(1, r_min / dof)`` inflating the noise when the best
-hypothesis does not fit to within the noise (model or interpolation error). A change is
-*detected* when some entry exceeds both ``detection_threshold x scale_c`` and
-``detection_sigma x sigma``, or when the best hypothesis explains more than
-``detection_chi2`` of the whitened change (``|x|^2 - r_min``, a generalised likelihood-ratio
-test: a small fault spread over many channels, each within its noise, is still seen; for
-noise alone the statistic stays below ~10); otherwise the rotor is reported healthy. A poor match
+an engineering measure, independent of how precise each channel is), and a confidence:
+posterior probabilities ``p_j ~ exp(-(r_j - r_min) / s)`` over all hypotheses, with
+``s = max(1, r_min / dof)`` inflating the noise when the best hypothesis does not fit to
+within the noise (model or interpolation error). A change is *detected* when some entry
+exceeds both ``detection_threshold x scale_c`` and ``detection_sigma x sigma``, or when the
+best hypothesis explains more than ``detection_chi2`` of the whitened change
+(``|x|^2 - r_min``, a generalised likelihood-ratio test: a small fault spread over many
+channels, each within its noise, is still seen; for noise alone the statistic stays below
+~10); otherwise the rotor is reported healthy. A poor match
 (``rho > poor_match_threshold`` and the whitened residual significantly above its noise
 expectation) is flagged: typically two faults at once.
 
@@ -213,7 +214,7 @@ class Isolator:
             rel = self.unexplained_fraction(delta, sigma, k)
             hyp.append(Hypothesis(c.kind, c.blades, float(m[k]), c.unit, float(r[k]), rel,
                                   float(p[k])))
-        kind_p = {}
+        kind_p: dict[str, float] = {}
         for k, c in enumerate(self.hypotheses):
             kind_p[c.kind] = kind_p.get(c.kind, 0.0) + float(p[k])
         best = hyp[0]

@@ -186,12 +186,19 @@ class FeatureLog:
             if not self.writer.closed:
                 self.writer.write(bag_io.VERDICT_TOPIC, msg)
 
+    def _need_recorder(self) -> FeatureRecorder:
+        if self.recorder is None:
+            raise ValueError("FeatureLog made without a core: use write_features / "
+                             "write_verdict")
+        return self.recorder
+
     def add_batch(self, batch) -> None:
         """Features of a batch of fitted revolutions (needs ``core``)."""
-        self.write_features(self.recorder.features(batch))
+        self.write_features(self._need_recorder().features(batch))
 
     def add_verdict(self, v, stamp_ns=None, stale=False) -> None:
-        self.write_verdict(self.recorder.verdict(v, stamp_ns, stale))
+        """The HumsVerdict of the core's verdict ``v`` (needs ``core``)."""
+        self.write_verdict(self._need_recorder().verdict(v, stamp_ns, stale))
 
     @property
     def counts(self) -> dict:
@@ -230,6 +237,8 @@ def feature_rows(msg, bag: str = "", truth=None, t0_ns: int = 0):
     """CSV rows (tuples in :data:`CSV_COLUMNS` order) of one HarmonicFeatures record.
     ``truth``: a :class:`rotor_sim.bag_io.GroundTruth` (labels per revolution time)."""
     t = bag_io.stamp_ns(msg)
+    if t is None:
+        raise ValueError("a HarmonicFeatures record without a header stamp")
     seg = truth.at(t) if truth is not None else None
     now = label_text(seg.label) if seg is not None else ""
     whole = label_text(truth.label) if truth is not None else ""

@@ -64,7 +64,8 @@ class SampleBuffer:
         self.total += k
 
     def drain(self):
-        """``(stamp_ns (m,), rows (m, n_cols))`` copies of everything appended since the last drain."""
+        """``(stamp_ns (m,), rows (m, n_cols))``: copies of everything appended since the
+        last drain."""
         n = self.n
         out = self.stamp[:n].copy(), self.rows[:n].copy()
         self.n = 0

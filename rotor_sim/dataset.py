@@ -12,8 +12,8 @@ parameter and switched in by the node at the boundary of revolution ``healthy_re
 ``config/fault_<kind>.yaml`` (paper magnitudes; blades spread over 1-4). Each scenario has
 its own fixed seed.
 
-:mod:`rotor_sim.ros.bag_node` streams a scenario through the real :class:`RotorSimNode` code
-(its publishing loop with capturing publishers, in simulated time, flat out) and
+:mod:`rotor_sim.ros.capture` streams a scenario through the real :class:`RotorSimNode` code
+(its own block publishing into serialising sinks, in simulated time, flat out) and
 :mod:`rotor_sim.cli.make_dataset` writes the bags and this module's manifest.
 """
 from __future__ import annotations

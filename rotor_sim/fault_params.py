@@ -7,8 +7,8 @@ settings with the paper's values as defaults:
   array, default ``[1, 3]``: the kind raises the pitch of *two opposite* blades, so the
   value must be ``[1, 3]`` or ``[2, 4]``);
 * ``<kind>.magnitude`` (double, the kind's default, range and unit from :class:`FaultKind`);
-* ``<kind>.location`` (x/R within [0.1, 0.95]; only the kinds with a location: cracks and
-  the local stiffness defect);
+* ``<kind>.location`` (x/R within :data:`rotor_sim.faults.LOCATION_RANGE`; only the kinds
+  with a location: cracks and the local stiffness defect);
 * ``faults``: the active kinds (string array, default empty = healthy rotor; each kind at
   most once). The entries ``''`` and ``'none'`` are no fault (:data:`NO_FAULT_ENTRIES`),
   so ``['']`` / ``['none']`` clear the faults where an empty list cannot be typed (see
@@ -22,13 +22,16 @@ linear in the size of the input.
 """
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
-from dataclasses import dataclass
 from typing import Any
 
 from .faults import FAULT_KINDS, LOCATION_RANGE, FaultSpec
+from .param_schema import ParamSpec, check_value, short_repr
 from .truth import FaultTruth
+
+__all__ = ["CLEARING", "N_BLADES", "NO_FAULT_ENTRIES", "ParamSpec", "TRACK_SPLIT_PAIRS",
+           "describe_faults", "fault_kinds", "fault_parameter_defaults",
+           "fault_parameter_specs", "short_repr", "validate_fault_parameters"]
 
 N_BLADES = 4
 TRACK_SPLIT_PAIRS = ((1, 3), (2, 4))
@@ -38,26 +41,6 @@ NO_FAULT_ENTRIES = ("", "none")
 CLEARING = ("clear with `ros2 param set /rotor_sim_node faults \"['none']\"` (or \"['']\" "
             "or \"[]\"), `faults: ['none']` in a params file or launch file, or the "
             "~/clear_faults service (std_srvs/srv/Trigger)")
-
-
-@dataclass(frozen=True)
-class ParamSpec:
-    """One node parameter: the data a ROS ParameterDescriptor and the README table need.
-
-    ``type``: ``bool``, ``integer``, ``double``, ``string``, ``integer_array``,
-    ``string_array``. ``range``: inclusive ``(lo, hi)`` of a number (of each element for
-    integer arrays). ``runtime``: how a change while running takes effect.
-    """
-
-    name: str
-    type: str
-    default: Any
-    description: str
-    unit: str = ""
-    range: tuple | None = None
-    read_only: bool = False
-    runtime: str = ""
-    choices: tuple = ()
 
 
 def fault_parameter_specs(n_blades: int = N_BLADES) -> list[ParamSpec]:
@@ -111,12 +94,6 @@ def fault_parameter_defaults(n_blades: int = N_BLADES) -> dict:
     return {p.name: p.default for p in fault_parameter_specs(n_blades)}
 
 
-def short_repr(v, limit: int = 80) -> str:
-    """``repr(v)`` cut to ``limit`` characters (a refusal reason stays one short line)."""
-    r = repr(v)
-    return r if len(r) <= limit else r[:limit - 5] + " ...]"
-
-
 def _is_int(v):
     return isinstance(v, int) and not isinstance(v, bool)
 
@@ -127,16 +104,6 @@ def _check_blade(name, v, n_blades):
                          f"got {short_repr(v)}")
     if not 1 <= v <= n_blades:
         raise ValueError(f"{name} must be a blade 1..{n_blades}, got {v}")
-    return v
-
-
-def _check_double(name, v, lo, hi, unit):
-    if isinstance(v, bool) or not isinstance(v, (int, float)):
-        raise ValueError(f"{name} must be a number ({unit}) within [{lo:g}, {hi:g}], "
-                         f"got {short_repr(v)}")
-    v = float(v)
-    if not math.isfinite(v) or not lo <= v <= hi:
-        raise ValueError(f"{name} must be within [{lo:g}, {hi:g}] ({unit}), got {v}")
     return v
 
 
@@ -209,7 +176,8 @@ def validate_fault_parameters(params: Mapping[str, Any],
         other than two opposite blades; a magnitude or location outside its range or not
         finite.
     """
-    p = fault_parameter_defaults(n_blades)
+    specs = {s.name: s for s in fault_parameter_specs(n_blades)}
+    p = {n: s.default for n, s in specs.items()}
     p.update({k: v for k, v in params.items() if k in p})
     faults = fault_kinds(p["faults"])
     seen: set[str] = set()
@@ -239,11 +207,10 @@ def validate_fault_parameters(params: Mapping[str, Any],
             blades = tuple(sorted(blades))
         else:
             blades = (_check_blade(f"{name}.blade", p[f"{name}.blade"], n_blades),)
-        lo, hi = k.magnitude_range
-        mag = _check_double(f"{name}.magnitude", p[f"{name}.magnitude"], lo, hi, k.unit)
+        mag = check_value(specs[f"{name}.magnitude"], p[f"{name}.magnitude"])
         loc = None
         if k.default_location is not None:
-            loc = _check_double(f"{name}.location", p[f"{name}.location"], *LOCATION_RANGE, "x/R")
+            loc = check_value(specs[f"{name}.location"], p[f"{name}.location"])
         settings[name] = FaultSpec(name, blades, mag, loc)
     return [settings[f].resolved() for f in faults]
 

@@ -1,26 +1,46 @@
-"""All parameters of ``rotor_sim_node``: schema, validation, README table (no ROS imports).
+"""All parameters of ``rotor_sim_node``: schema, validation, docs table (no ROS imports).
 
 The node declares exactly :func:`all_parameter_specs` (with ROS ParameterDescriptors built
-from them) and validates every candidate parameter set with :func:`validate_parameters`,
-so a parameter file can be checked without a ROS graph as well.
+from them by :func:`rotor_sim.ros.params.descriptor_for`) and validates every candidate
+parameter set with :func:`validate_parameters`, so a parameter file can be checked without
+a ROS graph as well. The flight-condition defaults and ranges are
+:class:`~rotor_sim.trim.FlightCondition`'s; the fault bands are
+:data:`rotor_sim.faults.FAULT_KINDS`'. ``docs/parameters.md`` is generated from this
+schema (:mod:`rotor_hums.param_docs`).
 """
 from __future__ import annotations
 
-import math
+import difflib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
 from .fault_params import (
     N_BLADES,
-    ParamSpec,
     fault_kinds,
     fault_parameter_specs,
-    short_repr,
     validate_fault_parameters,
 )
+from .flight import (
+    ADVANCE_RATIO_RANGE,
+    CT_SIGMA_RANGE,
+    DEFAULT_ADVANCE_RATIO,
+    DEFAULT_CT_SIGMA,
+    FlightCondition,
+)
+from .param_schema import (
+    RCLPY_BUILTIN_PARAMETERS,
+    TYPE_WORDS,
+    ParamSpec,
+    check_value,
+    markdown_table,
+    short_repr,
+)
 from .stream import MIN_SAMPLES_PER_REV, NOISE_CHANNELS, Realism
-from .trim import FlightCondition
+
+__all__ = ["CT_SIGMA_RANGE", "RCLPY_BUILTIN_PARAMETERS", "SIM_PARAMETERS", "ParamSpec",
+           "SimConfig", "all_parameter_specs", "coerce_parameter", "markdown_parameter_table",
+           "parameter_defaults", "unknown_parameter_reason", "validate_parameters"]
 
 _NOISE_MAX = {"m": 0.5, "rad": 0.1, "N": 1.0e5, "N m": 1.0e6}
 _NOISE_WHAT = {
@@ -30,23 +50,17 @@ _NOISE_WHAT = {
     "lag_damper": "lag-damper force", "flap_moment_15": "flap bending moment at 15 % span",
 }
 
-#: C_T/sigma the node accepts: what trims, healthy and with every fault kind at its range
-#: ends, over mu 0..0.4 (measured with rotor_sim.api.solve_with_faults; 0.05 = air 1.45x
-#: denser than the paper's 0.0726, already beyond a cold sea-level day)
-CT_SIGMA_RANGE = (0.05, 0.15)
-
-RCLPY_BUILTIN_PARAMETERS = {"use_sim_time", "start_type_description_service"}
-
 SIM_PARAMETERS = [
-    ParamSpec("advance_ratio", "double", 0.3,
-              "advance ratio mu = flight speed / tip speed (725 ft/s), within [0, 0.4]",
-              range=(0.0, 0.4), runtime="re-trimmed in the background, switched in at a "
-              "revolution boundary"),
-    ParamSpec("thrust_coefficient_over_solidity", "double", 0.0726,
+    ParamSpec("advance_ratio", "double", DEFAULT_ADVANCE_RATIO,
+              "advance ratio mu = flight speed / tip speed (725 ft/s), within "
+              f"[{ADVANCE_RATIO_RANGE[0]:g}, {ADVANCE_RATIO_RANGE[1]:g}]",
+              range=ADVANCE_RATIO_RANGE, runtime="re-trimmed in the background, switched in "
+              "at a revolution boundary"),
+    ParamSpec("thrust_coefficient_over_solidity", "double", DEFAULT_CT_SIGMA,
               "weight coefficient C_T/sigma (sets the air density), within "
-              f"[{CT_SIGMA_RANGE[0]:g}, {CT_SIGMA_RANGE[1]:g}] (the node's range: the trim "
-              "fails below ~0.02 at mu 0.3-0.4, and faulted rotors near 0.02; the library's "
-              "FlightCondition takes 0.01)",
+              f"[{CT_SIGMA_RANGE[0]:g}, {CT_SIGMA_RANGE[1]:g}] (where the healthy rotor and "
+              "every fault kind trim over the whole mu range: the trim fails below ~0.02 at "
+              "mu 0.3-0.4, and faulted rotors near 0.02)",
               range=CT_SIGMA_RANGE, runtime="re-trimmed in the background"),
     ParamSpec("samples_per_rev", "integer", 64,
               f"samples per revolution of every topic (>= {MIN_SAMPLES_PER_REV}, the "
@@ -100,11 +114,6 @@ def parameter_defaults(n_blades: int = N_BLADES) -> dict:
     return {p.name: p.default for p in all_parameter_specs(n_blades)}
 
 
-_TYPE_WORDS = {"bool": "true or false", "integer": "an integer", "double": "a number",
-               "string": "a string", "integer_array": "a list of integers",
-               "string_array": "a list of strings"}
-
-
 def coerce_parameter(spec: ParamSpec, value):
     """``value`` as the Python type of ``spec``, converting what the ROS tools send.
 
@@ -153,7 +162,7 @@ def coerce_parameter(spec: ParamSpec, value):
         if all(isinstance(v, elem) and not isinstance(v, bool) for v in value):
             ok = list(value)
     if ok is None:
-        raise ValueError(f"{spec.name} must be {_TYPE_WORDS.get(t, t)}, got {short_repr(value)} "
+        raise ValueError(f"{spec.name} must be {TYPE_WORDS.get(t, t)}, got {short_repr(value)} "
                          f"({type(value).__name__}); {spec.name}: {spec.description}")
     return ok
 
@@ -177,7 +186,6 @@ def unknown_parameter_reason(names, node_name: str = "/rotor_sim_node",
     str
         One line.
     """
-    import difflib
     valid = [s.name for s in all_parameter_specs(n_blades)]
     fqn = node_name if node_name.startswith("/") else "/" + node_name
     names = sorted(set(names))
@@ -201,20 +209,6 @@ class SimConfig:
     real_time_factor: float
     realism: Realism
     faults: list = field(default_factory=list)     # resolved FaultSpec list
-
-
-def _number(name, v, spec: ParamSpec):
-    assert spec.range is not None, spec.name
-    lo, hi = spec.range
-    if spec.type == "integer":
-        if not isinstance(v, int) or isinstance(v, bool) or not lo <= v <= hi:
-            raise ValueError(f"{name} must be an integer within [{lo}, {hi}], got {v!r}")
-        return v
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) \
-            or not lo <= v <= hi:
-        unit = f" ({spec.unit})" if spec.unit else ""
-        raise ValueError(f"{name} must be a finite number within [{lo:g}, {hi:g}]{unit}, got {v!r}")
-    return float(v)
 
 
 def validate_parameters(params: Mapping[str, Any], n_blades: int = N_BLADES,
@@ -249,10 +243,7 @@ def validate_parameters(params: Mapping[str, Any], n_blades: int = N_BLADES,
     p = {n: s.default for n, s in specs.items()}
     p.update({k: v for k, v in params.items() if k in specs})
     for s in SIM_PARAMETERS:
-        if s.type in ("double", "integer"):
-            p[s.name] = _number(s.name, p[s.name], s)
-        elif s.type == "bool" and not isinstance(p[s.name], bool):
-            raise ValueError(f"{s.name} must be true or false, got {p[s.name]!r}")
+        p[s.name] = check_value(s, p[s.name])
     flight = FlightCondition(p["advance_ratio"], p["thrust_coefficient_over_solidity"])
     flight.validate()
     rtf = p["real_time_factor"]
@@ -266,16 +257,6 @@ def validate_parameters(params: Mapping[str, Any], n_blades: int = N_BLADES,
 
 
 def markdown_parameter_table(n_blades: int = N_BLADES) -> str:
-    """The README's parameter table."""
-    lines = ["| name | type | default | range | unit | changes while running | description |",
-             "|---|---|---|---|---|---|---|"]
-    for s in all_parameter_specs(n_blades):
-        rng = "" if s.range is None else (f"{s.range[0]} … {s.range[1]}" if "integer" in s.type
-                                          else f"{s.range[0]:g} … {s.range[1]:g}")
-        if s.choices:
-            rng = "kinds above"
-        dflt = str(s.default).lower() if isinstance(s.default, bool) else str(s.default)
-        run = "no (read-only)" if s.read_only else (s.runtime or "yes")
-        lines.append(f"| `{s.name}` | {s.type} | `{dflt}` | {rng} | {s.unit} | {run} | "
-                     f"{s.description} |")
-    return "\n".join(lines)
+    """The node's parameter table (Markdown), every fault kind spelled out."""
+    return markdown_table(all_parameter_specs(n_blades),
+                          choices_note="fault kinds, each at most once")

@@ -302,6 +302,11 @@ class PeriodicStream:
         rev[wrap] += 1
         return rev, az
 
+    def revolution_of(self, index) -> np.ndarray:
+        """Revolution count of blade 1 at sample numbers ``index`` ``(S,)`` (drift
+        included), as :attr:`SampleBlock.revolution` will carry them."""
+        return self._azimuth(np.asarray(index, dtype=np.int64))[0]
+
     # -- sampling ----------------------------------------------------------------------
     def next_block(self, n_samples: int) -> SampleBlock:
         """The next ``n_samples`` samples of the sample clock (minus dropped ones)."""

@@ -19,27 +19,19 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .baseline import Aircraft
+from .flight import (  # noqa: F401 - re-exported: FlightCondition owns its bounds
+    ADVANCE_RATIO_RANGE,
+    CT_SIGMA_RANGE,
+    DEFAULT_ADVANCE_RATIO,
+    DEFAULT_CT_SIGMA,
+    FlightCondition,
+)
 from .inflow import target_inflow
 from .loads import ForceSummation, RotorLoads
 from .response import HarmonicBalance, PeriodicResponse
 from .rotor_model import OperatingPoint, RotorModel
 
 TRIM_NAMES = ("theta0", "theta1c", "theta1s", "pitch", "roll", "lambda0", "lambda_c", "lambda_s")
-
-
-@dataclass(frozen=True)
-class FlightCondition:
-    """Steady level flight: advance ratio (flight speed / tip speed) and weight C_T/sigma."""
-
-    advance_ratio: float = 0.3
-    thrust_coefficient_over_solidity: float = 0.0726
-
-    def validate(self):
-        if not (0.0 <= self.advance_ratio <= 0.4):
-            raise ValueError(f"advance_ratio must be within [0, 0.4], got {self.advance_ratio}")
-        if not (0.01 <= self.thrust_coefficient_over_solidity <= 0.15):
-            raise ValueError("thrust_coefficient_over_solidity must be within [0.01, 0.15], "
-                             f"got {self.thrust_coefficient_over_solidity}")
 
 
 @dataclass
@@ -170,7 +162,7 @@ class Trim:
         self._q = resp.q
         history = [float(np.max(np.abs(r)))]
         it = 0
-        for it in range(1, max_iter + 1):
+        for it in range(1, max_iter + 1):   # noqa: B007 - the count is reported after
             if np.max(np.abs(r)) < tol:
                 break
             dx = np.linalg.solve(J, -r)

@@ -260,7 +260,8 @@ def test_record_replay_record_round_trip(ros_context, tmp_path):
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.qos import ReliabilityPolicy
 
-    from rotor_sim.ros.bag_node import BagRecorder, BagReplayer
+    from rotor_sim.ros.recorder import BagRecorder
+    from rotor_sim.ros.replayer import BagReplayer
     from rotor_sim.ros.rotor_sim_node import RotorSimNode
 
     ctx = ros_context
@@ -365,7 +366,7 @@ def test_interrupted_recorder_keeps_what_it_wrote(ros_context, tmp_path, sig):
 def test_replay_loop_synthesised_clock_and_timing(ros_context, tmp_path):
     from test_bag_io import wrench
 
-    from rotor_sim.ros.bag_node import BagReplayer, measure_replay_timing
+    from rotor_sim.ros.replayer import BagReplayer, measure_replay_timing
 
     p = tmp_path / "small"
     t0 = 5 * 10**9
@@ -671,7 +672,7 @@ def test_replay_stops_on_signal(tool_domain, case):
 def demo_feature_map(feature_map_cache_dir):
     """rotor_demo builds the HUMS feature map first (cached in $SH60_ROTOR_CACHE, the
     session's dir): build it here once."""
-    from rotor_hums.feature_map import load_or_build
+    from rotor_hums.feature_map_build import load_or_build
     return load_or_build(cache_dir=feature_map_cache_dir)
 
 

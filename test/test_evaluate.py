@@ -25,7 +25,7 @@ import pytest
 
 from rotor_hums import evaluate as E
 from rotor_hums.cli import evaluate as cli
-from rotor_hums.feature_map import cache_path
+from rotor_hums.feature_map_build import cache_path
 from rotor_hums.records import CSV_COLUMNS
 from rotor_sim import bag_io
 
@@ -295,13 +295,6 @@ def test_features_bag_of_several_bags_is_a_directory(tmp_path, map_file, capsys)
     recs = _read_records(out / "track_split")
     v = recs[bag_io.VERDICT_TOPIC][-1][1]
     assert (v.kind, list(v.blades)) == ("track_split", [1, 3])
-
-
-def test_feature_log_parameter_is_declared():
-    pytest.importorskip("rclpy")
-    from rotor_hums.ros.hums_node import PARAMETERS
-    default, desc = PARAMETERS["feature_log"]
-    assert default == "" and desc.read_only and "HarmonicFeatures" in desc.description
 
 
 # ------------------------------------------------------------------------------ live

@@ -20,10 +20,12 @@ from rclpy.serialization import serialize_message
 from sensor_msgs.msg import JointState
 
 from rotor_hums.channels import DEFAULT_LAYOUT as L
-from rotor_hums.core import ERROR, OK, WARN, HumsConfig, HumsCore
+from rotor_hums.core import HumsConfig, HumsCore
 from rotor_hums.records import FAULT_STATES
+from rotor_hums.reports import status_reports
 from rotor_hums.synthetic import TEST_NOISE, synthetic_stream
 from rotor_sim import wire
+from rotor_sim.status import ERROR, OK, WARN
 
 TIP = wire.tip_joint_names(4)
 LOADS = wire.load_joint_names(4)
@@ -102,7 +104,7 @@ def learned():
     feed(core, rotor.revs(hs.baseline(), 26))
     v = core.evaluate()
     assert v.state == "healthy", v.message
-    core.reports()
+    status_reports(core)
     return core, rotor
 
 
@@ -186,7 +188,7 @@ def test_bad_input_is_a_data_problem_never_a_fault(learned, case):
     mutate, counters = CASES[case]
     used0 = core.revolutions_used
     feed(core, rotor.revs(hs.baseline(), 10), mutate)        # must not raise
-    reps = by_task(core.reports())
+    reps = by_task(status_reports(core))
     data = reps[wire.TASK_DATA]
     vals = dict(data.values)
     assert data.level in (WARN, ERROR), (case, data.message)
@@ -205,7 +207,7 @@ def test_bad_input_is_a_data_problem_never_a_fault(learned, case):
     feed(core, rotor.revs(hs.baseline(), 12))
     for _ in range(core.config.quality_hold_reports + 1):
         feed(core, rotor.revs(hs.baseline(), 1))
-        reps = by_task(core.reports())
+        reps = by_task(status_reports(core))
     assert reps[wire.TASK_DATA].level == OK, (case, reps[wire.TASK_DATA].message)
     assert core.revolutions_used - used0 >= 10
     iso = reps[wire.TASK_ISOLATION]

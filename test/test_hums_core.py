@@ -7,9 +7,11 @@ from rotor_hums.averaging import PhasorWindow, average_phasors
 from rotor_hums.baseline import Baseline
 from rotor_hums.channels import DEFAULT_LAYOUT as L
 from rotor_hums.channels import solution_phasors
-from rotor_hums.core import ERROR, OK, STALE, WARN, HumsConfig, HumsCore, pooled_sigma
+from rotor_hums.core import HumsConfig, HumsCore, pooled_sigma
+from rotor_hums.reports import status_reports
 from rotor_hums.synthetic import TEST_NOISE, synthetic_stream
 from rotor_sim import wire
+from rotor_sim.status import ERROR, OK, STALE, WARN
 from rotor_sim.wire import (
     HW_ROTOR,
     HW_SENSORS,
@@ -173,8 +175,8 @@ def test_a_silent_stream_does_not_block_the_others():
 def test_reports_carry_the_verdict_track_and_balance_blades_and_data():
     sol = hs.fault_solution("chordwise_imbalance", (3,), 1.0)
     core, v = hs.run_core(sol, noise=TEST_NOISE, node_name="hums_a")
-    reps = {task_of(r.name): r for r in core.reports(verdict=v)}
-    assert [r.name for r in core.reports(verdict=v)] == [
+    reps = {task_of(r.name): r for r in status_reports(core, verdict=v)}
+    assert [r.name for r in status_reports(core, verdict=v)] == [
         status_name("hums_a", t)
         for t in (TASK_ISOLATION, TASK_TRACK, *map(task_blade, (1, 2, 3, 4)), TASK_DATA)]
     iso = reps[TASK_ISOLATION]
@@ -208,11 +210,11 @@ def test_reports_carry_the_verdict_track_and_balance_blades_and_data():
         for k, x in r.values:
             assert isinstance(k, str) and isinstance(x, str)
             assert x.lower() not in ("nan", "inf", "-inf") and not x.endswith((" N", " N m"))
-    stale = {task_of(r.name): r for r in core.reports(stale=True, stale_for_s=3.0)}
+    stale = {task_of(r.name): r for r in status_reports(core, stale=True, stale_for_s=3.0)}
     assert stale[TASK_DATA].level == STALE
 
 
 def test_healthy_reports_are_ok():
     core, v = hs.run_core(hs.baseline())
-    for r in core.reports(verdict=v):
+    for r in status_reports(core, verdict=v):
         assert r.level == OK, (r.name, r.message)

@@ -3,26 +3,29 @@ import dataclasses
 import json
 import subprocess
 import sys
-import time
 
 import hums_support as hs
 import numpy as np
 import pytest
 
+from rotor_hums import feature_map_build
 from rotor_hums.channels import DEFAULT_LAYOUT as L
 from rotor_hums.channels import solution_phasors
 from rotor_hums.feature_map import (
     MAP_VERSION,
-    BackgroundBuild,
     FeatureMap,
     FeatureMapError,
-    cache_key,
-    cache_path,
     content_checksum,
-    load_or_build,
-    map_magnitudes,
     rotate_blade_sets,
     rotate_phasors,
+)
+from rotor_hums.feature_map_build import (
+    BackgroundBuild,
+    cache_key,
+    cache_path,
+    load_or_build,
+    map_magnitudes,
+    map_source_files,
 )
 from rotor_sim.faults import FAULT_KINDS
 
@@ -97,11 +100,31 @@ def test_background_build_uses_the_cache(fm):
 
 
 def test_command_line_build_finds_the_cached_map(fm):
-    out = subprocess.run([sys.executable, "-m", "rotor_hums.feature_map", "--quiet",
+    out = subprocess.run([sys.executable, "-m", "rotor_hums.cli.feature_map", "--quiet",
                           "--cache-dir", str(hs.CACHE_DIR)], capture_output=True, text=True,
                          timeout=120)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip().splitlines()[-1] == str(cache_path(0.3, 0.0726, hs.CACHE_DIR))
+
+
+def test_cache_key_covers_the_files_that_make_the_map(monkeypatch, tmp_path):
+    """The key hashes the map's own modules, the layout, the fit and the physics, found by
+    their imports; the ROS wing, the CLIs and the monitor do not count."""
+    names = {f"{f.parent.name}/{f.name}" for f in map_source_files()}
+    assert {"rotor_hums/feature_map.py", "rotor_hums/feature_map_build.py",
+            "rotor_hums/channels.py", "rotor_hums/harmonic_fit.py", "rotor_sim/api.py",
+            "rotor_sim/faults.py", "rotor_sim/trim.py", "rotor_sim/structure.py"} <= names
+    assert not {n for n in names if n.startswith(("ros/", "cli/"))}
+    assert not names & {"rotor_hums/core.py", "rotor_hums/reports.py",
+                        "rotor_hums/isolation.py"}
+    # a changed source file changes the key
+    key = cache_key()
+    src = next(f for f in map_source_files() if f.name == "feature_map.py")
+    copy = tmp_path / "feature_map.py"
+    copy.write_bytes(src.read_bytes() + b"\n# edited\n")
+    monkeypatch.setattr(feature_map_build, "map_source_files",
+                        lambda: [copy if f == src else f for f in map_source_files()])
+    assert cache_key() != key
 
 
 # ---------------------------------------------------------------- cache validation
@@ -181,14 +204,13 @@ CORRUPTIONS = {"truncated": (_truncated, "unreadable"), "NaN-filled": (_nan_fill
 @pytest.fixture
 def fast_build(fm, monkeypatch):
     """The physics build replaced by a copy of the session's map; the calls are counted."""
-    import rotor_hums.feature_map as F
     calls = []
 
     def build(advance_ratio=0.3, thrust_coefficient_over_solidity=0.0726, *args, key="",
               **kw):
         calls.append(key)
         return dataclasses.replace(fm, key=key)
-    monkeypatch.setattr(F, "build_feature_map", build)
+    monkeypatch.setattr(feature_map_build, "build_feature_map", build)
     return calls
 
 
@@ -208,9 +230,7 @@ def test_a_bad_cache_file_is_rebuilt_never_trusted(fm, fast_build, tmp_path, cas
     # a node's background build (thread mode) does the same
     corrupt(p)
     b = BackgroundBuild(0.3, 0.0726, tmp_path, mode="thread")
-    deadline = time.monotonic() + 120
-    while not b.done() and time.monotonic() < deadline:
-        time.sleep(0.05)
+    assert b.wait(timeout=120)
     assert b.result().key == key and len(fast_build) == 2
 
 

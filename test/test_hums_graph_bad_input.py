@@ -16,8 +16,13 @@ import time
 import graph_support as gs
 import hums_support as hs
 import pytest
+from geometry_msgs.msg import WrenchStamped
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
 from test_hums_bad_input import CASES, Rotor, messages
 
+from rotor_hums.feature_map_build import cache_path
 from rotor_hums.records import FAULT_STATES
 from rotor_sim import wire
 
@@ -33,10 +38,6 @@ class Feeder:
     """Publishers of the three rotor topics (and /clock) on the graph client's node."""
 
     def __init__(self, client):
-        from geometry_msgs.msg import WrenchStamped
-        from rclpy.qos import QoSProfile, ReliabilityPolicy
-        from rosgraph_msgs.msg import Clock
-        from sensor_msgs.msg import JointState
         qos = QoSProfile(depth=4000, reliability=ReliabilityPolicy.RELIABLE)
         n = client.node
         self.pubs = (n.create_publisher(JointState, wire.TIP_STATE, qos),
@@ -92,7 +93,6 @@ def graph(ros_domain_id, tmp_path):
 
 def _map_param():
     hs.feature_map()                                    # built/validated in the test cache
-    from rotor_hums.feature_map import cache_path
     return f"feature_map:={cache_path(0.3, 0.0726, hs.CACHE_DIR)}"
 
 

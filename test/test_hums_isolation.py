@@ -14,8 +14,8 @@ kinds are isolated with the default 8.
 import hums_support as hs
 import pytest
 
-from rotor_hums.core import ERROR, OK, WARN
 from rotor_hums.synthetic import TEST_NOISE
+from rotor_sim.status import ERROR, OK, WARN
 
 CRACKS = ("torsion_crack", "bending_crack", "compound_crack")
 
@@ -76,8 +76,13 @@ def test_cracks_at_default_averaging_with_noise_are_not_falsely_named():
         blades = hs.other_blades(kind, i)
         sol = hs.fault_solution(kind, blades, hs.off_grid_magnitude(kind, 0.75))
         _, v = hs.run_core(sol, noise=TEST_NOISE, seed=30 + i)
-        if v.state != "healthy":
-            assert v.isolation.best.blades == tuple(sorted(blades)), v.message
+        assert v.isolation is not None, v.message        # a full window went through the map
+        assert v.state in ("healthy", "fault"), (kind, v.state, v.message)
+        if v.state == "healthy":
+            assert v.level == OK and not v.isolation.detected, v.message
+        else:
+            best = v.isolation.best
+            assert (best.kind, best.blades) == (kind, tuple(sorted(blades))), v.message
 
 
 def test_mixed_fault_is_a_poor_match():

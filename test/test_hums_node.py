@@ -6,6 +6,9 @@ machine cannot cross-talk.
 """
 import math
 import os
+import signal
+import subprocess
+import sys
 import time
 
 import graph_support
@@ -24,6 +27,8 @@ from rotor_hums.channels import DEFAULT_LAYOUT as L
 from rotor_hums.ros.hums_node import HumsNode
 from rotor_hums.synthetic import synthetic_stream
 from rotor_sim import wire
+from rotor_sim.ros.diagnostics import to_diagnostic_array
+from rotor_sim.status import STALE, WARN, StatusReport, value_pairs
 from rotor_sim.wire import (
     HW_ROTOR,
     HW_SENSORS,
@@ -211,9 +216,6 @@ def test_parameters_are_described_and_checked(ctx):
 
 def test_main_runs_and_stops_cleanly_on_sigint():
     """The console-script entry point: starts, spins, exits 0 on Ctrl-C."""
-    import signal
-    import subprocess
-    import sys
     env = dict(os.environ, ROS_DOMAIN_ID=str(graph_support.reserve_domain("test_hums_node:sigint")))
     proc = subprocess.Popen([sys.executable, "-m", "rotor_hums.ros.hums_node", "--ros-args",
                              "-p", "feature_map:=none", "-p", "average_revs:=4"],
@@ -237,8 +239,6 @@ def test_main_runs_and_stops_cleanly_on_sigint():
 
 def test_bad_start_up_configuration_is_one_clear_line(tmp_path):
     """An unreadable baseline file: exit status 2 and a one-line reason, no traceback."""
-    import subprocess
-    import sys
     env = dict(os.environ,
                ROS_DOMAIN_ID=str(graph_support.reserve_domain("test_hums_node:bad_config")))
     r = subprocess.run([sys.executable, "-m", "rotor_hums.ros.hums_node", "--ros-args", "-p",
@@ -268,3 +268,19 @@ def test_typed_subscriptions_count_undecodable_messages(ctx):
         ex.shutdown()
         hums.destroy_node()
         src.destroy_node()
+
+
+def test_status_reports_become_one_diagnostic_array():
+    """The shared converter: order, names, the one-byte level rclpy wants, hardware ids,
+    values as given (already text), the stamp split into sec/nanosec."""
+    reps = [StatusReport("a: x", WARN, "m1", value_pairs([("f_N", 1.5), ("nan_N", math.nan),
+                                                           ("n", 3), ("ok", True)]), "hw_a"),
+            StatusReport("a: y", STALE, "m2")]
+    arr = to_diagnostic_array(reps, 12_000_000_345)
+    assert isinstance(arr, DiagnosticArray)
+    assert (arr.header.stamp.sec, arr.header.stamp.nanosec) == (12, 345)
+    assert [(s.name, s.level, s.message, s.hardware_id) for s in arr.status] == [
+        ("a: x", bytes([WARN]), "m1", "hw_a"), ("a: y", bytes([STALE]), "m2", "")]
+    assert [(kv.key, kv.value) for kv in arr.status[0].values] == [
+        ("f_N", "1.5"), ("n", "3"), ("ok", "true")]                  # non-finite left out
+    assert all(isinstance(s, DiagnosticStatus) for s in arr.status) and not arr.status[1].values

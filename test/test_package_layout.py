@@ -160,6 +160,8 @@ ROS_MODULE_ROOTS = ('rclpy', 'rosidl_runtime_py', 'rosgraph_msgs', 'builtin_inte
 BAG_MODULE_ROOTS = ('rosbags', 'mcap', 'mcap_ros2')
 #: ROS-free modules that may use the bag libraries (bag files, feature logs, datasets)
 BAG_MODULES = {'rotor_sim.bag_io', 'rotor_hums.records'}
+#: ROS-free packages whose every module may use them (rotor_sim.bags: the bag modules by job)
+BAG_PACKAGES = ('rotor_sim.bags.',)
 
 
 def _imports(module: str):
@@ -187,7 +189,8 @@ def test_ros_wing_rule_by_folder():
             if level == 0 and (root in ROS_MODULE_ROOTS or root.endswith('_msgs')
                                or root.endswith('_srvs')):
                 bad.append(f'{m}:{line} imports {name}')
-            if level == 0 and root in BAG_MODULE_ROOTS and m not in BAG_MODULES:
+            if level == 0 and root in BAG_MODULE_ROOTS and m not in BAG_MODULES \
+                    and not m.startswith(BAG_PACKAGES):
                 bad.append(f'{m}:{line} imports {name} (bag libraries: bag modules only)')
     assert not bad, 'ROS imports outside the ros/ wing:\n' + '\n'.join(bad)
 

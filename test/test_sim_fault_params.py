@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 import yaml
 
+from rotor_sim import api
 from rotor_sim.fault_params import (
     describe_faults,
     fault_kinds,
@@ -23,6 +24,7 @@ from rotor_sim.sim_params import (
     unknown_parameter_reason,
     validate_parameters,
 )
+from rotor_sim.trim import FlightCondition
 
 CONFIG = Path(__file__).resolve().parents[1] / "config"
 KINDS = list(FAULT_KINDS)
@@ -290,7 +292,6 @@ def _range_ends():
 def test_every_accepted_range_end_solves(baseline_solution, kind, magnitude, location):
     """Each kind's magnitude range ends (and, for located faults, at both location range
     ends) trim and give finite loads: the node never accepts what it cannot stream."""
-    from rotor_sim import api
     (spec,) = validate_fault_parameters({"faults": [kind], f"{kind}.magnitude": magnitude,
                                          **({f"{kind}.location": location} if location else {})})
     sol = api.solve_with_faults([spec], baseline=baseline_solution)
@@ -313,8 +314,6 @@ TIGHT_KINDS = [n for n, k in FAULT_KINDS.items() if k.range_note] + ["friction_l
 def test_flight_condition_corners_solve(mu, ct):
     """At each corner of the accepted (advance ratio, C_T/sigma) box the healthy rotor and
     the tight kinds at their magnitude range end (located ones at 0.95 R) solve."""
-    from rotor_sim import api
-    from rotor_sim.trim import FlightCondition
     flight = validate_parameters({"advance_ratio": mu,
                                   "thrust_coefficient_over_solidity": ct}).flight
     assert flight == FlightCondition(mu, ct)

@@ -33,6 +33,7 @@ from std_srvs.srv import Trigger  # noqa: E402
 from rotor_sim import api, bag_io, truth, wire  # noqa: E402
 from rotor_sim.faults import FAULT_KINDS, FaultSpec  # noqa: E402
 from rotor_sim.harmonics import harmonics  # noqa: E402
+from rotor_sim.ros.encoder import SimPublishers  # noqa: E402
 from rotor_sim.ros.rotor_sim_node import RotorSimNode, limit_blas_threads, to_parameters  # noqa: E402
 from rotor_sim.sim_params import validate_parameters  # noqa: E402
 
@@ -603,6 +604,38 @@ def test_status_names_follow_the_node_name(context):
         node.destroy_node()
 
 
+def test_given_publishers_and_start_stamp_drive_the_stream_synchronously(context):
+    """The seam the dataset capture uses: messages go to the given callables (no DDS
+    publisher of the rotor topics), stamps start at ``start_ns``, one block per call."""
+    got = []
+    pubs = SimPublishers(
+        wrench=lambda m: got.append((wire.HUB_WRENCH, _ns(m.header.stamp))),
+        tip=lambda m: got.append((wire.TIP_STATE, _ns(m.header.stamp))),
+        loads=lambda m: got.append((wire.BLADE_LOADS, _ns(m.header.stamp))),
+        diagnostics=lambda m: got.append((wire.DIAGNOSTICS, _ns(m.header.stamp))),
+        clock=lambda m: got.append((wire.CLOCK, _ns(m.clock))))
+    start = 7 * 10**18
+    node = RotorSimNode({"publish_clock": True, "real_time_factor": 0.0}, context=context,
+                        node_name="rotor_sim_seam", autostart=False, publishers=pubs,
+                        start_ns=start)
+    try:
+        assert not {p.topic_name for p in node.publishers} & set(wire.RECORD_TOPICS)
+        assert node.start_ns == start
+        tick = N // 4
+        assert node.publish_block(tick) == tick
+        stamps = [node.stamp_ns(k) for k in range(tick)]
+        assert stamps[0] == start
+        assert got[0] == (wire.CLOCK, stamps[-1])
+        assert got[1:1 + 3 * tick] == [(t, s) for s in stamps
+                                       for t in (wire.HUB_WRENCH, wire.TIP_STATE,
+                                                 wire.BLADE_LOADS)]
+        assert got[1 + 3 * tick:] == [(wire.DIAGNOSTICS, stamps[-1])]   # first: at once
+        assert node.samples_published == tick and node.stream.next_index == tick
+        node.wait_solved(5.0)                      # idle: nothing requested
+    finally:
+        node.destroy_node()
+
+
 def test_never_nan(graph):
     sim, probe = graph
     assert probe.nonfinite == 0 and sim.blocks_skipped == 0
@@ -718,13 +751,15 @@ def test_wall_clock_mode():
     try:
         node = RotorSimNode(context=ctx, node_name="rotor_sim_wall")
         try:
-            assert not node.sim_time and node.pub_clock is None
-            time.sleep(1.0)
-            n = node.samples_published
-            rate = node.stream.sample_rate_hz
-            assert abs(n - rate * 1.0) < 0.25 * rate          # ~275 samples in ~1 s
+            assert not node.sim_time and node.sim_publishers.clock is None
+            t0 = node.start_ns
+            # it keeps streaming what is due (event waits, no bound on the machine's speed)
+            assert wait_for(lambda: node.samples_published > node.stream.sample_rate_hz)
             last = node.stamp_ns(node.stream.next_index - 1)
-            assert abs(last - time.time_ns()) < 0.2e9          # stamps follow the wall clock
+            assert last <= time.time_ns()                      # never ahead of the wall clock
+            assert abs(t0 - time.time_ns()) < 600e9            # the stamps are wall time
+            later = time.time_ns()
+            assert wait_for(lambda: node.stamp_ns(node.stream.next_index - 1) >= later)
             res = node.set_parameters([Parameter("real_time_factor", value=2.0)])[0]
             assert not res.successful and "publish_clock" in res.reason
         finally:

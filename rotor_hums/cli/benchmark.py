@@ -12,7 +12,13 @@ from rotor_sim.blas import limit_blas_threads
 from rotor_sim.report import fig5_summary
 from rotor_sim.response import HarmonicBalance, time_march_periodic
 from rotor_sim.rotor_model import ModelOptions, RotorModel
-from rotor_sim.trim import FlightCondition, Trim, density_for
+from rotor_sim.trim import (
+    DEFAULT_ADVANCE_RATIO,
+    DEFAULT_CT_SIGMA,
+    FlightCondition,
+    Trim,
+    density_for,
+)
 
 
 def _best(fn, repeat):
@@ -44,7 +50,8 @@ def main(argv=None):
     t_warm, _, _ = _best(lambda: hb.solve(op, q0=cold.q, reuse_jacobian=True), a.repeat)
     t_trim, t_trim_med, tr = _best(lambda: Trim(model, aircraft, flight).solve(), a.repeat)
     t_api, _, _ = _best(lambda: solve_rotor(rotor, flight, options), a.repeat)
-    print("rotor_sim benchmark (SH-60 baseline, mu = 0.3, CT/sigma = 0.0726, "
+    print(f"rotor_sim benchmark (SH-60 baseline, mu = {DEFAULT_ADVANCE_RATIO}, "
+          f"CT/sigma = {DEFAULT_CT_SIGMA}, "
           f"{model.n_modes} modes x {options.n_time} azimuths x {model.nb} blades)")
     print(f"  model assembly (FE + modes, 4 blades)     {t_model * 1e3:8.1f} ms")
     print(f"  periodic solve, cold start ({cold.iterations} Newton it.) {t_cold * 1e3:8.1f} ms")
@@ -101,7 +108,7 @@ def _bag_figures():
     """Offline evaluation throughput over the dataset and replay timing accuracy."""
     try:
         from rotor_sim.bag_io import BagError
-        from rotor_sim.ros.bag_node import measure_replay_timing
+        from rotor_sim.ros.replayer import measure_replay_timing
 
         from ..evaluate import dataset_throughput
     except ImportError as exc:

@@ -79,7 +79,7 @@ def main(argv=None):
           f"{a.fault} ({kind.description}) on blade(s) "
           f"{fault.get('track_split.blades', [a.blade])} at t = {a.inject_at:g} s", flush=True)
     # the HUMS names faults from a physics feature map: build it now (cached after first use)
-    from ..feature_map import load_or_build
+    from ..feature_map_build import load_or_build
     t0 = time.monotonic()
 
     def progress(*args):
@@ -87,7 +87,7 @@ def main(argv=None):
                          f"{time.monotonic() - t0:5.1f} s")
         sys.stdout.flush()
     try:
-        load_or_build(0.3, 0.0726, progress=progress)
+        load_or_build(progress=progress)    # the default flight condition
     except _Interrupted:
         pass
     finally:

@@ -35,14 +35,9 @@ from __future__ import annotations
 
 import time
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import WrenchStamped
-from rcl_interfaces.msg import (
-    FloatingPointRange,
-    IntegerRange,
-    ParameterDescriptor,
-    SetParametersResult,
-)
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, qos_profile_sensor_data
@@ -51,87 +46,17 @@ from sensor_msgs.msg import JointState
 
 from rotor_sim import wire
 from rotor_sim.ros import runtime
+from rotor_sim.ros.diagnostics import to_diagnostic_array
+from rotor_sim.ros.params import declare_schema
 from rotor_sim.wire import HUMS_NODE
 
-from ..core import HumsConfig, HumsCore
-from ..feature_map import BackgroundBuild, FeatureMap
-from ..harmonic_fit import FitSettings
-from ..isolation import IsolationSettings
+from ..core import HumsCore
+from ..feature_map import FeatureMap
+from ..feature_map_build import BackgroundBuild
+from ..params import HUMS_PARAMETERS, PARAMETERS, RUNTIME, hums_config, validate_hums_parameters
+from ..reports import status_reports
 
-#: parameters that may change while running (the others are read-only)
-RUNTIME = ("detection_threshold", "detection_sigma", "detection_chi2", "noise_floor",
-           "poor_match_threshold")
-
-
-def _float(desc, lo, hi, read_only=True):
-    return ParameterDescriptor(description=desc, read_only=read_only, floating_point_range=[
-        FloatingPointRange(from_value=float(lo), to_value=float(hi), step=0.0)])
-
-
-def _int(desc, lo, hi):
-    return ParameterDescriptor(description=desc, read_only=True, integer_range=[
-        IntegerRange(from_value=int(lo), to_value=int(hi), step=1)])
-
-
-def _str(desc, read_only=True):
-    return ParameterDescriptor(description=desc, read_only=read_only)
-
-
-PARAMETERS = {
-    "average_revs": (8, _int("revolutions averaged (complex phasors) for each verdict", 1, 4096)),
-    "baseline": ("learn", _str("undamaged reference: 'learn' (first learn_revs revolutions), "
-                               "'model' (rotor_sim at the flight condition) or a path to a "
-                               "baseline JSON file")),
-    "learn_revs": (16, _int("revolutions averaged into a learned baseline", 2, 100000)),
-    "baseline_save_path": ("", _str("write the learned baseline to this JSON file ('' = no)")),
-    "advance_ratio": (0.3, _float("flight condition of the feature map and model baseline: "
-                                  "advance ratio mu", 0.0, 0.4)),
-    "thrust_coefficient_over_solidity": (0.0726, _float(
-        "flight condition of the feature map and model baseline: C_T/sigma", 0.01, 0.15)),
-    "detection_threshold": (0.005, _float(
-        "a harmonic change counts when above this fraction of its Table 2 negligible bound "
-        "(and detection_sigma times its noise)", 0.0, 10.0, False)),
-    "detection_sigma": (6.0, _float("... and above this many standard deviations of noise",
-                                    0.0, 1000.0, False)),
-    "detection_chi2": (30.0, _float("or when the best fault explains more than this whitened "
-                                    "chi-square of the change", 0.0, 1e9, False)),
-    "noise_floor": (0.002, _float("noise floor of the whitening, fraction of the Table 2 "
-                                  "negligible bound", 1e-9, 1.0, False)),
-    "poor_match_threshold": (0.15, _float("fraction of the change a single fault may leave "
-                                          "unexplained before the match is called poor",
-                                          0.0, 1.0, False)),
-    "n_fit": (8, _int("harmonics in the least-squares model (>= 8; more guard against "
-                      "leakage of higher harmonics)", 8, 24)),
-    "min_samples_margin": (8, _int("samples a revolution needs beyond 2 n_fit + 1", 0, 1000)),
-    "max_gap_deg": (40.0, _float("largest azimuth gap (deg) a fitted revolution may have",
-                                 1.0, 360.0)),
-    "feature_map": ("auto", _str("'auto' (cache, else build in a child process), 'thread' "
-                                 "(build in a thread), 'none', or a path to a map .npz")),
-    "feature_map_cache_dir": ("", _str("feature map cache ('' = $XDG_CACHE_HOME/sh60_rotor)")),
-    "publish_rate": (1.0, _float("/diagnostics rate (Hz of ROS time)", 0.01, 100.0)),
-    "process_rate": (20.0, _float("rate of the fitting timer (Hz, steady clock)", 0.1, 1000.0)),
-    "stale_timeout": (1.5, _float("seconds without data (wall or ROS time, whichever is "
-                                  "first) before the data status is STALE", 0.1, 3600.0)),
-    "clock_timeout": (3.0, _float("with use_sim_time: wall seconds without a /clock message "
-                                  "before a warning (log and data status)", 0.1, 3600.0)),
-    "max_sample_loss": (0.25, _float("fraction of the reference sample count a revolution may "
-                                     "lack and still be used", 0.0, 0.9)),
-    "change_sigma": (6.0, _float("change-point test of the averaging window: standard "
-                                 "deviations of its chi-square (0 = off)", 0.0, 1000.0)),
-    "restart_gap": (1.0, _float("a gap in the data stamps longer than this (s) restarts the "
-                                "averaging", 0.0, 3600.0)),
-    "stream_timeout": (0.5, _float("wall seconds after which a silent stream no longer holds "
-                                   "back the others", 0.01, 60.0)),
-    "qos_depth": (2000, _int("subscription queue depth (sensor-data QoS otherwise)", 1, 1000000)),
-    "raw_subscriptions": (True, ParameterDescriptor(
-        description="take serialised messages and decode them in batches with numpy (keeps "
-                    "up with a 100x stream); false: one rclpy message object per sample",
-        read_only=True)),
-    "feature_log": ("", _str("write per-revolution harmonic features "
-                             "(sh60_rotor/msg/HarmonicFeatures on /hums/features) and the "
-                             "published verdicts (sh60_rotor/msg/HumsVerdict on /hums/verdict) "
-                             "to a new MCAP bag at this path, closed on shutdown ('' = off)")),
-}
+__all__ = ["PARAMETERS", "RUNTIME", "HumsNode", "main"]
 
 
 class HumsNode(Node):
@@ -142,24 +67,10 @@ class HumsNode(Node):
 
     def __init__(self, **kwargs):
         super().__init__(HUMS_NODE, **kwargs)
-        for name, (default, desc) in PARAMETERS.items():
-            self.declare_parameter(name, default, desc)
-        p = {name: self.get_parameter(name).value for name in PARAMETERS}
+        # the schema of rotor_hums.params: descriptors, then the offline validation
+        p = validate_hums_parameters(declare_schema(self, HUMS_PARAMETERS), strict=False)
         self.params = p
-        self._check_static(p)
-        cfg = HumsConfig(
-            average_revs=p["average_revs"], baseline=p["baseline"], learn_revs=p["learn_revs"],
-            advance_ratio=p["advance_ratio"],
-            thrust_coefficient_over_solidity=p["thrust_coefficient_over_solidity"],
-            baseline_save_path=p["baseline_save_path"],
-            fit=FitSettings(n_fit=p["n_fit"], margin=p["min_samples_margin"],
-                            max_gap_deg=p["max_gap_deg"]),
-            isolation=IsolationSettings(p["detection_threshold"], p["detection_sigma"],
-                                        p["detection_chi2"], p["noise_floor"],
-                                        p["poor_match_threshold"]),
-            node_name=self.get_name(), max_sample_loss=p["max_sample_loss"],
-            change_sigma=p["change_sigma"], restart_gap_s=p["restart_gap"])
-        self.core = HumsCore(cfg)
+        self.core = HumsCore(hums_config(p, node_name=self.get_name()))
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
         qos = QoSProfile(reliability=qos_profile_sensor_data.reliability,
@@ -192,6 +103,7 @@ class HumsNode(Node):
         self.last_published: DiagnosticArray | None = None
         self.feature_log = None
         if p["feature_log"]:
+            # deferred: the bag writer (rosbags, ~0.13 s of imports) only with a feature_log
             from ..records import FeatureLog
             try:
                 self.feature_log = FeatureLog(p["feature_log"], self.core, custom_data={
@@ -208,25 +120,20 @@ class HumsNode(Node):
             f"feature map {self.core.map_state}")
 
     # -- parameters ---------------------------------------------------------------------
-    @staticmethod
-    def _check_static(p):
-        if not p["baseline"]:
-            raise ValueError("baseline must be 'learn', 'model' or a path to a baseline file")
-        if p["baseline"] == "model" and p["feature_map"] == "none":
-            raise ValueError("baseline 'model' needs the feature map (feature_map != 'none')")
-
     def _on_set_parameters(self, params):
+        """Runtime changes (rclpy has checked type, range and read-only): validated with
+        the schema's :func:`~rotor_hums.params.validate_hums_parameters`; an accepted
+        change of an isolation setting restarts the averaging."""
+        changed = {prm.name: prm.value for prm in params if prm.name in PARAMETERS}
+        try:
+            p = validate_hums_parameters({**self.params, **changed}, strict=False)
+        except ValueError as e:
+            return SetParametersResult(successful=False, reason=str(e))
         iso = self.core.config.isolation
-        for prm in params:
-            if prm.name not in RUNTIME:
-                continue
-            v = prm.value
-            if not isinstance(v, float) or v != v:
-                return SetParametersResult(successful=False,
-                                           reason=f"{prm.name} must be a finite double")
-        changes = {prm.name: float(prm.value) for prm in params if prm.name in RUNTIME}
+        changes = {k: p[k] for k in changed if k in RUNTIME}
         if changes and any(getattr(iso, k) != v for k, v in changes.items()):
             self.core.reconfigure(**changes)          # the averaging restarts
+        self.params = p
         return SetParametersResult(successful=True)
 
     def _start_feature_map(self, p):
@@ -347,20 +254,15 @@ class HumsNode(Node):
         if process:
             self._process()
         stale, age = self._stale()
-        arr = DiagnosticArray()
-        now = self.get_clock().now()
-        arr.header.stamp = now.to_msg()
+        now_ns = self.get_clock().now().nanoseconds
         stale = stale and self._last_data_mono is not None
         verdict = self.core.evaluate()
         if self.feature_log is not None:
-            self._log(self.feature_log.add_verdict, verdict, now.nanoseconds, stale)
+            self._log(self.feature_log.add_verdict, verdict, now_ns, stale)
         self._published_stale = stale
-        for r in self.core.reports(stale=stale, stale_for_s=age, verdict=verdict,
-                                   clock_warning=self._clock_warning):
-            st = DiagnosticStatus(level=bytes([r.level]), name=r.name, message=r.message,
-                                  hardware_id=r.hardware_id)
-            st.values = [KeyValue(key=k, value=v) for k, v in r.values]
-            arr.status.append(st)
+        arr = to_diagnostic_array(
+            status_reports(self.core, stale=stale, stale_for_s=age, verdict=verdict,
+                           clock_warning=self._clock_warning), now_ns)
         self.pub.publish(arr)
         self._last_publish_mono = time.monotonic()
         self.last_published = arr

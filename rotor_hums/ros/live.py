@@ -2,8 +2,8 @@
 
 :class:`LivePair` starts a :class:`~rotor_sim.ros.rotor_sim_node.RotorSimNode` in simulated
 time (it publishes ``/clock``), a :class:`~rotor_hums.ros.hums_node.HumsNode` following it with
-``use_sim_time``, and a small listener of ``/diagnostics`` — all in one executor spun in a
-background thread. rclpy is imported inside the functions (this module is not a node).
+``use_sim_time``, and a small listener of ``/diagnostics``, spun by executors in
+background threads (:meth:`LivePair.start`).
 """
 from __future__ import annotations
 
@@ -11,7 +11,17 @@ import threading
 import time
 from dataclasses import dataclass, field
 
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.executors import MultiThreadedExecutor, SingleThreadedExecutor
+from rclpy.parameter import Parameter
+
 from rotor_sim import wire as _wire
+from rotor_sim.blas import limit_blas_threads
+from rotor_sim.ros.params import to_parameters
+from rotor_sim.ros.rotor_sim_node import RotorSimNode
+
+from .hums_node import HumsNode
 
 #: the HUMS's fault-isolation status (the LivePair's HUMS node has the default name)
 ISOLATION = _wire.status_name(_wire.HUMS_NODE, _wire.TASK_ISOLATION)
@@ -47,13 +57,6 @@ class LivePair:
 
     # ------------------------------------------------------------------------ lifecycle
     def start(self):
-        import rclpy
-        from diagnostic_msgs.msg import DiagnosticArray
-        from rclpy.parameter import Parameter
-
-        from rotor_sim.ros.rotor_sim_node import RotorSimNode, limit_blas_threads
-
-        from .hums_node import HumsNode
         limit_blas_threads(1)
         self.context = rclpy.Context()
         kw = {} if self.domain_id is None else {"domain_id": self.domain_id}
@@ -65,10 +68,10 @@ class LivePair:
         hums += [Parameter(k, value=v) for k, v in self.hums_parameters.items()]
         self.hums = HumsNode(context=self.context, parameter_overrides=hums)
         self.listener = rclpy.create_node("rotor_demo_listener", context=self.context)
-        self.listener.create_subscription(DiagnosticArray, "/diagnostics", self._on_diag, 100)
+        self.listener.create_subscription(DiagnosticArray, _wire.DIAGNOSTICS, self._on_diag,
+                                          100)
         if self.executor != "multi":
             raise ValueError(f"executor must be 'multi', not {self.executor!r}")
-        from rclpy.executors import MultiThreadedExecutor, SingleThreadedExecutor
         # the sim (parameter service, timers) and the listener share a multi-threaded
         # executor; the HUMS gets its own single-threaded one in its own thread: its raw
         # subscriptions then keep up with several times real time, which one executor
@@ -86,7 +89,6 @@ class LivePair:
         return self
 
     def stop(self):
-        import rclpy
         self.sim.stop()                              # no more samples while tearing down
         for ex in self._executors:
             try:
@@ -137,7 +139,6 @@ class LivePair:
 
     def set_faults(self, faults: dict) -> tuple:
         """Set sim parameters, e.g. ``{'faults': ['track_split']}``; returns (ok, reason)."""
-        from rotor_sim.ros.rotor_sim_node import to_parameters
         res = self.sim.set_parameters(to_parameters(faults))
         bad = [r.reason for r in res if not r.successful]
         return (not bad, "; ".join(bad))

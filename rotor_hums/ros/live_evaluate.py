@@ -17,7 +17,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 
 from rotor_sim import bag_io
 from rotor_sim.bag_io import BagError
-from rotor_sim.ros.bag_node import BagReplayer
+from rotor_sim.ros.replayer import BagReplayer
 from rotor_sim.ros.runtime import private_domain_id
 from rotor_sim.wire import TASK_DATA, TASK_ISOLATION, task_of
 

@@ -3,7 +3,7 @@
 One bag per scenario (healthy + the twelve fault kinds, :mod:`rotor_sim.dataset`),
 generated deterministically (fixed seeds, fixed start stamp, canonical CDR bytes) by
 running RotorSimNode's own publishing loop in simulated time with capturing publishers
-(:func:`rotor_sim.ros.bag_node.capture_scenario`), plus ``README.md`` and ``manifest.json``::
+(:func:`rotor_sim.ros.capture.capture_scenario`), plus ``README.md`` and ``manifest.json``::
 
     rotor_make_dataset                         # -> ./bags (refuses to overwrite)
     rotor_make_dataset --output bags --force   # regenerate in place

@@ -18,7 +18,7 @@ from ..fault_study import NONLINEAR_KINDS, run_fault_study
 from ..faults import FAULT_KINDS, FaultSpec
 from ..rotor_model import ModelOptions
 from ..tables import TABLES, markdown_report, markdown_table, raw_csv, raw_json
-from ..trim import FlightCondition
+from ..trim import DEFAULT_ADVANCE_RATIO, DEFAULT_CT_SIGMA, FlightCondition
 
 
 def _progress(stream):
@@ -37,8 +37,10 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--out", default="docs", help="output folder (default: docs)")
-    ap.add_argument("--mu", type=float, default=0.3, help="advance ratio (default 0.3)")
-    ap.add_argument("--ct-sigma", type=float, default=0.0726, help="C_T/sigma (default 0.0726)")
+    ap.add_argument("--mu", type=float, default=DEFAULT_ADVANCE_RATIO,
+                    help=f"advance ratio (default {DEFAULT_ADVANCE_RATIO})")
+    ap.add_argument("--ct-sigma", type=float, default=DEFAULT_CT_SIGMA,
+                    help=f"C_T/sigma (default {DEFAULT_CT_SIGMA})")
     ap.add_argument("--faults", nargs="+", metavar="KIND", choices=list(FAULT_KINDS),
                     help="fault kinds to include (default: all twelve)")
     ap.add_argument("--nonlinear-method", default="harmonic_balance",

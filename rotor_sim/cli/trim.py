@@ -7,14 +7,22 @@ from ..api import solve_rotor
 from ..blas import limit_blas_threads
 from ..report import component_report, fig5_summary, frequency_report, harmonic_table, trim_report
 from ..rotor_model import ModelOptions
-from ..trim import FlightCondition
+from ..trim import (
+    ADVANCE_RATIO_RANGE,
+    CT_SIGMA_RANGE,
+    DEFAULT_ADVANCE_RATIO,
+    DEFAULT_CT_SIGMA,
+    FlightCondition,
+)
 
 
 def main(argv=None):
     limit_blas_threads(1)
     ap = argparse.ArgumentParser(description=__doc__)
-    ap.add_argument("--mu", type=float, default=0.3, help="advance ratio (0..0.4)")
-    ap.add_argument("--ct-sigma", type=float, default=0.0726, help="weight C_T/sigma")
+    ap.add_argument("--mu", type=float, default=DEFAULT_ADVANCE_RATIO,
+                    help="advance ratio ({:g}..{:g})".format(*ADVANCE_RATIO_RANGE))
+    ap.add_argument("--ct-sigma", type=float, default=DEFAULT_CT_SIGMA,
+                    help="weight C_T/sigma ({:g}..{:g})".format(*CT_SIGMA_RANGE))
     ap.add_argument("--inflow", default="drees", choices=("uniform", "drees", "pitt_peters"))
     ap.add_argument("--aero", default="quasi_steady", choices=("quasi_steady", "leishman_beddoes"))
     ap.add_argument("--si", action="store_true", help="harmonic table in SI instead of paper units")

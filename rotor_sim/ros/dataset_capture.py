@@ -1,12 +1,11 @@
-"""Dataset capture: run the sim node's own publishing loop into bags (the ROS half of
-``rotor_make_dataset``).
+"""Dataset capture into bags (the ROS half of ``rotor_make_dataset``).
 
 One bag per scenario (healthy + the twelve fault kinds, :mod:`rotor_sim.dataset`),
-generated deterministically (fixed seeds, fixed start stamp, canonical CDR bytes) by
-running RotorSimNode's own publishing loop in simulated time with capturing publishers
-(:func:`rotor_sim.ros.bag_node.capture_scenario`). rclpy is needed (the node is real;
-nothing is sent over DDS): it runs on a private domain with parameter services and rosout
-off.
+generated deterministically (fixed seeds, fixed start stamp, canonical CDR bytes): the real
+RotorSimNode streams each scenario in simulated time into serialising sinks
+(:func:`rotor_sim.ros.capture.capture_scenario`), and the records are written here. rclpy
+is needed (the node is real; nothing is sent over DDS): it runs on a private domain with
+parameter services and rosout off.
 """
 from __future__ import annotations
 
@@ -18,7 +17,7 @@ import rclpy
 
 from .. import bag_io, dataset
 from ..bag_io import BagError
-from .bag_node import capture_scenario
+from .capture import capture_scenario
 from .runtime import limit_blas_threads, private_domain_id
 
 PROG = "rotor_make_dataset"

@@ -2,7 +2,9 @@
 
 Thin ROS 2 adapter over :mod:`rotor_sim.stream` (sampling), :mod:`rotor_sim.sim_params` /
 :mod:`rotor_sim.fault_params` (parameter schema and validation) and
-:func:`rotor_sim.api.solve_with_faults` (the physics). Topics (SI, REP-103):
+:func:`rotor_sim.api.solve_with_faults` (the physics); the messages are filled by
+:class:`rotor_sim.ros.encoder.MessageEncoder`, the statuses built ROS-free by
+:func:`rotor_sim.sim_status.sim_reports`. Topics (SI, REP-103):
 
 * ``/rotor/hub_wrench`` -- geometry_msgs/WrenchStamped, frame ``rotor_hub`` (x forward,
   y left, z up; non-rotating): summed hub forces (N) and moments (N m);
@@ -12,12 +14,8 @@ Thin ROS 2 adapter over :mod:`rotor_sim.stream` (sampling), :mod:`rotor_sim.sim_
 * ``/rotor/blade_loads`` -- sensor_msgs/JointState efforts: per blade
   ``blade_<k>/pitch_link`` (N), ``blade_<k>/lag_damper`` (N), ``blade_<k>/flap_moment_15``
   (N m at 15 % span);
-* ``/diagnostics`` -- 1 Hz (stream time): ``<node name>: ground truth`` (what streams, keys
-  of :mod:`rotor_sim.truth`), ``<node name>: solver``, ``<node name>: stream`` (names from
-  :func:`rotor_sim.wire.status_name`, so renamed instances are told apart); ``hardware_id``
-  ``main_rotor`` (truth, solver) and ``main_rotor/sensors`` (stream); numbers are plain
-  numbers with the unit in the key (``solve_time_s``, ``noise.tip_flap_m``); a value that
-  is not known (e.g. no solve yet) is left out, never ``nan``;
+* ``/diagnostics`` -- 1 Hz (stream time) and after each change: ``<node name>: ground
+  truth``, ``<node name>: solver``, ``<node name>: stream`` (:mod:`rotor_sim.sim_status`);
 * ``/clock`` -- rosgraph_msgs/Clock, in simulated time only.
 
 Service ``~/clear_faults`` (std_srvs/srv/Trigger): sets ``faults`` to the healthy rotor
@@ -43,20 +41,12 @@ import math
 import threading
 import time
 import traceback
-from dataclasses import dataclass
 
 import numpy as np
 import rclpy
-from builtin_interfaces.msg import Time as TimeMsg
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import WrenchStamped
-from rcl_interfaces.msg import (
-    FloatingPointRange,
-    IntegerRange,
-    ParameterDescriptor,
-    ParameterType,
-    SetParametersResult,
-)
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.exceptions import ParameterNotDeclaredException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -65,104 +55,31 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
-from .. import api, truth, wire
+from .. import api, wire
 from ..sim_params import (
     all_parameter_specs,
     coerce_parameter,
     unknown_parameter_reason,
     validate_parameters,
 )
-from ..stream import NOISE_CHANNELS, PeriodicStream
+from ..sim_status import ActiveConfiguration, PublishingState, SolverState, sim_reports
+from ..stream import PeriodicStream
 from ..trim import FlightCondition
 from . import runtime
+from .diagnostics import to_diagnostic_array
+from .encoder import MessageEncoder, SimPublishers
+from .params import PARAMETER_TYPES as _PTYPES
+from .params import declare_schema, to_parameters
 
 NODE_NAME = wire.SIM_NODE
 DATA_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
                       history=HistoryPolicy.KEEP_LAST)
 WALL_WAKE_S = 0.02
-CLOCK_TICKS_PER_REV = 4
 SOLVE_DEBOUNCE_S = 0.05
-_TYPES = {
-    "bool": ParameterType.PARAMETER_BOOL, "integer": ParameterType.PARAMETER_INTEGER,
-    "double": ParameterType.PARAMETER_DOUBLE, "string": ParameterType.PARAMETER_STRING,
-    "integer_array": ParameterType.PARAMETER_INTEGER_ARRAY,
-    "string_array": ParameterType.PARAMETER_STRING_ARRAY,
-}
-_PTYPES = {"bool": Parameter.Type.BOOL, "integer": Parameter.Type.INTEGER,
-           "double": Parameter.Type.DOUBLE, "string": Parameter.Type.STRING,
-           "integer_array": Parameter.Type.INTEGER_ARRAY,
-           "string_array": Parameter.Type.STRING_ARRAY}
-
-
-@dataclass(frozen=True)
-class ActiveConfiguration:
-    """What a solution streams: the tag the stream carries for each solution."""
-
-    generation: int
-    flight: FlightCondition
-    faults: tuple
-    trim_deg: dict
-    converged: bool
-    solve_time_s: float
-    iterations: int
-    rotor_solves: int
-
-
-def descriptor_for(spec) -> ParameterDescriptor:
-    d = ParameterDescriptor(name=spec.name, type=_TYPES[spec.type], description=spec.description,
-                            read_only=spec.read_only)
-    notes = []
-    if spec.unit:
-        notes.append(f"unit: {spec.unit}")
-    if spec.range is not None:
-        if spec.type == "double":
-            d.floating_point_range = [FloatingPointRange(from_value=float(spec.range[0]),
-                                                         to_value=float(spec.range[1]), step=0.0)]
-        elif spec.type == "integer":
-            d.integer_range = [IntegerRange(from_value=int(spec.range[0]),
-                                            to_value=int(spec.range[1]), step=1)]
-        else:
-            notes.append(f"each element within [{spec.range[0]}, {spec.range[1]}]")
-    if spec.choices:
-        notes.append("choices: " + ", ".join(spec.choices))
-    if spec.runtime and not spec.read_only:
-        notes.append(f"runtime change: {spec.runtime}")
-    d.additional_constraints = "; ".join(notes)
-    return d
-
-
-def to_parameters(values: dict) -> list:
-    """``{name: value}`` -> rclpy Parameters typed by the node's schema (ints for doubles
-    become floats, lists get their array type even when empty)."""
-    specs = {s.name: s for s in all_parameter_specs()}
-    out = []
-    for name, v in values.items():
-        s = specs.get(name)
-        if s is None:
-            out.append(Parameter(name, value=v))
-            continue
-        if s.type == "double" and isinstance(v, int) and not isinstance(v, bool):
-            v = float(v)
-        elif s.type in ("integer_array", "string_array"):
-            v = list(v)
-        out.append(Parameter(name, _PTYPES[s.type], v))
-    return out
-
-
 def _plain(v):
     if isinstance(v, (list, tuple)) or hasattr(v, "tolist"):
         return list(v.tolist() if hasattr(v, "tolist") else v)
     return v
-
-
-def _kv(key, value) -> KeyValue:
-    return KeyValue(key=key, value=truth.fmt(value))
-
-
-def _known(pairs) -> list:
-    """KeyValues of ``(key, value)`` pairs, leaving out unknown values (None, NaN)."""
-    return [_kv(k, v) for k, v in pairs
-            if v is not None and not (isinstance(v, float) and not math.isfinite(v))]
 
 
 class UndeclaredParameterError(ParameterNotDeclaredException):
@@ -208,25 +125,27 @@ class RotorSimNode(Node):
     and ``--params-file`` work as for any node. Start-up solves the configuration
     synchronously (about a second) and raises ``ValueError`` on an invalid configuration.
     ``autostart=False`` defers the publishing thread to :meth:`start`.
+
+    ``publishers``: where the messages go (:class:`rotor_sim.ros.encoder.SimPublishers`;
+    default: DDS publishers of the topics, ``/clock`` only in simulated time). ``start_ns``:
+    the stamp of sample 0 (ns; default the wall time at :meth:`start`). With both and
+    ``autostart=False`` the stream can be driven synchronously with :meth:`publish_block`
+    (what :func:`rotor_sim.ros.capture.capture_scenario` does).
     """
 
-    #: samples per block when running flat out in simulated time (``real_time_factor``
-    #: 0); ``None`` = four revolutions. A pending solution switches in at the first
-    #: revolution boundary of the next block, so the dataset generator uses short blocks.
-    flat_out_block_samples: int | None = None
-
     def __init__(self, parameters: dict | None = None, *, autostart: bool = True,
-                 node_name: str = NODE_NAME, **node_kwargs):
+                 node_name: str = NODE_NAME, publishers: SimPublishers | None = None,
+                 start_ns: int | None = None, **node_kwargs):
         overrides = list(node_kwargs.pop("parameter_overrides", None) or [])
         overrides += to_parameters(parameters or {})
         super().__init__(node_name, parameter_overrides=overrides, **node_kwargs)
         try:
-            self._setup(autostart)
+            self._setup(autostart, publishers, start_ns)
         except BaseException:
             super().destroy_node()          # a refused configuration leaves no node behind
             raise
 
-    def _setup(self, autostart):
+    def _setup(self, autostart, publishers, start_ns):
         self._specs = {s.name: s for s in all_parameter_specs()}
         self._declare_all()
         cfg = validate_parameters(self._current_values())
@@ -241,6 +160,8 @@ class RotorSimNode(Node):
         self._generation = 0
         self._job = None
         self._job_event = threading.Event()
+        self._idle = threading.Event()     # no request left, the solver's bookkeeping done
+        self._idle.set()
         self._stop = threading.Event()
         self._solving = False
         self._last_error = ""
@@ -261,31 +182,33 @@ class RotorSimNode(Node):
             except Exception as e:      # start streaming the healthy rotor, report ERROR
                 self._record_failure(e, cfg.faults)
         self.stream = PeriodicStream(sol, cfg.samples_per_rev, cfg.realism, tag=tag)
-        # publishers
-        self.pub_wrench = self.create_publisher(WrenchStamped, wire.HUB_WRENCH, DATA_QOS)
-        self.pub_tip = self.create_publisher(JointState, wire.TIP_STATE, DATA_QOS)
-        self.pub_loads = self.create_publisher(JointState, wire.BLADE_LOADS, DATA_QOS)
-        self.pub_diag = self.create_publisher(DiagnosticArray, wire.DIAGNOSTICS, 10)
-        self.pub_clock = (self.create_publisher(Clock, wire.CLOCK, 10) if self.sim_time
-                          else None)
-        nb = self.stream.n_blades
-        self.tip_names = wire.tip_joint_names(nb)
-        self.load_names = wire.load_joint_names(nb)
-        name = self.get_name()
-        self.status_truth = wire.status_name(name, wire.TASK_TRUTH)
-        self.status_solver = wire.status_name(name, wire.TASK_SOLVER)
-        self.status_stream = wire.status_name(name, wire.TASK_STREAM)
+        # publishers, and the encoder of their messages
+        if publishers is None:
+            publishers = SimPublishers(
+                wrench=self.create_publisher(WrenchStamped, wire.HUB_WRENCH, DATA_QOS).publish,
+                tip=self.create_publisher(JointState, wire.TIP_STATE, DATA_QOS).publish,
+                loads=self.create_publisher(JointState, wire.BLADE_LOADS, DATA_QOS).publish,
+                diagnostics=self.create_publisher(DiagnosticArray, wire.DIAGNOSTICS,
+                                                  10).publish,
+                clock=(self.create_publisher(Clock, wire.CLOCK, 10).publish if self.sim_time
+                       else None))
+        self.sim_publishers = publishers  # (Node.publishers is rclpy's list)
+        self._fixed_start = start_ns is not None
+        st = self.stream
+        self.encoder = MessageEncoder(st.n_blades, st.sample_period_s, st.samples_per_rev,
+                                      time.time_ns() if start_ns is None else start_ns,
+                                      clock=self.sim_time)
         self._refusals = threading.local()
         self.add_pre_set_parameters_callback(self._pre_set_parameters)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.srv_clear = self.create_service(Trigger, "~/clear_faults", self._on_clear_faults)
         # stream bookkeeping
-        self.start_ns = time.time_ns()
         self.samples_published = 0
         self.publish_cpu_s = 0.0       # CPU time of the publishing thread so far
         self.blocks_skipped = 0
         self._sim_time_s = 0.0
         self._next_diag_s = 0.0
+        self._wall_t0 = time.monotonic()
         self._pace = (0, time.monotonic())
         self._solver_thread = threading.Thread(target=self._solver_loop, daemon=True,
                                                name="rotor_sim solver")
@@ -312,15 +235,7 @@ class RotorSimNode(Node):
                 del self._parameter_overrides[name]
                 continue
             self._parameter_overrides[name] = Parameter(name, _PTYPES[s.type], v)
-        for name, s in self._specs.items():
-            d = descriptor_for(s)
-            if s.type == "string_array":      # an empty default needs its type spelled out
-                p = self.declare_parameter(name, Parameter.Type.STRING_ARRAY, d)
-                if p.type_ == Parameter.Type.NOT_SET:
-                    self.set_parameters([Parameter(name, Parameter.Type.STRING_ARRAY,
-                                                   list(s.default))])
-            else:
-                self.declare_parameter(name, s.default, d)
+        declare_schema(self, self._specs.values())
 
     def _current_values(self) -> dict:
         return {n: _plain(self.get_parameter(n).value) for n in self._specs}
@@ -420,6 +335,7 @@ class RotorSimNode(Node):
             self._requested = request
             self._job = (self._generation, *request)
             self._request_failed = False
+            self._idle.clear()
         self._job_event.set()
 
     def _baseline(self, flight):
@@ -486,6 +402,9 @@ class RotorSimNode(Node):
                 with self._lock:
                     self._solving = self._job is not None
                 self._diag_dirty = True
+                with self._lock:
+                    if self._job is None and not self._solving:
+                        self._idle.set()
 
     @property
     def solving(self) -> bool:
@@ -498,9 +417,17 @@ class RotorSimNode(Node):
         return self.stream.active_tag
 
     # ------------------------------------------------------------------ publishing
+    @property
+    def start_ns(self) -> int:
+        """Stamp of sample 0, ns."""
+        return self.encoder.start_ns
+
     def start(self):
+        """Start the publishing thread (the stamps start at the wall time now unless the
+        node was given ``start_ns``)."""
         if not self._pub_thread.is_alive():
-            self.start_ns = time.time_ns()
+            if not self._fixed_start:
+                self.encoder.start_ns = time.time_ns()
             self._pace = (self.stream.next_index, time.monotonic())
             self._pub_thread.start()
 
@@ -515,7 +442,8 @@ class RotorSimNode(Node):
         return super().destroy_node()
 
     def stamp_ns(self, index) -> int:
-        return self.start_ns + int(round(index * self.stream.sample_period_s * 1e9))
+        """Stamp of sample number ``index``, ns."""
+        return self.encoder.stamp_ns(index)
 
     def _publish_loop(self):
         try:
@@ -525,31 +453,19 @@ class RotorSimNode(Node):
                 self.get_logger().error(f"publishing stopped: {type(e).__name__}: {e}")
 
     def _run(self):
+        """The publishing thread: pace (simulated time) or follow the wall clock, then
+        :meth:`publish_block`, until :meth:`stop`."""
         st = self.stream
         dt = st.sample_period_s
         N = st.samples_per_rev
-        tick = max(1, N // CLOCK_TICKS_PER_REV)      # /clock every ``tick`` samples
-        stamp = TimeMsg()
-        wrench = WrenchStamped()
-        wrench.header.frame_id = wire.HUB_FRAME
-        wrench.header.stamp = stamp
-        tip = JointState()
-        tip.header.stamp = stamp
-        tip.name = self.tip_names
-        loads = JointState()
-        loads.header.stamp = stamp
-        loads.name = self.load_names
-        clock = Clock()
-        force, torque = wrench.wrench.force, wrench.wrench.torque
-        pw, pt, pl = self.pub_wrench.publish, self.pub_tip.publish, self.pub_loads.publish
-        pc = self.pub_clock.publish if self.sim_time else None
-        wall_t0 = time.monotonic()
+        tick = self.encoder.tick
+        self._wall_t0 = time.monotonic()
         cpu_t0 = time.thread_time()
         while not self._stop.is_set():
             self.publish_cpu_s = time.thread_time() - cpu_t0
             k0 = st.next_index
             if self.sim_time:
-                n = self.flat_out_block_samples or 4 * N   # flat out: 4 revs per block
+                n = 4 * N                      # flat out: 4 revs per block
                 if self._rtf > 0.0:            # pace: block due when its first sample is
                     i0, w0 = self._pace
                     delay = w0 + (k0 - i0) * dt / self._rtf - time.monotonic()
@@ -563,148 +479,103 @@ class RotorSimNode(Node):
                 if n <= 0:
                     self._stop.wait(WALL_WAKE_S)
                     continue
-            b = st.next_block(n)
-            self._sim_time_s = (k0 + n) * dt
-            m = len(b)
-            nb = st.n_blades
-            pos = np.empty((m, 1 + 3 * nb))          # message layouts (see the names)
-            vel = np.empty((m, 1 + 3 * nb))
-            eff = np.empty((m, 3 * nb))
-            hub = np.empty((m, 6))
-            pos[:, 0], vel[:, 0] = b.azimuth, b.omega
-            pos[:, 1::3], pos[:, 2::3], pos[:, 3::3] = b.tip_flap, b.tip_lag, b.tip_twist
-            vel[:, 1::3], vel[:, 2::3], vel[:, 3::3] = (b.tip_flap_rate, b.tip_lag_rate,
-                                                        b.tip_twist_rate)
-            eff[:, 0::3], eff[:, 1::3], eff[:, 2::3] = b.pitch_link, b.lag_damper, b.flap_moment_15
-            hub[:, :3], hub[:, 3:] = b.hub_force, b.hub_moment
-            if not (np.isfinite(pos).all() and np.isfinite(vel).all()
-                    and np.isfinite(eff).all() and np.isfinite(hub).all()):
-                self.blocks_skipped += 1          # never publish NaN
-                self.get_logger().error("non-finite samples skipped", throttle_duration_sec=5)
-                continue
-            P, V, E, H = pos.tolist(), vel.tolist(), eff.tolist(), hub.tolist()
-            t_ns = (np.rint(b.time_s * 1e9).astype(np.int64) + self.start_ns).tolist()
-            if pc is not None:
-                # clock ticks at fixed sample numbers, whatever is dropped: before the samples
-                # of a tick interval, /clock jumps to that interval's last stamp
-                ticks = np.arange(-(-k0 // tick) * tick, k0 + n, tick)
-                if ticks.size == 0 or ticks[0] != k0:
-                    ticks = np.concatenate([[k0], ticks])
-                at = np.searchsorted(b.index, ticks).tolist()
-                clk = [self.stamp_ns(min(int(t) + tick, k0 + n) - 1) for t in ticks]
-                segments = list(zip(at, at[1:] + [m], clk))
-            else:
-                segments = [(0, m, None)]
-            for lo, hi, c_ns in segments:
-                if c_ns is not None:
-                    clock.clock.sec, clock.clock.nanosec = divmod(c_ns, 1_000_000_000)
-                    pc(clock)
-                for i in range(lo, hi):
-                    stamp.sec, stamp.nanosec = divmod(t_ns[i], 1_000_000_000)
-                    h = H[i]
-                    force.x, force.y, force.z = h[0], h[1], h[2]
-                    torque.x, torque.y, torque.z = h[3], h[4], h[5]
-                    tip.position = P[i]
-                    tip.velocity = V[i]
-                    loads.effort = E[i]
-                    pw(wrench)
-                    pt(tip)
-                    pl(loads)
-            self.samples_published += m
-            if self._diag_dirty or self._sim_time_s >= self._next_diag_s:
-                self._diag_dirty = False
-                if self._sim_time_s >= self._next_diag_s:
-                    self._next_diag_s = math.floor(self._sim_time_s) + 1.0
-                self.publish_diagnostics(self.stamp_ns(k0 + n - 1), time.monotonic() - wall_t0)
+            self.publish_block(n)
+
+    def publish_block(self, n: int) -> int:
+        """Stream the next ``n`` samples now: the data messages (and ``/clock`` ticks) of
+        the kept ones, then ``/diagnostics`` when due (1 Hz of stream time, or at once
+        after a change).
+
+        A block with a non-finite value is not published (counted in ``blocks_skipped``).
+        Called by the publishing thread; with ``autostart=False`` a caller may drive the
+        stream with it instead (never both).
+
+        Parameters
+        ----------
+        n : int
+            Samples to generate (kept + dropped).
+
+        Returns
+        -------
+        int
+            Instants published (0 for a skipped block).
+        """
+        st = self.stream
+        k0 = st.next_index
+        b = st.next_block(n)
+        self._sim_time_s = (k0 + n) * st.sample_period_s
+        enc = self.encoder.encode(b, k0, n)
+        if enc is None:
+            self.blocks_skipped += 1          # never publish NaN
+            self.get_logger().error("non-finite samples skipped", throttle_duration_sec=5)
+            return 0
+        self.encoder.publish(enc, self.sim_publishers)
+        self.samples_published += len(enc)
+        if self._diag_dirty or self._sim_time_s >= self._next_diag_s:
+            self._diag_dirty = False
+            if self._sim_time_s >= self._next_diag_s:
+                self._next_diag_s = math.floor(self._sim_time_s) + 1.0
+            self.publish_diagnostics(self.stamp_ns(k0 + n - 1), time.monotonic() - self._wall_t0)
+        return len(enc)
+
+    def wait_solved(self, timeout_s: float, period_s: float = 0.01) -> None:
+        """Block until the solver thread is idle (no request left, its bookkeeping done).
+
+        Raises
+        ------
+        RuntimeError
+            When the last solve failed (with its reason) or after ``timeout_s`` (s).
+        """
+        t_end = time.monotonic() + timeout_s
+        while not self._idle.wait(period_s) or self._job is not None:
+            if time.monotonic() > t_end:
+                raise RuntimeError(f"solve took more than {timeout_s} s")
+        if self._last_failed:
+            raise RuntimeError(f"solve failed: {self._last_error}")
 
     # ------------------------------------------------------------------ diagnostics
+    def status_reports(self, wall_elapsed_s: float | None = None) -> list:
+        """The node's statuses now, ROS-free (:func:`rotor_sim.sim_status.sim_reports`).
+
+        Parameters
+        ----------
+        wall_elapsed_s : float, optional
+            Wall time since the stream started, s (for the achieved real-time factor;
+            left out when not given).
+        """
+        with self._lock:
+            req_faults = self._requested[1]
+        solver = SolverState(
+            solving=self.solving, requested_faults=req_faults,
+            request_failed=self._request_failed, last_failed=self._last_failed,
+            failed_request=self._failed_request, last_error=self._last_error,
+            last_solve_time_s=self._last_solve_time, solves_ok=self._solves_ok,
+            solves_failed=self._solves_failed)
+        publishing = PublishingState(self.sim_time, self._rtf, self.samples_published,
+                                     self.blocks_skipped, wall_elapsed_s)
+        return sim_reports(self.get_name(), self.stream, solver, publishing, self.stamp_ns)
+
     def diagnostics(self, stamp_ns: int | None = None, wall_elapsed_s: float | None = None):
         """The node's DiagnosticArray now (also published at 1 Hz of stream time).
 
         Parameters
         ----------
         stamp_ns : int, optional
-            Header stamp (default: the stamp of the last sample streamed).
+            Header stamp, ns (default: the stamp of the last sample streamed).
         wall_elapsed_s : float, optional
-            Wall time since the stream started (for the achieved real-time factor; left
-            out when not given).
+            Wall time since the stream started, s (see :meth:`status_reports`).
 
         Returns
         -------
         DiagnosticArray
-            Ground truth, solver and stream statuses (see the module docstring).
+            Ground truth, solver and stream statuses (see :mod:`rotor_sim.sim_status`).
         """
-        st = self.stream
-        tag: ActiveConfiguration = st.active_tag
-        arr = DiagnosticArray()
         if stamp_ns is None:
-            stamp_ns = self.stamp_ns(max(st.next_index - 1, 0))
-        arr.header.stamp.sec, arr.header.stamp.nanosec = divmod(int(stamp_ns), 1_000_000_000)
-        solving = self.solving
-        req_flight, req_faults = self._requested
-        failed = self._request_failed
-        # ground truth: what is being streamed (rotor_sim.truth is the codec)
-        switch = st.switches[-1]
-        level, message, pairs = truth.encode_truth(
-            tag.faults, advance_ratio=tag.flight.advance_ratio,
-            thrust_coefficient_over_solidity=tag.flight.thrust_coefficient_over_solidity,
-            configuration=tag.generation, since_revolution=switch.revolution,
-            since_stamp_ns=self.stamp_ns(switch.index), change_pending=solving,
-            requested_faults=req_faults, request_failed=failed)
-        status_truth = DiagnosticStatus(
-            name=self.status_truth, hardware_id=wire.HW_ROTOR, level=bytes([level]),
-            message=message, values=[KeyValue(key=k, value=v) for k, v in pairs])
-        # solver
-        solver = DiagnosticStatus(name=self.status_solver, hardware_id=wire.HW_ROTOR)
-        td = tag.trim_deg
-        req_kinds = ",".join(s.kind for s in req_faults) or "none"
-        if self._last_failed:
-            solver.level = DiagnosticStatus.ERROR
-            failed_kinds = ",".join(s.kind for s in self._failed_request) or "none"
-            solver.message = (f"solve of the requested configuration (faults: {failed_kinds}) "
-                              "failed, streaming the last good solution: " + self._last_error)
-        else:
-            solver.level = DiagnosticStatus.OK
-            solver.message = ("solving the requested configuration" if solving else
-                              f"trim converged ({tag.solve_time_s:.2f} s)")
-        solver.values = _known([
-            ("state", "solving" if solving else ("failed" if failed else "idle")),
-            ("trim_converged", bool(tag.converged)),
-            ("collective_theta0_deg", td["theta0"]), ("cyclic_theta1c_deg", td["theta1c"]),
-            ("cyclic_theta1s_deg", td["theta1s"]),
-            ("fuselage_pitch_nose_down_deg", td["pitch"]), ("fuselage_roll_deg", td["roll"]),
-            ("lambda0", td["lambda0"]), ("lambda_c", td["lambda_c"]),
-            ("lambda_s", td["lambda_s"]),
-            ("trim_iterations", tag.iterations), ("rotor_solves", tag.rotor_solves),
-            ("solve_time_s", tag.solve_time_s), ("last_solve_time_s", self._last_solve_time),
-            ("solves_ok", self._solves_ok), ("solves_failed", self._solves_failed),
-            ("requested_faults", req_kinds), ("request_failed", bool(failed)),
-            ("last_error", self._last_error or "none")])
-        # stream (the emulated data acquisition)
-        stream = DiagnosticStatus(name=self.status_stream, hardware_id=wire.HW_SENSORS,
-                                  level=DiagnosticStatus.OK)
-        sim_s = st.next_index * st.sample_period_s
-        achieved = sim_s / wall_elapsed_s if wall_elapsed_s else None
-        stream.message = (f"{'simulated' if self.sim_time else 'wall-clock'} time, "
-                          f"{st.samples_per_rev}/rev at {st.sample_rate_hz:.1f} Hz")
-        stream.values = _known([
-            ("time_mode", "sim" if self.sim_time else "wall"),
-            ("samples_per_rev", st.samples_per_rev), ("sample_rate_hz", st.sample_rate_hz),
-            ("rotor_speed_nominal_rad_s", st.omega_nominal),
-            ("samples_published", self.samples_published),
-            ("samples_dropped", st.samples_dropped), ("blocks_skipped", self.blocks_skipped),
-            ("revolution", st.next_index // st.samples_per_rev),
-            ("stream_time_s", sim_s), ("real_time_factor_target", self._rtf),
-            ("real_time_factor_achieved", achieved),
-            *[(f"noise.{c}_{truth.unit_key(u)}", float(st.realism.noise.get(c, 0.0)))
-              for c, u in NOISE_CHANNELS.items()],
-            ("rotor_speed_drift_fraction", float(st.realism.rotor_speed_drift)),
-            ("drop_probability", float(st.realism.drop_probability))])
-        arr.status = [status_truth, solver, stream]
-        return arr
+            stamp_ns = self.stamp_ns(max(self.stream.next_index - 1, 0))
+        return to_diagnostic_array(self.status_reports(wall_elapsed_s), stamp_ns)
 
     def publish_diagnostics(self, stamp_ns=None, wall_elapsed_s=None):
-        self.pub_diag.publish(self.diagnostics(stamp_ns, wall_elapsed_s))
+        self.sim_publishers.diagnostics(self.diagnostics(stamp_ns, wall_elapsed_s))
 
 
 def main(args=None):

@@ -1,4 +1,4 @@
-"""Speed figures of the sim stream for the project benchmark (ROS imported inside).
+"""Speed figures of the sim stream for the project benchmark.
 
 Wall-clock rates depend on whatever else runs on the machine; the ``*_per_cpu_s`` figures
 (per CPU second of the publishing thread) compare sim and bare publisher robustly.
@@ -6,9 +6,11 @@ Wall-clock rates depend on whatever else runs on the machine; the ``*_per_cpu_s`
 * :func:`sim_real_time_factor` -- ``rotor_sim_node`` in simulated time, flat out
   (``real_time_factor`` 0), at ``samples_per_rev``: achieved real-time factor and
   instants (= 3 messages + its share of /clock) per second;
-* :func:`bare_publisher_rate` -- a bare rclpy publisher of the same three messages
-  (same names, sizes and QoS, values precomputed, stamps set per instant): the platform's
-  limit for this stream, as instants per second and as the real-time factor it would allow;
+* :func:`bare_publisher_rate` -- the typed-publisher floor: the node's own
+  :class:`~rotor_sim.ros.encoder.MessageEncoder` publishing the same three messages
+  (same topics, QoS and sizes) of blocks synthesised and encoded beforehand, so only
+  filling the messages and rclpy's ``publish`` are timed: the platform's limit for this
+  stream, as instants per second and as the real-time factor it would allow;
 * :func:`stream_synthesis_rate` -- the ROS-free sampling alone (samples per second).
 
 Each returns a plain dict of numbers; nothing is printed or asserted.
@@ -18,29 +20,36 @@ from __future__ import annotations
 import threading
 import time
 
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+
+from .. import wire
+from ..stream import PeriodicStream
+from .encoder import MessageEncoder, SimPublishers
+from .rotor_sim_node import DATA_QOS, RotorSimNode, baseline_solution
 from .runtime import private_domain_id
+
+__all__ = ["bare_publisher_rate", "sim_real_time_factor", "stream_benchmark",
+           "stream_synthesis_rate"]
 
 
 def _rclpy_context(domain_id=None):
-    import rclpy
     ctx = rclpy.Context()
     rclpy.init(context=ctx, args=[], domain_id=private_domain_id() if domain_id is None
                else domain_id)
-    return rclpy, ctx
+    return ctx
 
 
 def sim_real_time_factor(duration_s: float = 5.0, samples_per_rev: int = 64,
                          warmup_s: float = 1.0, parameters: dict | None = None,
                          spin: bool = True, domain_id: int | None = None) -> dict:
-    """Run the sim node flat out in simulated time; measure over ``duration_s`` wall.
+    """Run the sim node flat out in simulated time; measure over ``duration_s`` wall (s).
 
     ``domain_id``: ROS domain (default: :func:`private_domain_id`, so nothing else on the
     machine subscribes); ``spin``: serve the node from an executor meanwhile, as deployed.
     """
-    rclpy, ctx = _rclpy_context(domain_id)
-    from rclpy.executors import SingleThreadedExecutor
-
-    from .rotor_sim_node import RotorSimNode
+    ctx = _rclpy_context(domain_id)
     params = dict(publish_clock=True, real_time_factor=0.0, samples_per_rev=samples_per_rev)
     params.update(parameters or {})
     node = RotorSimNode(params, context=ctx)
@@ -72,59 +81,38 @@ def sim_real_time_factor(duration_s: float = 5.0, samples_per_rev: int = 64,
 
 
 def bare_publisher_rate(n_instants: int = 50_000, samples_per_rev: int = 64,
-                        n_blades: int = 4, domain_id: int | None = None) -> dict:
-    """Publish the three messages of ``n_instants`` instants as fast as rclpy can
-    (same topic names, types, sizes and QoS as the sim; private domain by default)."""
-    import numpy as np
-    rclpy, ctx = _rclpy_context(domain_id)
-    from builtin_interfaces.msg import Time as TimeMsg
-    from geometry_msgs.msg import WrenchStamped
-    from rclpy.node import Node
-    from sensor_msgs.msg import JointState
+                        domain_id: int | None = None) -> dict:
+    """Publish the three messages of ``n_instants`` instants as fast as rclpy can, through
+    the node's encoder (its topics, QoS and messages; private domain by default).
 
-    from ..stream import TWO_PI
-    from .rotor_sim_node import DATA_QOS
+    The baseline stream is sampled and encoded (in blocks of four revolutions, the node's
+    flat-out block) before the clock starts; the timed part is
+    :meth:`MessageEncoder.publish` into DDS publishers, without ``/clock``.
+    """
+    st = PeriodicStream(baseline_solution(), samples_per_rev)
+    enc = MessageEncoder(st.n_blades, st.sample_period_s, st.samples_per_rev, 0, clock=False)
+    blocks, left = [], int(n_instants)
+    while left > 0:
+        n = min(left, 4 * st.samples_per_rev)
+        k0 = st.next_index
+        blocks.append(enc.encode(st.next_block(n), k0, n))
+        left -= n
+    ctx = _rclpy_context(domain_id)
     node = Node("bare_publisher_benchmark", context=ctx)
     try:
-        pw = node.create_publisher(WrenchStamped, "/rotor/hub_wrench", DATA_QOS).publish
-        pt = node.create_publisher(JointState, "/rotor/blade_tip_state", DATA_QOS).publish
-        pl = node.create_publisher(JointState, "/rotor/blade_loads", DATA_QOS).publish
-        stamp = TimeMsg()
-        w = WrenchStamped()
-        w.header.frame_id = "rotor_hub"
-        w.header.stamp = stamp
-        tip, loads = JointState(), JointState()
-        tip.header.stamp = loads.header.stamp = stamp
-        tip.name = ["rotor/azimuth"] + [f"blade_{k}/{c}" for k in range(1, n_blades + 1)
-                                        for c in ("tip_flap", "tip_lag", "tip_twist")]
-        loads.name = [f"blade_{k}/{c}" for k in range(1, n_blades + 1)
-                      for c in ("pitch_link", "lag_damper", "flap_moment_15")]
-        rng = np.random.default_rng(0)
-        P = rng.normal(size=(n_instants, 1 + 3 * n_blades)).tolist()
-        V = rng.normal(size=(n_instants, 1 + 3 * n_blades)).tolist()
-        E = rng.normal(size=(n_instants, 3 * n_blades)).tolist()
-        H = rng.normal(size=(n_instants, 6)).tolist()
-        t_ns = (np.arange(n_instants) * 1_000_000).tolist()
-        f, m = w.wrench.force, w.wrench.torque
+        pubs = SimPublishers(
+            wrench=node.create_publisher(type(enc.wrench), wire.HUB_WRENCH, DATA_QOS).publish,
+            tip=node.create_publisher(type(enc.tip), wire.TIP_STATE, DATA_QOS).publish,
+            loads=node.create_publisher(type(enc.loads), wire.BLADE_LOADS, DATA_QOS).publish,
+            diagnostics=lambda msg: None)
         t0, c0 = time.perf_counter(), time.thread_time()
-        for i in range(n_instants):
-            stamp.sec, stamp.nanosec = divmod(t_ns[i], 1_000_000_000)
-            h = H[i]
-            f.x, f.y, f.z = h[0], h[1], h[2]
-            m.x, m.y, m.z = h[3], h[4], h[5]
-            tip.position = P[i]
-            tip.velocity = V[i]
-            loads.effort = E[i]
-            pw(w)
-            pt(tip)
-            pl(loads)
+        for b in blocks:
+            enc.publish(b, pubs)
         wall, cpu = time.perf_counter() - t0, time.thread_time() - c0
-        from ..baseline import baseline_rotor
-        omega = baseline_rotor().rotor_speed_rad_s
         rate = n_instants / wall
         return {"instants_per_s": rate, "instants_per_cpu_s": n_instants / cpu,
                 "messages_per_s": 3 * rate,
-                "equivalent_real_time_factor": rate / (samples_per_rev * omega / TWO_PI),
+                "equivalent_real_time_factor": rate * st.sample_period_s,
                 "wall_s": wall}
     finally:
         node.destroy_node()
@@ -133,9 +121,7 @@ def bare_publisher_rate(n_instants: int = 50_000, samples_per_rev: int = 64,
 
 def stream_synthesis_rate(n_revs: int = 2000, samples_per_rev: int = 64) -> dict:
     """ROS-free: samples per second of :class:`~rotor_sim.stream.PeriodicStream`."""
-    from ..api import solve_rotor
-    from ..stream import PeriodicStream
-    st = PeriodicStream(solve_rotor(), samples_per_rev)
+    st = PeriodicStream(baseline_solution(), samples_per_rev)
     t0 = time.perf_counter()
     for _ in range(n_revs):
         st.next_block(samples_per_rev)

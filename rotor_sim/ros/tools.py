@@ -17,7 +17,8 @@ from rclpy.utilities import remove_ros_args
 
 from ..bag_io import BagError
 from ..cli.errors import ignore_stop_signals, report_error
-from .bag_node import BagRecorder, BagReplayer
+from .recorder import BagRecorder
+from .replayer import BagReplayer
 from .runtime import SHUTDOWN_TIMEOUT_S, StopFlag, _force_exit_after
 
 #: after a stop, take what is already queued for at most this long (s)

@@ -1,0 +1,251 @@
+"""The HUMS's ``/diagnostics`` content: :class:`~rotor_hums.core.HumsCore` state and its
+:class:`~rotor_hums.core.Verdict` as ROS-free status reports.
+
+:func:`status_reports` gives the four kinds of status, in this order: ``fault isolation``
+(the verdict, with the isolation's hypotheses), ``track and balance`` (1/rev hub loads
+against Table 2), one ``blade <k>`` per blade (Table 2 change classes of its channels)
+and ``data`` (input quality). Names are ``"<node name>: <task>"`` (:mod:`rotor_sim.wire`),
+levels those of :mod:`rotor_sim.status`; values are plain numbers with the unit in the key
+(``hub_fx_1p_N``, ``hub_fx_1p_lb``), non-finite ones left out. The node turns the list
+into a DiagnosticArray with :func:`rotor_sim.ros.diagnostics.to_diagnostic_array`.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from rotor_sim import units, wire
+from rotor_sim.status import ERROR, OK, STALE, WARN, StatusReport, value_pairs
+
+from .channels import LOAD_CHANNELS, TIP_CHANNELS
+from .core import EXCLUDED, INPUT_PROBLEMS, HumsCore, Verdict
+from .thresholds import MODERATE, NEGLIGIBLE, SIGNIFICANT, classify_levels
+
+__all__ = ["status_reports", "status_name", "WARN_ONLY"]
+
+_CLASS_LEVEL = {NEGLIGIBLE: OK, MODERATE: WARN, SIGNIFICANT: ERROR}
+_CLASS_WORD = ("negligible", "moderate", "significant")
+#: input problems that only warn: the message's data are still used
+WARN_ONLY = ("unknown_joint_messages",)
+
+
+def _unit_key(unit: str) -> str:
+    """A unit as a key suffix: ``'N m'`` -> ``'N_m'``, ``'lb-in'`` -> ``'lb_in'``."""
+    return unit.replace(" ", "_").replace("-", "_")
+
+
+def status_name(core: HumsCore, task: str) -> str:
+    """``"<node name>: <task>"`` of the monitor ``core``."""
+    return wire.status_name(core.config.node_name, task)
+
+
+def status_reports(core: HumsCore, stale: bool = False, stale_for_s: float = 0.0,
+                   verdict: Verdict | None = None, clock_warning: str = "") \
+        -> list[StatusReport]:
+    """The statuses of one publication: fault isolation, track and balance, one per blade,
+    data.
+
+    Parameters
+    ----------
+    core : HumsCore
+        The monitor. Each call is one report of the data status's hold
+        (:meth:`HumsCore.recent_quality`), so call it once per publication.
+    stale : bool
+        No data for a while (the caller's clock decides); the data status is STALE.
+    stale_for_s : float
+        Age of the newest data, s (in the STALE message).
+    verdict : Verdict, optional
+        The verdict to report; default ``core.evaluate()``.
+    clock_warning : str
+        A time-source problem the caller found (data status WARN), '' for none.
+
+    Returns
+    -------
+    list of StatusReport
+        ``3 + n_blades`` reports.
+    """
+    v = verdict or core.evaluate()
+    data = _data_report(core, stale, stale_for_s, clock_warning)
+    out = [_isolation_report(core, v, stale, data.level == ERROR), _track_report(core, v)]
+    out += [_blade_report(core, v, k) for k in range(1, core.layout.n_blades + 1)]
+    out.append(data)
+    return out
+
+
+def _isolation_report(core: HumsCore, v: Verdict, stale: bool, data_unusable: bool = False) \
+        -> StatusReport:
+    """The verdict: state, baseline, window, best and runner-up hypotheses."""
+    vals = [("state", v.state), ("baseline", core.baseline.source if core.baseline else
+                                 f"{core.config.baseline} (pending)"),
+            ("averaged_revolutions", core.window.count),
+            ("averaging_restarts", core.averaging_restarts),
+            ("feature_map", core.map_state)]
+    if core.restart_reason:
+        vals.append(("last_restart_reason", core.restart_reason))
+    if core.baseline is not None and core.feature_map is not None \
+            and core.baseline.source != "model":
+        # a learned/loaded baseline far from the map's model: flight condition mismatch?
+        d = (np.abs(core.baseline.phasors - core.feature_map.baseline)
+             / core.layout.scale[:, None])
+        if np.isfinite(d).any():
+            vals.append(("baseline_vs_model_max_x_table2", float(np.nanmax(d))))
+    iso = v.isolation
+    if iso is not None:
+        vals += [("changed_entries", iso.n_changed),
+                 ("explained_chi2", iso.explained_chi2),
+                 ("largest_change", f"{iso.largest[0]} {iso.largest[1]}/rev"),
+                 ("largest_change_x_table2", iso.largest[2])]
+        if v.state in ("fault", "poor_match"):
+            for tag, h in (("fault", iso.best), ("runner_up", iso.runner_up)):
+                if h is not None:
+                    vals += [(f"{tag}_kind", h.kind),
+                             (f"{tag}_blades", ",".join(str(b) for b in h.blades)),
+                             (f"{tag}_magnitude", h.magnitude),
+                             (f"{tag}_magnitude_unit", h.unit),
+                             (f"{tag}_confidence", h.probability),
+                             (f"{tag}_unexplained", h.relative_residual)]
+            vals.append(("poor_match", bool(iso.poor_match)))
+    msg = v.message
+    if core.excluded_since_used:
+        msg += (f" (the last {core.excluded_since_used} revolutions were not used: "
+                "bad data, see the data status)")
+    elif data_unusable:
+        msg += " (no usable new data: see the data status)"
+    if stale:
+        msg += " (stale: no new data)"
+    return StatusReport(status_name(core, wire.TASK_ISOLATION), v.level, msg,
+                        value_pairs(vals), wire.HW_ROTOR)
+
+
+def _track_report(core: HumsCore, v: Verdict) -> StatusReport:
+    """1/rev hub forces and moments of the averaged window, Table 2 level classes."""
+    name = status_name(core, wire.TASK_TRACK)
+    if v.mean is None:
+        return StatusReport(name, OK, "no averaged data yet", [], wire.HW_ROTOR)
+    assert v.delta is not None
+    L = core.layout
+    vals, worst_c, words = [], NEGLIGIBLE, []
+    for ch in ("hub_fx", "hub_fy", "hub_fz", "hub_mx", "hub_my", "hub_mz"):
+        c = L.index[ch]
+        level = float(np.abs(v.mean[c, 1]))
+        cls = int(classify_levels(level, tuple(L.thresholds[c]))) \
+            if np.isfinite(level) else NEGLIGIBLE
+        kind = L.kind[c]
+        paper = level * units.TO_PAPER[kind]
+        si, pu = _unit_key(units.SI_UNIT[kind]), units.PAPER_UNIT[kind]
+        vals += [(f"{ch}_1p_{si}", level), (f"{ch}_1p_{_unit_key(pu)}", paper),
+                 (f"{ch}_1p_class", _CLASS_WORD[cls]),
+                 (f"{ch}_1p_change_{si}", float(np.abs(v.delta[c, 1])))]
+        worst_c = max(worst_c, cls)
+        if cls >= MODERATE:
+            words.append(f"{ch[4:].upper()} {paper:.0f} {pu}")
+    if worst_c == NEGLIGIBLE:
+        msg = "1/rev hub forces and moments negligible (Table 2): in track and balance"
+    else:
+        msg = (f"1/rev hub loads {_CLASS_WORD[worst_c]}: "
+               + ", ".join(words) + " — rotor out of track or balance")
+    return StatusReport(name, _CLASS_LEVEL[worst_c], msg, value_pairs(vals), wire.HW_ROTOR)
+
+
+def _blade_report(core: HumsCore, v: Verdict, k: int) -> StatusReport:
+    """Table 2 change classes of blade ``k``'s channels; the level from its tip channels."""
+    name = status_name(core, wire.task_blade(k))
+    hw = wire.hw_blade(k)
+    if v.classes is None:
+        return StatusReport(name, OK, "no averaged data yet", [], hw)
+    assert v.delta is not None
+    L, cl = core.layout, v.classes
+    vals, tip_cols = [], []
+    for ch in TIP_CHANNELS + LOAD_CHANNELS:
+        c = L.index[wire.blade_joint(k, ch)]
+        if ch in TIP_CHANNELS:
+            tip_cols.append(c)
+        d = np.abs(np.nan_to_num(v.delta[c]))
+        n = int(np.argmax(d))
+        si = _unit_key(units.SI_UNIT[L.kind[c]])
+        vals += [(f"{ch}_change", cl.cell(c, "magnitude")),
+                 (f"{ch}_phase_change", cl.cell(c, "phase")),
+                 (f"{ch}_largest_delta_{si}", d[n]),
+                 (f"{ch}_largest_delta_harmonic", n),
+                 (f"{ch}_largest_delta_x_table2", d[n] / L.scale[c])]
+    w = cl.worst(tip_cols)
+    cells = []
+    for c in tip_cols:
+        mag, ph = cl.cell(c), cl.cell(c, "phase")
+        parts = ([mag] if mag != "~" else []) + ([f"phase {ph}"] if ph != "~" else [])
+        if parts:
+            cells.append(f"{L.quantity[c]} " + " ".join(parts))
+    msg = ("tip response unchanged (Table 2 negligible)" if not cells
+           else "tip response changed (Table 2): " + "; ".join(cells))
+    return StatusReport(name, _CLASS_LEVEL[w], msg, value_pairs(vals), hw)
+
+
+def _data_report(core: HumsCore, stale: bool, stale_for_s: float, clock_warning: str = "") \
+        -> StatusReport:
+    """Input quality: rates, counters, and a level from the problems of the last
+    ``quality_hold_reports`` reports (:meth:`HumsCore.recent_quality`)."""
+    js = core.joiner.stats
+    rate = core.sample_rate_hz
+    w = core.rotor_speed_rad_s
+    spr = rate / (w / (2 * np.pi)) if np.isfinite(rate) and np.isfinite(w) and w > 0 \
+        else float("nan")
+    skipped = sum(core.skipped.values())
+    excluded = sum(core.quality[k] for k in EXCLUDED)
+    recent = core.recent_quality()
+    vals: list = [("sample_rate_hz", rate), ("samples_per_rev", spr),
+                  ("reference_samples_per_rev", core.reference_samples or None),
+                  ("rotor_speed_rad_s", w),
+                  ("revolutions_processed", core.revolutions),
+                  ("revolutions_used", core.revolutions_used),
+                  ("revolutions_skipped", skipped),
+                  ("revolutions_excluded", excluded)]
+    vals += [(f"revolutions_{k}", core.quality[k]) for k in EXCLUDED]
+    vals += [("skipped_too_few_samples", core.skipped["samples"]),
+             ("skipped_azimuth_gap", core.skipped["gap"]),
+             ("skipped_all_nan", core.skipped["nan"]),
+             ("leading_partial_revolutions", core.segmenter.leading_partial),
+             ("channel_fits_dropped", core.channel_fits_dropped)]
+    vals += [(k, core.quality[k]) for k in INPUT_PROBLEMS]
+    vals += [("nan_values", js.nan_values), ("nan_samples", js.nan_rows),
+             ("duplicates", js.duplicates), ("late_samples", js.late),
+             ("azimuth_interpolated", js.interpolated),
+             ("unsynchronised", js.unsynchronised),
+             ("buffer_overflow", core.tach.overflow + core.loads.overflow
+              + core.hub.overflow),
+             ("stream_restarts", core.joiner.restarts),
+             ("averaging_restarts", core.averaging_restarts),
+             ("last_stamp_s", core.last_stamp_ns * 1e-9 if core.last_stamp_ns else None)]
+    if clock_warning:
+        vals.append(("clock_warning", clock_warning))
+    name = status_name(core, wire.TASK_DATA)
+    pairs = value_pairs(vals)
+    if stale:
+        return StatusReport(name, STALE, f"no rotor data for {stale_for_s:.1f} s", pairs,
+                            wire.HW_SENSORS)
+    if core.revolutions == 0 and core.tach.total == 0 and not any(
+            core.quality[k] for k in INPUT_PROBLEMS):
+        return StatusReport(name, STALE, "no rotor data received yet", pairs,
+                            wire.HW_SENSORS)
+    problems = [(recent[k], INPUT_PROBLEMS[k]) for k in INPUT_PROBLEMS if recent[k]]
+    hard = sum(recent[k] for k in INPUT_PROBLEMS if k not in WARN_ONLY)
+    used = recent["revolutions_used"]
+    lost = recent["skipped"] + sum(recent[k] for k in EXCLUDED)
+    if (hard or lost) and used == 0:
+        level, head = ERROR, "rotor data unusable"
+    elif lost > used:
+        level, head = ERROR, "most rotor data unusable"
+    elif problems or lost > 0.1 * (used + lost) or clock_warning:
+        level, head = WARN, "rotor data degraded"
+    else:
+        level, head = OK, ""
+    stats = (f"{rate:.0f} samples/s, {core.revolutions} revolutions processed, "
+             f"{core.revolutions_used} used, {skipped} skipped, {excluded} excluded")
+    if level == OK:
+        msg = stats + f", {js.nan_values} NaN values"
+    else:
+        parts = [f"{n} {what}" for n, what in problems]
+        if lost:
+            parts.append(f"{lost} of the last {lost + used} revolutions not used")
+        if clock_warning:
+            parts.append(clock_warning)
+        msg = f"{head}: " + "; ".join(parts) + f" ({stats})"
+    return StatusReport(name, level, msg, pairs, wire.HW_SENSORS)

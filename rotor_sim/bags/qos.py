@@ -1,0 +1,41 @@
+"""Offered QoS profiles (what ``metadata.yaml`` stores as ``offered_qos_profiles``)."""
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+from rosbags.interfaces import (
+    Qos,
+    QosDurability,
+    QosHistory,
+    QosLiveliness,
+    QosReliability,
+    QosTime,
+)
+
+from .. import wire
+
+
+def qos(reliability: str = "reliable", durability: str = "volatile",
+        history: str = "keep_last", depth: int = 10) -> Qos:
+    """A rosbags ``Qos`` (what ``metadata.yaml`` stores as offered_qos_profiles)."""
+    zero = QosTime(0, 0)
+    return Qos(QosHistory[history.upper()], int(depth), QosReliability[reliability.upper()],
+               QosDurability[durability.upper()], zero, zero, QosLiveliness.AUTOMATIC, zero,
+               False)
+
+
+def sim_offered_qos() -> dict[str, list[Qos]]:
+    """The rotor_sim_node publishers' QoS per topic (data: reliable keep-last 100;
+    /diagnostics and /clock: reliable keep-last 10; all volatile)."""
+    data = [qos(depth=100)]
+    return {wire.HUB_WRENCH: data, wire.TIP_STATE: data, wire.BLADE_LOADS: data,
+            wire.DIAGNOSTICS: [qos(depth=10)], wire.CLOCK: [qos(depth=10)]}
+
+
+def qos_summary(profiles: Sequence[Qos]) -> str:
+    """``reliable/volatile/keep_last(100)`` of the first profile ('' when none)."""
+    if not profiles:
+        return ""
+    q = profiles[0]
+    return (f"{q.reliability.name.lower()}/{q.durability.name.lower()}/"
+            f"{q.history.name.lower()}({q.depth})")

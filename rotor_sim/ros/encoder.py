@@ -1,0 +1,189 @@
+"""The sim's messages from sample blocks: one encoder for the node, the capture, the benchmark.
+
+:class:`MessageEncoder` turns a :class:`rotor_sim.stream.SampleBlock` into the three data
+messages of each instant and, in simulated time, the ``/clock`` ticks, and hands them to a
+:class:`SimPublishers` (five callables: DDS publishers' ``publish`` in the node, serialising
+sinks in :mod:`rotor_sim.ros.capture`, bare publishers in the benchmark). Names, frames and
+topics come from :mod:`rotor_sim.wire`.
+
+Per instant ``i`` of a block, in this order: ``WrenchStamped`` (hub force N, moment N m,
+frame :data:`rotor_sim.wire.HUB_FRAME`), ``JointState`` tip state (position m/rad,
+velocity m/s, rad/s; names :func:`rotor_sim.wire.tip_joint_names`), ``JointState`` loads
+(effort N, N, N m; names :func:`rotor_sim.wire.load_joint_names`); all three stamped
+``start_ns + round(t_i 1e9)``. With ``/clock`` the block is cut at fixed sample numbers
+(multiples of ``samples_per_rev // CLOCK_TICKS_PER_REV``, whatever was dropped): before
+the samples of each interval ``/clock`` jumps to that interval's last stamp, so data never
+come from the future. The message objects are reused from instant to instant (a sink that
+keeps them must copy or serialise them at once).
+"""
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from builtin_interfaces.msg import Time as TimeMsg
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import WrenchStamped
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+
+from .. import wire
+from ..stream import SampleBlock
+
+__all__ = ["CLOCK_TICKS_PER_REV", "EncodedBlock", "MessageEncoder", "SimPublishers"]
+
+#: /clock ticks per revolution in simulated time
+CLOCK_TICKS_PER_REV = 4
+
+
+@dataclass(frozen=True)
+class SimPublishers:
+    """Where the sim's messages go: one callable per topic (``publisher.publish`` or a
+    sink). ``clock`` is None in wall-clock time (no ``/clock``)."""
+
+    wrench: Callable[[WrenchStamped], object]        # /rotor/hub_wrench
+    tip: Callable[[JointState], object]              # /rotor/blade_tip_state
+    loads: Callable[[JointState], object]            # /rotor/blade_loads
+    diagnostics: Callable[[DiagnosticArray], object]  # /diagnostics
+    clock: Callable[[Clock], object] | None = None   # /clock (simulated time only)
+
+
+@dataclass(frozen=True)
+class EncodedBlock:
+    """A block's message contents, as Python lists ready to be put into messages.
+
+    Attributes
+    ----------
+    position, velocity : list of list of float
+        ``(S, 1 + 3 Nb)`` tip-state positions (rad, then m, m, rad per blade) and
+        velocities (rad/s, then m/s, m/s, rad/s per blade), in joint-name order.
+    effort : list of list of float
+        ``(S, 3 Nb)`` loads: pitch link N, lag damper N, flap moment at 15 % span N m.
+    hub : list of list of float
+        ``(S, 6)`` hub force x, y, z (N) and moment x, y, z (N m), ``rotor_hub`` frame.
+    stamp_ns : list of int
+        ``(S,)`` header stamps, ns.
+    segments : list of (int, int, int or None)
+        ``(lo, hi, clock_ns)``: publish ``/clock`` = ``clock_ns`` (None: no tick), then
+        instants ``lo:hi``.
+    """
+
+    position: list
+    velocity: list
+    effort: list
+    hub: list
+    stamp_ns: list
+    segments: list
+
+    def __len__(self):
+        return len(self.stamp_ns)
+
+
+class MessageEncoder:
+    """Encodes sample blocks of one stream into its messages (see the module docstring).
+
+    Parameters
+    ----------
+    n_blades : int
+        Blades of the rotor (joint names ``(1 + 3 Nb,)`` and ``(3 Nb,)``).
+    sample_period_s : float
+        The stream's sample period ``dt``, s.
+    samples_per_rev : int
+        Samples per revolution ``N`` (a ``/clock`` tick every ``N // 4`` samples).
+    start_ns : int
+        Stamp of sample 0, ns (sample ``k`` is stamped ``start_ns + round(k dt 1e9)``).
+    clock : bool
+        Cut blocks at the ``/clock`` ticks (simulated time).
+    """
+
+    def __init__(self, n_blades: int, sample_period_s: float, samples_per_rev: int,
+                 start_ns: int, *, clock: bool):
+        self.n_blades = int(n_blades)
+        self.sample_period_s = float(sample_period_s)
+        self.start_ns = int(start_ns)
+        self.clock = bool(clock)
+        #: samples between two /clock ticks
+        self.tick = max(1, int(samples_per_rev) // CLOCK_TICKS_PER_REV)
+        self._stamp = TimeMsg()
+        self.wrench = WrenchStamped()
+        self.wrench.header.frame_id = wire.HUB_FRAME
+        self.wrench.header.stamp = self._stamp
+        self.tip = JointState()
+        self.tip.header.stamp = self._stamp
+        self.tip.name = wire.tip_joint_names(self.n_blades)
+        self.loads = JointState()
+        self.loads.header.stamp = self._stamp
+        self.loads.name = wire.load_joint_names(self.n_blades)
+        self._clock = Clock()
+
+    def stamp_ns(self, index: int) -> int:
+        """Stamp of sample number ``index``, ns."""
+        return self.start_ns + int(round(index * self.sample_period_s * 1e9))
+
+    def encode(self, block: SampleBlock, k0: int, n: int) -> EncodedBlock | None:
+        """The contents of a block, or None when any value is non-finite (never published).
+
+        Parameters
+        ----------
+        block : SampleBlock
+            ``stream.next_block(n)`` taken at ``stream.next_index == k0`` (dropped samples
+            missing).
+        k0, n : int
+            First sample number and number of samples generated (kept + dropped).
+        """
+        b = block
+        m = len(b)
+        nb = self.n_blades
+        pos = np.empty((m, 1 + 3 * nb))          # message layouts (see the joint names)
+        vel = np.empty((m, 1 + 3 * nb))
+        eff = np.empty((m, 3 * nb))
+        hub = np.empty((m, 6))
+        pos[:, 0], vel[:, 0] = b.azimuth, b.omega
+        pos[:, 1::3], pos[:, 2::3], pos[:, 3::3] = b.tip_flap, b.tip_lag, b.tip_twist
+        vel[:, 1::3], vel[:, 2::3], vel[:, 3::3] = (b.tip_flap_rate, b.tip_lag_rate,
+                                                    b.tip_twist_rate)
+        eff[:, 0::3], eff[:, 1::3], eff[:, 2::3] = b.pitch_link, b.lag_damper, b.flap_moment_15
+        hub[:, :3], hub[:, 3:] = b.hub_force, b.hub_moment
+        if not (np.isfinite(pos).all() and np.isfinite(vel).all()
+                and np.isfinite(eff).all() and np.isfinite(hub).all()):
+            return None
+        t_ns = (np.rint(b.time_s * 1e9).astype(np.int64) + self.start_ns).tolist()
+        if self.clock:
+            # ticks at fixed sample numbers, whatever is dropped: before the samples of a
+            # tick interval, /clock jumps to that interval's last stamp
+            tick = self.tick
+            ticks = np.arange(-(-k0 // tick) * tick, k0 + n, tick)
+            if ticks.size == 0 or ticks[0] != k0:
+                ticks = np.concatenate([[k0], ticks])
+            at = np.searchsorted(b.index, ticks).tolist()
+            clk = [self.stamp_ns(min(int(t) + tick, k0 + n) - 1) for t in ticks]
+            segments = list(zip(at, at[1:] + [m], clk))
+        else:
+            segments = [(0, m, None)]
+        return EncodedBlock(pos.tolist(), vel.tolist(), eff.tolist(), hub.tolist(), t_ns,
+                            segments)
+
+    def publish(self, enc: EncodedBlock, pubs: SimPublishers) -> None:
+        """Hand an encoded block's messages to ``pubs`` in stream order (see the module
+        docstring); ``pubs.clock`` is called only for the ticks (when not None)."""
+        stamp, clock = self._stamp, self._clock
+        wrench, tip, loads = self.wrench, self.tip, self.loads
+        force, torque = wrench.wrench.force, wrench.wrench.torque
+        pw, pt, pl, pc = pubs.wrench, pubs.tip, pubs.loads, pubs.clock
+        P, V, E, H, t_ns = enc.position, enc.velocity, enc.effort, enc.hub, enc.stamp_ns
+        for lo, hi, c_ns in enc.segments:
+            if c_ns is not None and pc is not None:
+                clock.clock.sec, clock.clock.nanosec = divmod(c_ns, 1_000_000_000)
+                pc(clock)
+            for i in range(lo, hi):
+                stamp.sec, stamp.nanosec = divmod(t_ns[i], 1_000_000_000)
+                h = H[i]
+                force.x, force.y, force.z = h[0], h[1], h[2]
+                torque.x, torque.y, torque.z = h[3], h[4], h[5]
+                tip.position = P[i]
+                tip.velocity = V[i]
+                loads.effort = E[i]
+                pw(wrench)
+                pt(tip)
+                pl(loads)

@@ -1,0 +1,120 @@
+"""A node parameter schema (:class:`rotor_sim.param_schema.ParamSpec`) in rclpy terms.
+
+Shared by ``rotor_sim_node`` and ``hums_node``: :func:`descriptor_for` builds the
+ParameterDescriptor (description, type, range, read-only, unit/choices/runtime notes in
+``additional_constraints``) that ``ros2 param describe`` shows; :func:`to_parameters`
+turns a ``{name: value}`` dict into rclpy Parameters typed by the schema;
+:func:`declare_schema` declares a whole schema on a node.
+"""
+from __future__ import annotations
+
+from collections.abc import Iterable
+
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+    ParameterType,
+)
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+
+from ..param_schema import ParamSpec
+from ..sim_params import all_parameter_specs
+
+#: ParamSpec type -> rcl_interfaces ParameterType
+DESCRIPTOR_TYPES = {
+    "bool": ParameterType.PARAMETER_BOOL, "integer": ParameterType.PARAMETER_INTEGER,
+    "double": ParameterType.PARAMETER_DOUBLE, "string": ParameterType.PARAMETER_STRING,
+    "integer_array": ParameterType.PARAMETER_INTEGER_ARRAY,
+    "string_array": ParameterType.PARAMETER_STRING_ARRAY,
+}
+#: ParamSpec type -> rclpy Parameter.Type
+PARAMETER_TYPES = {"bool": Parameter.Type.BOOL, "integer": Parameter.Type.INTEGER,
+                   "double": Parameter.Type.DOUBLE, "string": Parameter.Type.STRING,
+                   "integer_array": Parameter.Type.INTEGER_ARRAY,
+                   "string_array": Parameter.Type.STRING_ARRAY}
+
+
+def descriptor_for(spec: ParamSpec) -> ParameterDescriptor:
+    """The ROS ParameterDescriptor of one schema entry."""
+    d = ParameterDescriptor(name=spec.name, type=DESCRIPTOR_TYPES[spec.type],
+                            description=spec.description, read_only=spec.read_only)
+    notes = []
+    if spec.unit:
+        notes.append(f"unit: {spec.unit}")
+    if spec.range is not None:
+        if spec.type == "double":
+            d.floating_point_range = [FloatingPointRange(from_value=float(spec.range[0]),
+                                                         to_value=float(spec.range[1]), step=0.0)]
+        elif spec.type == "integer":
+            d.integer_range = [IntegerRange(from_value=int(spec.range[0]),
+                                            to_value=int(spec.range[1]), step=1)]
+        else:
+            notes.append(f"each element within [{spec.range[0]}, {spec.range[1]}]")
+    if spec.choices:
+        notes.append("choices: " + ", ".join(spec.choices))
+    if spec.runtime and not spec.read_only:
+        notes.append(f"runtime change: {spec.runtime}")
+    d.additional_constraints = "; ".join(notes)
+    return d
+
+
+def _spec_map(specs) -> dict:
+    if specs is None:
+        specs = all_parameter_specs()
+    return specs if isinstance(specs, dict) else {s.name: s for s in specs}
+
+
+def to_parameters(values: dict, specs: Iterable[ParamSpec] | dict | None = None) -> list:
+    """``{name: value}`` -> rclpy Parameters typed by a schema (ints for doubles become
+    floats, lists get their array type even when empty); names outside the schema are
+    typed from their value.
+
+    Parameters
+    ----------
+    values : dict
+        Parameter name -> value.
+    specs : iterable of ParamSpec or dict, optional
+        The schema (default: ``rotor_sim_node``'s,
+        :func:`rotor_sim.sim_params.all_parameter_specs`).
+
+    Returns
+    -------
+    list of rclpy.parameter.Parameter
+    """
+    spec_of = _spec_map(specs)
+    out = []
+    for name, v in values.items():
+        s = spec_of.get(name)
+        if s is None:
+            out.append(Parameter(name, value=v))
+            continue
+        if s.type == "double" and isinstance(v, int) and not isinstance(v, bool):
+            v = float(v)
+        elif s.type in ("integer_array", "string_array"):
+            v = list(v)
+        out.append(Parameter(name, PARAMETER_TYPES[s.type], v))
+    return out
+
+
+def declare_schema(node: Node, specs: Iterable[ParamSpec]) -> dict:
+    """Declare every parameter of ``specs`` on ``node`` with its descriptor; a start-up
+    override that is an integer for a double (``-p publish_rate:=2``) is taken as the
+    float. Returns ``{name: value}`` of the declared parameters (overrides applied)."""
+    specs = list(specs)
+    overrides = node._parameter_overrides          # rclpy's (no public accessor)
+    for s in specs:
+        ov = overrides.get(s.name)
+        if s.type == "double" and ov is not None and ov.type_ == Parameter.Type.INTEGER:
+            overrides[s.name] = Parameter(s.name, Parameter.Type.DOUBLE, float(ov.value))
+    for s in specs:
+        d = descriptor_for(s)
+        if s.type.endswith("_array") and not s.default:
+            # an empty default needs its type spelled out
+            p = node.declare_parameter(s.name, PARAMETER_TYPES[s.type], d)
+            if p.type_ == Parameter.Type.NOT_SET:
+                node.set_parameters([Parameter(s.name, PARAMETER_TYPES[s.type], list(s.default))])
+        else:
+            node.declare_parameter(s.name, s.default, d)
+    return {s.name: node.get_parameter(s.name).value for s in specs}
