@@ -6,7 +6,7 @@ BIN    := $(VENV)/bin
 export MPLBACKEND = Agg
 export OPENBLAS_NUM_THREADS ?= 1
 
-.PHONY: venv demo test test-fast lint types check bench colcon-check clean
+.PHONY: venv demo test test-fast lint types check docs bench colcon-check clean
 
 venv: $(VENV)/.stamp
 
@@ -35,6 +35,10 @@ types: $(VENV)/.stamp
 	$(BIN)/mypy
 
 check: lint types test
+
+# regenerate docs/parameters.md from the two parameter schemas (a test fails on drift)
+docs: $(VENV)/.stamp
+	$(BIN)/python -m rotor_hums.param_docs
 
 bench: $(VENV)/.stamp
 	$(BIN)/rotor_benchmark

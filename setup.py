@@ -15,9 +15,11 @@ setup(
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
-        ('share/' + package_name + '/config', glob('config/*.yaml') + glob('config/*.json') + glob('config/*.csv')),
+        ('share/' + package_name + '/config',
+         glob('config/*.yaml') + glob('config/*.json') + glob('config/*.csv')),
         ('share/' + package_name + '/msg', glob('msg/*.msg')),
-        ('share/' + package_name + '/launch', glob('launch/*.launch.py') + glob('launch/*.launch.xml')),
+        ('share/' + package_name + '/launch',
+         glob('launch/*.launch.py') + glob('launch/*.launch.xml')),
     ],
     install_requires=['numpy', 'scipy', 'matplotlib', 'PyYAML', 'rosbags'],
     extras_require={'test': ['pytest', 'mcap', 'mcap-ros2-support']},

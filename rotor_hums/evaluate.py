@@ -286,6 +286,7 @@ def evaluate_bag(path, feature_map, config: HumsConfig | None = None, *, chunk: 
 
     with bag_io.BagReader(path) as r:
         info = r.info
+        assert info is not None                     # set by opening the reader
         for m in r.messages(raw=True):
             n_msgs += 1
             t = m.topic

@@ -161,8 +161,8 @@ class FitResult:
 
     ``phasors (R, C, H)`` complex (own azimuth; NaN where a channel lacked samples),
     ``rev (R,)`` revolution numbers, ``stamp_ns (R,)`` / ``stamp_end_ns (R,)`` stamps of
-    each revolution's first / last sample, ``n_samples (R,)``; ``skipped`` revolution numbers rejected as a whole, with
-    ``skip_reason`` ('samples' or 'gap').
+    each revolution's first / last sample, ``n_samples (R,)``; ``skipped`` revolution
+    numbers rejected as a whole, with ``skip_reason`` ('samples' or 'gap').
     """
 
     phasors: np.ndarray

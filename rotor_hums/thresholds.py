@@ -104,7 +104,8 @@ def classify_levels(values, kind_thresholds) -> np.ndarray:
 def cell(classes, signed_values) -> str:
     """``'n-<symbol><sign>'`` for every moderate/significant harmonic, or ``'~'``."""
     parts = [f"{n}-{SYMBOLS[int(c)]}{'+' if s >= 0 else '−'}"
-             for n, (c, s) in enumerate(zip(classes, signed_values)) if c in (MODERATE, SIGNIFICANT)]
+             for n, (c, s) in enumerate(zip(classes, signed_values))
+             if c in (MODERATE, SIGNIFICANT)]
     return " ".join(parts) if parts else "~"
 
 

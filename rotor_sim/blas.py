@@ -7,6 +7,11 @@ OpenBLAS threads on (1.6-2.9 s instead of 0.4 s). The console tools and the node
 """
 from __future__ import annotations
 
+# Both OpenBLAS copies (numpy's and scipy's) must be loaded before the limit is set:
+# threadpoolctl limits the libraries loaded at the time of the call only.
+import numpy  # noqa: F401
+import scipy.linalg  # noqa: F401
+
 
 def limit_blas_threads(n: int = 1):
     """Cap the BLAS thread pools of this process at ``n`` threads.

@@ -14,8 +14,7 @@ import sys
 import time
 
 from rotor_sim.faults import FAULT_KINDS
-
-LEVELS = {0: "OK", 1: "WARN", 2: "ERROR", 3: "STALE"}
+from rotor_sim.status import LEVEL_NAMES
 
 
 def _say(t_sim, who, text, stream=sys.stdout):
@@ -122,7 +121,7 @@ def main(argv=None):
                 task = wire.task_of(name)
                 if task in show:
                     who = "SIM" if task in (wire.TASK_TRUTH, wire.TASK_SOLVER) else "HUMS"
-                    _say(t_ev, who, f"{task} [{LEVELS.get(level, level)}]: {msg}")
+                    _say(t_ev, who, f"{task} [{LEVEL_NAMES.get(level, level)}]: {msg}")
             if t - last_summary >= 5.0:
                 last_summary = t
                 d = _status_by_task(pair, wire.TASK_DATA)
