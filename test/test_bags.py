@@ -469,8 +469,7 @@ def tool_domain():
 @pytest.fixture(scope="module")
 def tool_context(tool_domain):
     rclpy = pytest.importorskip("rclpy")
-    os.environ.setdefault("ROS_LOCALHOST_ONLY", "1")
-    ctx = rclpy.Context()
+    ctx = rclpy.Context()            # localhost discovery: conftest's environment
     rclpy.init(context=ctx, args=[], domain_id=tool_domain)
     yield ctx
     rclpy.try_shutdown(context=ctx)
@@ -480,8 +479,7 @@ class _Tool:
     """A console script of the venv as a child process; stdout+stderr collected."""
 
     def __init__(self, exe, *args, domain):
-        env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_LOCALHOST_ONLY="1",
-                   PYTHONUNBUFFERED="1")
+        env = graph_support.graph_env(domain)
         self.proc = subprocess.Popen([str(BIN / exe), *map(str, args)], cwd=ROOT, env=env,
                                      stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                                      text=True)
@@ -708,7 +706,7 @@ def test_replay_refuses_wrong_message_types(tmp_path, tool_domain):
     bag = _wrong_type_bag(tmp_path / "wrong")
     r = subprocess.run([str(BIN / "rotor_replay"), str(bag), "--delay", "0"], capture_output=True,
                        text=True, timeout=60,
-                       env=dict(os.environ, ROS_DOMAIN_ID=str(tool_domain), ROS_LOCALHOST_ONLY="1"))
+                       env=graph_support.graph_env(tool_domain))
     assert r.returncode == 2, r.stdout + r.stderr
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("rotor_replay: error: ")
