@@ -59,6 +59,7 @@ def _label(e):
 
 
 # ------------------------------------------------------------------------------ offline
+@pytest.mark.slow
 def test_offline_every_reference_bag_is_right(offline):
     """THE CI check: every scenario's final verdict is right (kind and blade)."""
     ev = offline
@@ -123,6 +124,7 @@ def _run(args, timeout=120):
                           env=dict(os.environ, ROS_DOMAIN_ID=str(DOMAIN)))
 
 
+@pytest.mark.slow
 def test_cli_exit_0_on_the_dataset(map_file):
     r = _run(["--feature-map", map_file])                 # default input: the repo's bags/
     assert r.returncode == 0, r.stdout + r.stderr

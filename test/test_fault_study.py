@@ -27,6 +27,9 @@ from rotor_sim.response import HarmonicBalance, time_march_periodic
 from rotor_sim.rotor_model import RotorModel
 from rotor_sim.trim import FlightCondition
 
+#: every test re-trims faulted rotors (0.3-5 s each): the full tier (`make test`) only
+pytestmark = pytest.mark.slow
+
 ALL = list(FAULT_KINDS)
 SINGLE_BLADE = [k for k in ALL if k != "track_split"]
 

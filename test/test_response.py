@@ -55,6 +55,7 @@ def _assert_methods_agree(hb, tm, model, blades):
             assert diff.max() < 0.01 * scale, (key, bl, diff / scale)
 
 
+@pytest.mark.slow
 def test_time_marching_agrees_with_harmonic_balance(baseline_solution, baseline_harmonic_balance,
                                                    baseline_time_march):
     sol = baseline_solution
@@ -66,6 +67,7 @@ def test_time_marching_agrees_with_harmonic_balance(baseline_solution, baseline_
     _assert_methods_agree(sol.trim.response, tm, sol.model, blades=[0])
 
 
+@pytest.mark.slow
 def test_time_marching_hub_loads_agree_with_harmonic_balance(baseline_solution,
                                                             baseline_time_march):
     """4/rev hub loads by force summation over the two responses (independent qdd)."""
@@ -80,6 +82,7 @@ def test_time_marching_hub_loads_agree_with_harmonic_balance(baseline_solution,
             assert b4 == pytest.approx(a4, rel=0.02), (HUB_NAMES[3 * k + c], a4, b4)
 
 
+@pytest.mark.slow
 def test_methods_agree_for_structurally_dissimilar_rotor(structurally_dissimilar):
     model, op, hb, tm = structurally_dissimilar
     # the damaged blade really has its own mesh (graded) and its own frequencies

@@ -142,8 +142,9 @@ def test_non_finite_block_is_not_encoded(baseline_solution):
 def test_stamps_are_start_plus_k_dt_exactly(baseline_solution):
     st = PeriodicStream(baseline_solution, N)
     enc = _encoder(st, clock=False)
-    k = 10 ** 7                                       # far into the stream
-    assert enc.stamp_ns(k) == START_NS + int(round(k * st.sample_period_s * 1e9))
+    far = 10 ** 9                                     # ~40 days at 276 Hz: still exact
+    assert enc.stamp_ns(far) == START_NS + int(round(far * st.sample_period_s * 1e9))
+    k = 10 ** 5                                       # a block well into the stream
     st.next_block(k)
     b = st.next_block(3)
     e = enc.encode(b, k, 3)

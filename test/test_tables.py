@@ -68,6 +68,7 @@ def test_phase_is_graded_only_where_the_harmonic_is_present():
     assert wrap_deg(350.0) == pytest.approx(-10.0) and wrap_deg(-180.0) == 180.0
 
 
+@pytest.mark.slow
 def test_raw_exports_hold_every_number(fault_study):
     rows = list(csv.DictReader(io.StringIO(raw_csv(fault_study))))
     n_channels = len(fault_study.cases[0].changes)
@@ -80,6 +81,7 @@ def test_raw_exports_hold_every_number(fault_study):
     assert r["magnitude_class"] in ("negligible", "moderate", "significant")
 
 
+@pytest.mark.slow
 def test_committed_tables_match_the_physics(fault_study):
     """docs/diagnostic_tables.md is regenerated when the physics changes (run rotor_tables)."""
     text = (DOCS / "diagnostic_tables.md").read_text()
@@ -89,6 +91,7 @@ def test_committed_tables_match_the_physics(fault_study):
                                "regenerate with `rotor_tables`")
 
 
+@pytest.mark.slow
 def test_tables_cli_writes_everything(tmp_path):
     from rotor_sim.cli.tables import main
     assert main(["--out", str(tmp_path), "--faults", "track_split", "--quiet"]) == 0
