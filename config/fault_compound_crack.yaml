@@ -1,6 +1,6 @@
 # compound_crack: EI_flap, EI_lag and GJ reduced over 1 % of the radius (paper Table 1 magnitude).
 # Run: rotor_sim_node --ros-args --params-file config/fault_compound_crack.yaml
-rotor_sim_node:
+/**/rotor_sim_node:   # any namespace (rcl wildcard)
   ros__parameters:
     faults: [compound_crack]
     compound_crack.blade: 2

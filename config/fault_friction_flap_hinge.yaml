@@ -1,6 +1,6 @@
 # friction_flap_hinge: Coulomb friction moment at the flap hinge (paper Table 1 magnitude).
 # Run: rotor_sim_node --ros-args --params-file config/fault_friction_flap_hinge.yaml
-rotor_sim_node:
+/**/rotor_sim_node:   # any namespace (rcl wildcard)
   ros__parameters:
     faults: [friction_flap_hinge]
     friction_flap_hinge.blade: 2

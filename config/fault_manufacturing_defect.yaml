@@ -1,6 +1,6 @@
 # manufacturing_defect: all stiffnesses reduced over the whole span (paper Table 1 magnitude).
 # Run: rotor_sim_node --ros-args --params-file config/fault_manufacturing_defect.yaml
-rotor_sim_node:
+/**/rotor_sim_node:   # any namespace (rcl wildcard)
   ros__parameters:
     faults: [manufacturing_defect]
     manufacturing_defect.blade: 3

@@ -1,6 +1,6 @@
 # stiffness_defect: all stiffnesses reduced over 7.7 % of the radius (paper Table 1 magnitude).
 # Run: rotor_sim_node --ros-args --params-file config/fault_stiffness_defect.yaml
-rotor_sim_node:
+/**/rotor_sim_node:   # any namespace (rcl wildcard)
   ros__parameters:
     faults: [stiffness_defect]
     stiffness_defect.blade: 1

@@ -1,6 +1,6 @@
 # torsion_crack: GJ reduced over 1 % of the radius (paper Table 1 magnitude).
 # Run: rotor_sim_node --ros-args --params-file config/fault_torsion_crack.yaml
-rotor_sim_node:
+/**/rotor_sim_node:   # any namespace (rcl wildcard)
   ros__parameters:
     faults: [torsion_crack]
     torsion_crack.blade: 3

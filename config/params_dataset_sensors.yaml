@@ -11,7 +11,7 @@
 #   tip flap/lag 0.15 mm (threshold 0.25 in = 6.35 mm), tip twist 0.15 mrad = 0.0086 deg
 #   (0.25 deg), hub force 7.5 N (170 lb = 756 N), hub moment 4.5 N m (2500 lb-in = 282 N m);
 #   component loads under 1 % of their vibratory amplitude.
-rotor_sim_node:
+/**/rotor_sim_node:   # any namespace (rcl wildcard)
   ros__parameters:
     noise.tip_flap: 0.00015                 # m
     noise.tip_lag: 0.00015                  # m

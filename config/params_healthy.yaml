@@ -1,7 +1,7 @@
 # Healthy SH-60 rotor at the paper's flight condition, noiseless, wall-clock time.
 # Run: rotor_sim_node --ros-args --params-file config/params_healthy.yaml
 # (every value here is the default; the file lists the main knobs in one place)
-rotor_sim_node:
+/**/rotor_sim_node:   # any namespace (rcl wildcard)
   ros__parameters:
     advance_ratio: 0.3                      # flight speed / tip speed (725 ft/s)
     thrust_coefficient_over_solidity: 0.0726

@@ -7,7 +7,7 @@
 #   tip flap/lag 1 mm (threshold 0.25 in = 6.35 mm), tip twist 1 mrad = 0.057 deg
 #   (0.25 deg), hub force 50 N (170 lb = 756 N), hub moment 30 N m (2500 lb-in = 282 N m);
 #   component loads about 5 % of their vibratory amplitude.
-rotor_sim_node:
+/**/rotor_sim_node:   # any namespace (rcl wildcard)
   ros__parameters:
     noise.tip_flap: 0.001                   # m
     noise.tip_lag: 0.001                    # m

@@ -36,8 +36,8 @@ substitution-only spelling that does give a string array is
 ``ParameterValue(LaunchConfiguration('faults'), value_type=typing.List[str])`` with a YAML
 list as the argument (``faults:="[track_split]"``); ``value_type`` must be the typing
 form, launch refuses a plain ``list``. The sensor profile file is read here too and merged
-into the parameter dict, so it applies under any ``namespace`` (its top-level key is the
-bare node name).
+into the parameter dict (its top-level key is ``/**/rotor_sim_node``, which rcl applies
+under any ``namespace`` too; merging here also lets a launch argument override it).
 
 The helpers below need no ``launch`` import, so the tests check them without launch.
 """
@@ -141,7 +141,9 @@ def profile_parameters(path: str) -> dict:
     import yaml
     with open(path, encoding="utf-8") as f:
         doc = yaml.safe_load(f) or {}
-    params = (doc.get(SIM_NODE_NAME) or {}).get("ros__parameters") or {}
+    params: dict = {}
+    for key in ("/**", SIM_NODE_NAME, f"/{SIM_NODE_NAME}", f"/**/{SIM_NODE_NAME}"):
+        params.update(((doc.get(key) or {}).get("ros__parameters")) or {})
     return {k: v for k, v in params.items() if not (isinstance(v, list) and not v)}
 
 

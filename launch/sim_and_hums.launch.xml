@@ -21,9 +21,7 @@
     variants of the sim node, exactly one active: no fault / fault at the paper's
     magnitude / fault at fault_magnitude.
   * The sensor profile config/params_<sensors>.yaml is passed as a parameter file. Its
-    top-level key is the bare node name, which rcl matches only without a namespace: with
-    namespace:=<ns> use the Python launch file (it merges the profile into the node's own
-    parameters) if you need a noise profile.
+    top-level key is /**/rotor_sim_node, which rcl applies under any namespace.
 -->
 <launch>
   <arg name="fault" default="none"

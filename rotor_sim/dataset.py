@@ -27,6 +27,8 @@ import yaml
 from .bag_io import RECORD_TOPICS
 from .baseline import config_dir
 from .faults import FAULT_KINDS
+from .sim_params import params_file_parameters
+from .wire import SIM_NODE
 
 #: stamp of sample 0 of every bag: 2026-01-01T00:00:00Z (fixed, for determinism)
 EPOCH_NS = 1_767_225_600 * 1_000_000_000
@@ -78,11 +80,10 @@ class Scenario:
 
 
 def _ros_parameters(path: Path) -> dict:
-    doc = yaml.safe_load(path.read_text()) or {}
-    for node in doc.values():
-        if isinstance(node, dict) and "ros__parameters" in node:
-            return dict(node["ros__parameters"])
-    raise ValueError(f"{path}: no ros__parameters section")
+    params = params_file_parameters(yaml.safe_load(path.read_text()) or {})
+    if not params:
+        raise ValueError(f"{path}: no ros__parameters section for {SIM_NODE}")
+    return params
 
 
 def sensor_parameters(cfg: Path | None = None) -> dict:

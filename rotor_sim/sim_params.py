@@ -37,6 +37,7 @@ from .param_schema import (
     short_repr,
 )
 from .stream import MIN_SAMPLES_PER_REV, NOISE_CHANNELS, Realism
+from .wire import SIM_NODE
 
 __all__ = ["CT_SIGMA_RANGE", "RCLPY_BUILTIN_PARAMETERS", "SIM_PARAMETERS", "ParamSpec",
            "SimConfig", "all_parameter_specs", "coerce_parameter", "markdown_parameter_table",
@@ -260,3 +261,20 @@ def markdown_parameter_table(n_blades: int = N_BLADES) -> str:
     """The node's parameter table (Markdown), every fault kind spelled out."""
     return markdown_table(all_parameter_specs(n_blades),
                           choices_note="fault kinds, each at most once")
+
+
+#: top-level key of the package's params files: the node under any namespace (rcl's ``/**``
+#: wildcard), so ``--params-file`` applies under ``namespace:=...`` too
+PARAMS_FILE_KEY = f"/**/{SIM_NODE}"
+
+
+def params_file_parameters(doc: Mapping, node_name: str = SIM_NODE) -> dict:
+    """The ``ros__parameters`` of ``node_name`` in a loaded params file, under whichever key
+    rcl would apply to it without a namespace: ``/**/<name>``, ``/<name>``, ``<name>``,
+    ``/**`` (later keys override earlier ones, as rcl merges them)."""
+    out: dict = {}
+    for key in ("/**", node_name, f"/{node_name}", f"/**/{node_name}"):
+        section = (doc or {}).get(key)
+        if isinstance(section, Mapping):
+            out.update(section.get("ros__parameters") or {})
+    return out

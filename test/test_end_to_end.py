@@ -16,6 +16,7 @@ import yaml
 
 from rotor_hums.ros.live import GROUND_TRUTH
 from rotor_sim.faults import FAULT_KINDS
+from rotor_sim.sim_params import params_file_parameters
 from rotor_sim.wire import TASK_DATA, TASK_ISOLATION
 
 pytestmark = pytest.mark.node
@@ -26,7 +27,7 @@ DOMAIN = graph_support.reserve_domain("test_end_to_end", env="SH60_TEST_ROS_DOMA
 
 def fault_settings(kind: str) -> dict:
     doc = yaml.safe_load((CONFIG / f"fault_{kind}.yaml").read_text())
-    return dict(doc["rotor_sim_node"]["ros__parameters"])
+    return params_file_parameters(doc)
 
 
 def expected_blades(settings: dict, kind: str) -> tuple:

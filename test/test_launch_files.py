@@ -286,7 +286,7 @@ def xml_nodes(overrides: dict) -> list:
                     path = Path(_resolve(p.get("from"), variables))
                     assert path.is_file(), f"<param from> names a missing file {path}"
                     doc = yaml.safe_load(path.read_text())
-                    params.update(doc[name]["ros__parameters"])
+                    params.update(sim_params.params_file_parameters(doc, name))
                 else:
                     assert "$(" not in p.get("name"), "<param name> takes no substitutions"
                     params[p.get("name")] = yaml.safe_load(_resolve(p.get("value"), variables))

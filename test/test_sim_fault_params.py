@@ -18,9 +18,11 @@ from rotor_sim.fault_params import (
 )
 from rotor_sim.faults import FAULT_KINDS, LOCATION_RANGE, FaultSpec
 from rotor_sim.sim_params import (
+    PARAMS_FILE_KEY,
     all_parameter_specs,
     coerce_parameter,
     markdown_parameter_table,
+    params_file_parameters,
     unknown_parameter_reason,
     validate_parameters,
 )
@@ -165,8 +167,8 @@ def test_config_files_exist_for_every_kind():
 def test_config_files_validate(path):
     doc = yaml.safe_load(path.read_text())
     (node_key,) = doc
-    assert node_key in ("rotor_sim_node", "/**")
-    cfg = validate_parameters(doc[node_key]["ros__parameters"])
+    assert node_key == PARAMS_FILE_KEY        # applies under any namespace
+    cfg = validate_parameters(params_file_parameters(doc))
     if path.name.startswith("fault_"):
         kind = path.stem[len("fault_"):]
         assert [s.kind for s in cfg.faults] == [kind]

@@ -831,3 +831,37 @@ def test_clearing_faults_in_a_separate_process(tmp_path):
     finally:
         client.close()
         proc.stop()
+
+
+def test_params_file_applies_under_a_namespace(tmp_path):
+    """The installed profile ``params_noisy_sensors.yaml`` and a fault file, given to the
+    installed ``rotor_sim_node`` running in a namespace (``-r __ns:=/bench``, what
+    ``namespace:=`` of the launch files does): their ``/**/rotor_sim_node`` key applies,
+    read back over the namespaced parameter service from this (third) process."""
+    import graph_support as gs
+    import yaml
+
+    from rotor_sim.baseline import config_dir
+    from rotor_sim.sim_params import params_file_parameters
+
+    profile = config_dir() / "params_noisy_sensors.yaml"
+    fault = config_dir() / "fault_torsion_crack.yaml"
+    expected = params_file_parameters(yaml.safe_load(profile.read_text()))
+    assert expected["noise.tip_flap"] > 0.0
+    dom = gs.reserve_domain("test_sim_node:namespace")
+    proc = gs.NodeProcess("rotor_sim_node", ["--ros-args", "-r", "__ns:=/bench",
+                                             "--params-file", str(profile),
+                                             "--params-file", str(fault)],
+                          env=gs.graph_env(dom), log_dir=tmp_path, label="rotor_sim_node_ns")
+    client = gs.GraphClient(dom, name="sim_namespace_test_client")
+    try:
+        name = "/bench/" + wire.SIM_NODE
+        client.wait_for_parameter_services(name, timeout=120.0)
+        got = client.get_parameters(name, ["noise.tip_flap", "drop_probability", "faults"])
+        assert got["noise.tip_flap"] == pytest.approx(expected["noise.tip_flap"]), proc.tail()
+        assert got["drop_probability"] == pytest.approx(expected["drop_probability"])
+        assert list(got["faults"]) == ["torsion_crack"]
+    finally:
+        client.close()
+        proc.stop()
+        gs.release_domain("test_sim_node:namespace")

@@ -14,6 +14,7 @@ import sys
 import time
 
 from rotor_sim.faults import FAULT_KINDS
+from rotor_sim.sim_params import params_file_parameters
 from rotor_sim.status import LEVEL_NAMES
 
 
@@ -177,7 +178,7 @@ def noisy_sensor_parameters() -> dict:
     from rotor_sim.baseline import config_dir
     with open(config_dir() / "params_noisy_sensors.yaml") as f:
         doc = yaml.safe_load(f)
-    return dict(doc["rotor_sim_node"]["ros__parameters"])
+    return params_file_parameters(doc)
 
 
 if __name__ == "__main__":
