@@ -298,6 +298,21 @@ class HumsCore:
     def _count(self, key: str, n: int = 1) -> None:
         self.quality[key] += int(n)
 
+    def _flag_joints(self, stamps, jm: _JointMap) -> None:
+        """Count messages with unknown joint names; count and mark those missing one."""
+        if jm.unknown:
+            self._count("unknown_joint_messages", stamps.size)
+        if jm.missing:
+            self._count("missing_joint_messages", stamps.size)
+            self._mark_bad(stamps)
+
+    def _flag_nonfinite(self, stamps, values) -> None:
+        """Count the non-finite values of ``values (n, k)``; mark their instants."""
+        nonfinite = ~np.isfinite(values)
+        if nonfinite.any():
+            self._count("nonfinite_values", int(nonfinite.sum()))
+            self._mark_bad(stamps[nonfinite.any(axis=1)])
+
     def _check_stamps(self, stream: str, stamps):
         """Valid-stamp mask. A zero (or negative) stamp is an unset one once the stream, or
         the data as a whole, is under way (the sim's first sample is stamped 0 in sim
@@ -339,11 +354,7 @@ class HumsCore:
         if st.size == 0:
             return
         jm = self._joint_map("tip", names, self._tip_joint_names, True)
-        if jm.unknown:
-            self._count("unknown_joint_messages", st.size)
-        if jm.missing:
-            self._count("missing_joint_messages", st.size)
-            self._mark_bad(st)
+        self._flag_joints(st, jm)
         n = st.size
         p = np.concatenate((pos, np.full((n, 1), np.nan)), axis=1)
         vals = p[:, jm.take]
@@ -357,11 +368,7 @@ class HumsCore:
         j = jm.az_index
         rows[:, 1] = vel[:, j] if vel is not None and 0 <= j < vel.shape[1] else np.nan
         rows[:, 2:] = vals[:, 1:]
-        present = jm.take[1:] < n_names
-        nonfinite = ~np.isfinite(vals[:, 1:][:, present])
-        if nonfinite.any():
-            self._count("nonfinite_values", int(nonfinite.sum()))
-            self._mark_bad(st[nonfinite.any(axis=1)])
+        self._flag_nonfinite(st, vals[:, 1:][:, jm.take[1:] < n_names])
         self._ingest_front_ns = int(st.max())
         self.tach.extend(st, rows)
 
@@ -378,17 +385,9 @@ class HumsCore:
         if st.size == 0:
             return
         jm = self._joint_map("loads", names, self._load_joint_names, False)
-        if jm.unknown:
-            self._count("unknown_joint_messages", st.size)
-        if jm.missing:
-            self._count("missing_joint_messages", st.size)
-            self._mark_bad(st)
+        self._flag_joints(st, jm)
         e = np.concatenate((eff, np.full((st.size, 1), np.nan)), axis=1)[:, jm.take]
-        present = jm.take < len(names)
-        nonfinite = ~np.isfinite(e[:, present])
-        if nonfinite.any():
-            self._count("nonfinite_values", int(nonfinite.sum()))
-            self._mark_bad(st[nonfinite.any(axis=1)])
+        self._flag_nonfinite(st, e[:, jm.take < len(names)])
         self._ingest_front_ns = int(st.max())
         self.loads.extend(st, e)
 
@@ -398,10 +397,7 @@ class HumsCore:
         st, v = st[ok], v[ok]
         if st.size == 0:
             return
-        nonfinite = ~np.isfinite(v)
-        if nonfinite.any():
-            self._count("nonfinite_values", int(nonfinite.sum()))
-            self._mark_bad(st[nonfinite.any(axis=1)])
+        self._flag_nonfinite(st, v)
         self._ingest_front_ns = int(st.max())
         self.hub.extend(st, v)
 

@@ -37,6 +37,12 @@ ROTOR_TOPICS = {
 #: what ``rotor_record`` records by default
 RECORD_TOPICS = {**ROTOR_TOPICS, DIAGNOSTICS: DIAGNOSTIC_ARRAY_TYPE, CLOCK: CLOCK_TYPE}
 
+# ---------------------------------------------------------------- QoS (all reliable, volatile)
+#: keep-last depth of the sim's three data topics
+DATA_QOS_DEPTH = 100
+#: keep-last depth of /diagnostics and /clock
+STATUS_QOS_DEPTH = 10
+
 # ---------------------------------------------------------------- frames
 #: non-rotating hub frame of the WrenchStamped (REP-103: x forward, y left, z up)
 HUB_FRAME = "rotor_hub"

@@ -223,7 +223,7 @@ def test_make_dataset_bad_scenario(tmp_path):
 @pytest.fixture(scope="module")
 def ros_context():
     rclpy = pytest.importorskip("rclpy")
-    from rotor_sim.ros.rotor_sim_node import limit_blas_threads
+    from rotor_sim.blas import limit_blas_threads
     limit_blas_threads(1)
     ctx = rclpy.Context()
     rclpy.init(context=ctx, args=[], domain_id=DOMAIN)

@@ -269,16 +269,25 @@ SIGNALS = {                     # name: (signals, gap between them in s)
 }
 
 
+#: how long both nodes run with data before the signal (the deadlock of issue 9 showed only
+#: after start-up: a signal within ~3 s of start was handled)
+RUN_BEFORE_SIGNAL_S = 12.0
+
+
 @pytest.mark.parametrize("how", list(SIGNALS))
 def test_signal_stops_both_nodes_with_exit_0(how, tmp_path, feature_map_cache, ros_domain_id):
-    """With data flowing (the HUMS fitting revolutions), each node gets the signal(s) and
-    exits 0 without a traceback (hang limit 10 s; exit times recorded)."""
+    """After running well past start-up (>= RUN_BEFORE_SIGNAL_S with data flowing, the
+    HUMS fitting revolutions), each node gets the signal(s) and exits 0 without a
+    traceback (hang limit 10 s; exit times recorded)."""
     g = Graph(ros_domain_id, tmp_path, feature_map_cache, label=f"-{how}")
     try:
         g.wait_first_status(g.hums, HUMS_TASKS, "the first HUMS status")
         g.wait_isolation(lambda s: state_of(s) in ("learning", "averaging", "healthy"),
                          T_HEALTHY, "HUMS fed with rotor data")
-        time.sleep(2.0)
+        time.sleep(max(2.0, RUN_BEFORE_SIGNAL_S - min(g.sim.since_start(),
+                                                      g.hums.since_start())))
+        mark = time.monotonic() - 2.0              # statuses still arriving just before
+        assert g.client.statuses(wire.TASK_ISOLATION, since=mark), g.client.describe()
         for p in (g.sim, g.hums):
             assert p.running(), p.tail()
         sigs, gap = SIGNALS[how]

@@ -31,10 +31,12 @@ from sensor_msgs.msg import JointState  # noqa: E402
 from std_srvs.srv import Trigger  # noqa: E402
 
 from rotor_sim import api, bag_io, truth, wire  # noqa: E402
+from rotor_sim.blas import limit_blas_threads  # noqa: E402
 from rotor_sim.faults import FAULT_KINDS, FaultSpec  # noqa: E402
 from rotor_sim.harmonics import harmonics  # noqa: E402
 from rotor_sim.ros.encoder import SimPublishers  # noqa: E402
-from rotor_sim.ros.rotor_sim_node import RotorSimNode, limit_blas_threads, to_parameters  # noqa: E402
+from rotor_sim.ros.params import to_parameters  # noqa: E402
+from rotor_sim.ros.rotor_sim_node import RotorSimNode  # noqa: E402
 from rotor_sim.sim_params import validate_parameters  # noqa: E402
 
 pytestmark = pytest.mark.node

@@ -51,8 +51,12 @@ def main(argv=None):
         ap.error(f"--magnitude for {a.fault} must be within {kind.magnitude_range} ({kind.unit})")
 
     from rotor_sim import wire
-    from rotor_sim.cli.errors import ignore_stop_signals
-    from rotor_sim.ros.runtime import SHUTDOWN_TIMEOUT_S, StopFlag, _force_exit_after
+    from rotor_sim.ros.runtime import (
+        SHUTDOWN_TIMEOUT_S,
+        StopFlag,
+        force_exit_after,
+        ignore_stop_signals,
+    )
 
     from ..ros import live
     stop = StopFlag()
@@ -146,7 +150,7 @@ def main(argv=None):
             print(f"{a.duration:g} s simulated in {time.monotonic() - t_wall0:.1f} s wall")
     finally:
         # bounded cleanup: stop the stream, the executors, destroy the nodes
-        watchdog = _force_exit_after(SHUTDOWN_TIMEOUT_S + 1.0, "rotor_demo")
+        watchdog = force_exit_after(SHUTDOWN_TIMEOUT_S + 1.0, "rotor_demo")
         try:
             pair.stop()
             if stop.is_set():

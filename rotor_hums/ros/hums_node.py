@@ -86,7 +86,8 @@ class HumsNode(Node):
                      zip((self._on_tip, self._on_loads, self._on_hub), types)))
         for (typ, topic), cb in zip(types, cbs):
             self.create_subscription(typ, topic, cb, qos, raw=True)
-        self.pub = self.create_publisher(DiagnosticArray, wire.DIAGNOSTICS, 10)
+        self.pub = self.create_publisher(DiagnosticArray, wire.DIAGNOSTICS,
+                                           wire.STATUS_QOS_DEPTH)
 
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._rx_total = [0, 0, 0]

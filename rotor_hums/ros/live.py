@@ -45,8 +45,8 @@ class StatusView:
 class LivePair:
     sim_parameters: dict = field(default_factory=dict)
     hums_parameters: dict = field(default_factory=dict)
-    #: 'multi': rclpy MultiThreadedExecutor. (The EventsExecutor that ``hums_node`` uses on
-    #: its own hung here with the sim node in the same executor: not offered.)
+    #: 'multi': rclpy MultiThreadedExecutor, or 'single' (rotor_sim.ros.runtime.make_executor;
+    #: EventsExecutor deadlocks in this rclpy wheel and is never offered)
     executor: str = "multi"
     domain_id: int | None = None
 

@@ -27,9 +27,10 @@ def qos(reliability: str = "reliable", durability: str = "volatile",
 def sim_offered_qos() -> dict[str, list[Qos]]:
     """The rotor_sim_node publishers' QoS per topic (data: reliable keep-last 100;
     /diagnostics and /clock: reliable keep-last 10; all volatile)."""
-    data = [qos(depth=100)]
+    data = [qos(depth=wire.DATA_QOS_DEPTH)]
+    status = [qos(depth=wire.STATUS_QOS_DEPTH)]
     return {wire.HUB_WRENCH: data, wire.TIP_STATE: data, wire.BLADE_LOADS: data,
-            wire.DIAGNOSTICS: [qos(depth=10)], wire.CLOCK: [qos(depth=10)]}
+            wire.DIAGNOSTICS: status, wire.CLOCK: status}
 
 
 def qos_summary(profiles: Sequence[Qos]) -> str:

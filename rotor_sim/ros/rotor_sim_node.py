@@ -72,7 +72,7 @@ from .params import PARAMETER_TYPES as _PTYPES
 from .params import declare_schema, to_parameters
 
 NODE_NAME = wire.SIM_NODE
-DATA_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
+DATA_QOS = QoSProfile(depth=wire.DATA_QOS_DEPTH, reliability=ReliabilityPolicy.RELIABLE,
                       history=HistoryPolicy.KEEP_LAST)
 WALL_WAKE_S = 0.02
 SOLVE_DEBOUNCE_S = 0.05
@@ -97,7 +97,6 @@ def _finite_solution(sol) -> bool:
     return all(np.all(np.isfinite(a)) for a in arrays) and np.all(np.isfinite(sol.trim.x))
 
 
-limit_blas_threads = runtime.limit_blas_threads
 
 
 _BASELINES: dict = {}
@@ -189,9 +188,9 @@ class RotorSimNode(Node):
                 tip=self.create_publisher(JointState, wire.TIP_STATE, DATA_QOS).publish,
                 loads=self.create_publisher(JointState, wire.BLADE_LOADS, DATA_QOS).publish,
                 diagnostics=self.create_publisher(DiagnosticArray, wire.DIAGNOSTICS,
-                                                  10).publish,
-                clock=(self.create_publisher(Clock, wire.CLOCK, 10).publish if self.sim_time
-                       else None))
+                                                  wire.STATUS_QOS_DEPTH).publish,
+                clock=(self.create_publisher(Clock, wire.CLOCK, wire.STATUS_QOS_DEPTH).publish
+                       if self.sim_time else None))
         self.sim_publishers = publishers  # (Node.publishers is rclpy's list)
         self._fixed_start = start_ns is not None
         st = self.stream

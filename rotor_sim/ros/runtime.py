@@ -71,16 +71,21 @@ class StopFlag:
         return self._event.wait(timeout)
 
     def install(self):
-        """Route SIGINT and SIGTERM to this flag (main thread only)."""
+        """Route SIGINT and SIGTERM to this flag (main thread only), and ignore them once
+        the interpreter exits (:func:`ignore_stop_signals`)."""
         for sig in (signal.SIGINT, signal.SIGTERM):
             signal.signal(sig, self.set)
+        atexit.register(ignore_stop_signals)
         return self
 
 
-def _ignore_late_signals():
-    """At interpreter exit Python puts SIGINT/SIGTERM back to their default action (it
-    leaves SIG_IGN alone): a second SIGINT landing then (``ros2 launch`` sends one after
-    the user's Ctrl-C) would kill the process with -2 after a clean shutdown."""
+def ignore_stop_signals():
+    """Ignore SIGINT and SIGTERM from here on (a process whose cleanup is done).
+
+    At interpreter exit CPython puts the handlers it installed back to the default action
+    (it leaves SIG_IGN alone): a second SIGINT landing then (``ros2 launch`` sends one after
+    the user's Ctrl-C) would end a cleanly stopped process with -SIGINT instead of its exit
+    status. :meth:`StopFlag.install` registers this to run at exit."""
     for sig in (signal.SIGINT, signal.SIGTERM):
         try:
             signal.signal(sig, signal.SIG_IGN)
@@ -116,7 +121,9 @@ def make_executor(kind: str = "single", num_threads: int | None = None):
     raise ValueError(f"executor must be 'single' or 'multi', not {kind!r}")
 
 
-def _force_exit_after(seconds: float, who: str):
+def force_exit_after(seconds: float, who: str):
+    """A daemon timer that ends the process with :data:`EXIT_FORCED` after ``seconds``
+    (cancel it when shutdown finished in time)."""
     def fire():
         print(f"{who}: shutdown took longer than {seconds:g} s; exiting", file=sys.stderr,
               flush=True)
@@ -161,7 +168,6 @@ def run(make_node: Callable, who: str, args=None, *, executor: str = "single",
     stop = StopFlag()
     if threading.current_thread() is threading.main_thread():
         stop.install()
-        atexit.register(_ignore_late_signals)
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     context = rclpy.get_default_context()
     nodes: list = []
@@ -184,7 +190,7 @@ def run(make_node: Callable, who: str, args=None, *, executor: str = "single",
             print(f"{who}: invalid configuration: {' '.join(str(e).split())}", file=sys.stderr)
             status = EXIT_CONFIG
     finally:
-        watchdog = _force_exit_after(shutdown_timeout_s, who)
+        watchdog = force_exit_after(shutdown_timeout_s, who)
         t0 = time.monotonic()
         for n in reversed(nodes):
             try:

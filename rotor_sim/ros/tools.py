@@ -16,10 +16,10 @@ from rclpy.signals import SignalHandlerOptions
 from rclpy.utilities import remove_ros_args
 
 from ..bag_io import BagError
-from ..cli.errors import ignore_stop_signals, report_error
+from ..cli.errors import report_error
 from .recorder import BagRecorder
 from .replayer import BagReplayer
-from .runtime import SHUTDOWN_TIMEOUT_S, StopFlag, _force_exit_after
+from .runtime import SHUTDOWN_TIMEOUT_S, StopFlag, force_exit_after, ignore_stop_signals
 
 #: after a stop, take what is already queued for at most this long (s)
 DRAIN_S = 0.3
@@ -92,7 +92,7 @@ def run_recorder(prog: str, args, argv: list, topics: dict, stop: StopFlag) -> i
         status = report_error(prog, e)
     finally:
         # bounded shutdown: a second signal only sets the flag again
-        watchdog = _force_exit_after(SHUTDOWN_TIMEOUT_S, prog)
+        watchdog = force_exit_after(SHUTDOWN_TIMEOUT_S, prog)
         t_stop = time.monotonic()
         if rec is not None:
             try:
@@ -149,7 +149,7 @@ def run_replayer(prog: str, args, argv: list, info, topics, stop: StopFlag) -> i
     except Exception as e:  # noqa: BLE001 - one line, no traceback
         status = report_error(prog, e)
     finally:
-        watchdog = _force_exit_after(SHUTDOWN_TIMEOUT_S, prog)   # bounded shutdown
+        watchdog = force_exit_after(SHUTDOWN_TIMEOUT_S, prog)   # bounded shutdown
         if rep is not None:
             try:
                 rep.destroy()
