@@ -18,8 +18,8 @@ from .baseline import Aircraft, RotorDefinition, baseline_aircraft, baseline_rot
 from .faults import apply_faults
 from .harmonics import MAX_HARMONIC, harmonics
 from .loads import ForceSummation, RotorLoads, steady_vibratory
-from .response import time_march_periodic
 from .rotor_model import ModelOptions, RotorModel
+from .time_march import time_march_periodic
 from .trim import TRIM_NAMES, FlightCondition, Trim, TrimResult, density_for
 
 #: channel name -> physical kind (for units and thresholds)

@@ -18,8 +18,9 @@ import pytest
 
 from rotor_sim import api, baseline
 from rotor_sim.blade import StiffnessChange
-from rotor_sim.response import HarmonicBalance, time_march_periodic
+from rotor_sim.response import HarmonicBalance
 from rotor_sim.rotor_model import ModelOptions, RotorModel
+from rotor_sim.time_march import time_march_periodic
 from rotor_sim.trim import FlightCondition
 
 # ---------------------------------------------------------------- ROS graph isolation

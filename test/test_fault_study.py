@@ -23,8 +23,9 @@ from rotor_sim.faults import FAULT_KINDS, FaultSpec, apply_faults
 from rotor_sim.harmonics import harmonics
 from rotor_sim.inflow import target_inflow
 from rotor_sim.loads import ForceSummation
-from rotor_sim.response import HarmonicBalance, time_march_periodic
+from rotor_sim.response import HarmonicBalance
 from rotor_sim.rotor_model import RotorModel
+from rotor_sim.time_march import time_march_periodic
 from rotor_sim.trim import FlightCondition
 
 #: every test re-trims faulted rotors (0.3-5 s each): the full tier (`make test`) only

@@ -10,8 +10,9 @@ from rotor_sim.api import solve_rotor
 from rotor_sim.baseline import baseline_aircraft, baseline_rotor
 from rotor_sim.blas import limit_blas_threads
 from rotor_sim.report import fig5_summary
-from rotor_sim.response import HarmonicBalance, time_march_periodic
+from rotor_sim.response import HarmonicBalance
 from rotor_sim.rotor_model import ModelOptions, RotorModel
+from rotor_sim.time_march import time_march_periodic
 from rotor_sim.trim import (
     DEFAULT_ADVANCE_RATIO,
     DEFAULT_CT_SIGMA,
