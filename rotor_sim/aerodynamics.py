@@ -29,9 +29,12 @@ LB_B = (0.14, 0.53)
 
 
 def _wrap_half_pi(alpha):
-    """Map an angle to (-pi/2, pi/2]: the airfoil seen from whichever edge faces the wind."""
-    a = np.mod(alpha + np.pi, 2 * np.pi) - np.pi     # (-pi, pi]
-    return np.where(a > 0.5 * np.pi, a - np.pi, np.where(a < -0.5 * np.pi, a + np.pi, a))
+    """Map an angle to [-pi/2, pi/2]: the airfoil seen from whichever edge faces the wind.
+
+    ``alpha - pi * round(alpha / pi)``: the nearest multiple of pi removed (one rounding
+    instead of a floating ``mod`` and two selects, which were 14 % of a residual).
+    """
+    return alpha - np.pi * np.rint(alpha * (1.0 / np.pi))
 
 
 def section_loads(u_t, u_p, theta, theta_dot, airfoil: Airfoil, chord_m, rho_kg_m3,
@@ -46,44 +49,62 @@ def section_loads(u_t, u_p, theta, theta_dot, airfoil: Airfoil, chord_m, rho_kg_
     The acceleration-dependent apparent-mass terms are *not* included here; they are
     a constant added-mass matrix (see :func:`apparent_mass_coefficients`).
     """
+    F, dF = section_load_parts(u_t, u_p, theta, theta_dot, airfoil, chord_m, rho_kg_m3,
+                               sound_speed_m_s, alpha_lag, jacobian)
+    F = np.stack(np.broadcast_arrays(*F), axis=-1)
+    if not jacobian:
+        return F
+    return F, np.stack([np.stack(np.broadcast_arrays(*row), axis=-1) for row in dF], axis=-2)
+
+
+def section_load_parts(u_t, u_p, theta, theta_dot, airfoil: Airfoil, chord_m, rho_kg_m3,
+                       sound_speed_m_s, alpha_lag=None, jacobian=False):
+    """:func:`section_loads` as separate arrays (no stacking, for the vectorised solvers).
+
+    Returns ``((f_y, f_z, m), dF)``: ``dF`` is ``None`` or the 3 x 4 nested tuple of the
+    derivatives of (f_y, f_z, m) against (u_t, u_p, theta, theta_dot); the arrays broadcast
+    to the inputs' common shape (a derivative that is identically zero is the scalar 0.0).
+    """
     c = chord_m
     b = 0.5 * c
     up3 = u_p - b * theta_dot                     # 3/4-chord downwash
     u2 = u_t * u_t + up3 * up3
     u = np.sqrt(np.maximum(u2, 1e-12))
+    inv_u = 1.0 / u
     phi_in = np.arctan2(up3, u_t)
     alpha = _wrap_half_pi(theta - phi_in)
     if alpha_lag is not None:
         alpha = alpha - alpha_lag
-    mach = u / sound_speed_m_s
-    capped = mach > MACH_CAP
+    mach = u * (1.0 / sound_speed_m_s)
     m_eff = np.minimum(mach, MACH_CAP)
-    beta = np.sqrt(1.0 - m_eff * m_eff)
+    beta_inv = 1.0 / np.sqrt(1.0 - m_eff * m_eff)
     qc = 0.5 * rho_kg_m3 * c
     a = airfoil.lift_slope_per_rad
-    cl = a * alpha / beta
+    qu2 = qc * u2
+    dL_da = qu2 * (a * beta_inv)
+    lift = dL_da * alpha
     cd = airfoil.cd0 + airfoil.cd2_per_rad2 * alpha * alpha
-    lift = qc * u2 * cl
-    drag = qc * u2 * cd
-    st, sp = u_t / u, up3 / u
+    drag = qu2 * cd
+    st, sp = u_t * inv_u, up3 * inv_u
     f_y = -lift * sp - drag * st
-    f_z = lift * st - drag * sp
     rpb2 = rho_kg_m3 * np.pi * b * b
-    f_z = f_z + rpb2 * u_t * theta_dot
-    m = qc * u2 * c * airfoil.cm0 - rpb2 * b * u_t * theta_dot
-    F = np.stack(np.broadcast_arrays(f_y, f_z, m), axis=-1)
+    rate_t = rpb2 * u_t
+    f_z = lift * st - drag * sp + rate_t * theta_dot
+    cm_c = qc * c * airfoil.cm0
+    m = cm_c * u2 - (b * rate_t) * theta_dot
     if not jacobian:
-        return F
+        return (f_y, f_z, m), None
     # derivatives of alpha and u against (u_t, up3); theta -> alpha is 1
-    da_dut = sp / u
-    da_dup = -st / u
-    dbeta_inv_du = np.where(capped, 0.0, m_eff / (sound_speed_m_s * beta ** 3))
-    dL_da = qc * u2 * a / beta
-    dL_du = qc * a * alpha * (2 * u / beta + u2 * dbeta_inv_du)
-    dD_da = qc * u2 * 2 * airfoil.cd2_per_rad2 * alpha
-    dD_du = qc * 2 * u * cd
-    dst_dut, dst_dup = sp * sp / u, -st * sp / u
-    dsp_dut, dsp_dup = -st * sp / u, st * st / u
+    da_dut = sp * inv_u
+    da_dup = -st * inv_u
+    dbeta_inv_du = np.where(mach > MACH_CAP, 0.0,
+                            m_eff * (1.0 / sound_speed_m_s) * beta_inv ** 3)
+    dL_du = (qc * a) * alpha * (2 * u * beta_inv + u2 * dbeta_inv_du)
+    dD_da = qu2 * (2 * airfoil.cd2_per_rad2) * alpha
+    dD_du = (2 * qc) * u * cd
+    ssu = st * sp * inv_u
+    dst_dut, dst_dup = sp * sp * inv_u, -ssu
+    dsp_dut, dsp_dup = -ssu, st * st * inv_u
     out = []
     for da, du, dst, dsp in ((da_dut, st, dst_dut, dsp_dut), (da_dup, sp, dst_dup, dsp_dup)):
         dL = dL_da * da + dL_du * du
@@ -93,17 +114,14 @@ def section_loads(u_t, u_p, theta, theta_dot, airfoil: Airfoil, chord_m, rho_kg_
     (fy_ut, fz_ut), (fy_up, fz_up) = out
     fy_th = -dL_da * sp - dD_da * st
     fz_th = dL_da * st - dD_da * sp
-    m_up = qc * 2 * up3 * c * airfoil.cm0
-    m_ut = qc * 2 * u_t * c * airfoil.cm0 - rpb2 * b * theta_dot
+    m_up = (2 * cm_c) * up3
+    m_ut = (2 * cm_c) * u_t - (rpb2 * b) * theta_dot
     fz_ut = fz_ut + rpb2 * theta_dot
-    zero = np.zeros_like(f_y)
     # theta_dot acts through up3 = u_p - b theta_dot, plus the explicit rate terms
-    dF = np.stack([
-        np.stack(np.broadcast_arrays(fy_ut, fy_up, fy_th, -b * fy_up), axis=-1),
-        np.stack(np.broadcast_arrays(fz_ut, fz_up, fz_th, -b * fz_up + rpb2 * u_t), axis=-1),
-        np.stack(np.broadcast_arrays(m_ut, m_up, zero, -b * m_up - rpb2 * b * u_t), axis=-1),
-    ], axis=-2)
-    return F, dF
+    dF = ((fy_ut, fy_up, fy_th, -b * fy_up),
+          (fz_ut, fz_up, fz_th, -b * fz_up + rate_t),
+          (m_ut, m_up, 0.0, -b * m_up - b * rate_t))
+    return (f_y, f_z, m), dF
 
 
 def apparent_mass_coefficients(chord_m, rho_kg_m3):

@@ -19,7 +19,7 @@ from .faults import apply_faults
 from .harmonics import MAX_HARMONIC, harmonics
 from .loads import ForceSummation, RotorLoads, steady_vibratory
 from .rotor_model import ModelOptions, RotorModel
-from .time_march import time_march_periodic
+from .time_march import initial_state, time_march_periodic
 from .trim import TRIM_NAMES, FlightCondition, Trim, TrimResult, density_for
 
 #: channel name -> physical kind (for units and thresholds)
@@ -112,28 +112,41 @@ def solve_with_faults(specs=(), flight: FlightCondition = FlightCondition(),
     The pilot flies the damaged aircraft: the same flight condition is trimmed again, so
     the fault shows as the dissimilar-blade response. ``baseline`` (the undamaged solution
     at the same condition; solved here when omitted) supplies the lag-damper freeplay
-    reference velocity and a warm start (its trim state, modal response and trim Jacobian).
+    reference velocity, a warm start (its trim state, modal response, trim Jacobian and
+    response sensitivity) and the FE models and modes of the blades the faults leave
+    structurally unchanged.
     """
-    rotor = rotor or baseline_rotor()
+    if rotor is None:
+        rotor = baseline.rotor if baseline is not None else baseline_rotor()
     if baseline is None:
         baseline = solve_rotor(rotor, flight, options, aircraft)
     specs = list(specs)
     if not specs and method == baseline.method:
         return baseline
     damaged = apply_faults(rotor, specs, baseline.lag_rate_1p_rad_s)
+    # blades of an unchanged structure keep their FE model and modes (the baseline's), and
+    # the trim starts from the baseline's state, Jacobian and response sensitivity
     return solve_rotor(damaged, flight, options, aircraft, method, x0=baseline.trim.x,
-                       jacobian=baseline.trim.jacobian, q0=baseline.trim.response.q)
+                       jacobian=baseline.trim.jacobian, q0=baseline.trim.response.q,
+                       reuse_model=getattr(baseline, "model", None),
+                       response_sensitivity=getattr(baseline.trim, "response_sensitivity",
+                                                    None))
 
 
 def solve_rotor(rotor: RotorDefinition | None = None, flight: FlightCondition = FlightCondition(),
                 options: ModelOptions = ModelOptions(), aircraft: Aircraft | None = None,
                 method: str = "harmonic_balance", x0=None, jacobian=None,
-                q0=None) -> RotorSolution:
+                q0=None, reuse_model: RotorModel | None = None,
+                response_sensitivity=None) -> RotorSolution:
     """Trim ``rotor`` (default: SH-60 baseline) at ``flight`` and compute all outputs.
 
     ``method='time_marching'`` re-solves the periodic response at the trimmed controls by
     RK4 shooting (the second, independent method) and computes the loads from it.
-    ``x0``, ``jacobian``, ``q0``: warm start of the trim (see :meth:`Trim.solve`).
+    ``x0``, ``jacobian``, ``q0``, ``response_sensitivity``: warm start of the trim (see
+    :meth:`Trim.solve`).
+    ``reuse_model``: a model (e.g. the baseline's) whose blade FE models and modes are
+    taken over for the blades of ``rotor`` with the same structure (see
+    :class:`RotorModel`).
     """
     if method not in ("harmonic_balance", "time_marching"):
         raise ValueError(f"method must be 'harmonic_balance' or 'time_marching', not {method!r}")
@@ -141,11 +154,14 @@ def solve_rotor(rotor: RotorDefinition | None = None, flight: FlightCondition = 
     rotor = rotor or baseline_rotor()
     aircraft = aircraft or baseline_aircraft()
     rho = density_for(flight, aircraft, rotor.solidity, rotor.tip_speed_m_s, rotor.radius_m)
-    model = RotorModel(rotor, options, density_kg_m3=rho)
-    tr = Trim(model, aircraft, flight).solve(x0=x0, jacobian=jacobian, q0=q0)
+    model = RotorModel(rotor, options, density_kg_m3=rho, reuse=reuse_model)
+    tr = Trim(model, aircraft, flight).solve(x0=x0, jacobian=jacobian, q0=q0,
+                                             response_sensitivity=response_sensitivity)
     loads = tr.loads
     if method == "time_marching":
-        resp = time_march_periodic(model, tr.op)
+        # warm start from the trim's harmonic-balance orbit: a guess only, the result is
+        # the RK4 fixed point (3 shooting revolutions instead of ~7 from rest)
+        resp = time_march_periodic(model, tr.op, y0=initial_state(tr.response))
         loads = ForceSummation(model)(resp, tr.op)
     return RotorSolution(
         rotor=rotor, flight=flight, options=options, density_kg_m3=rho, trim=tr, loads=loads,

@@ -7,11 +7,6 @@ OpenBLAS threads on (1.6-2.9 s instead of 0.4 s). The console tools and the node
 """
 from __future__ import annotations
 
-# Both OpenBLAS copies (numpy's and scipy's) must be loaded before the limit is set:
-# threadpoolctl limits the libraries loaded at the time of the call only.
-import numpy  # noqa: F401
-import scipy.linalg  # noqa: F401
-
 
 def limit_blas_threads(n: int = 1):
     """Cap the BLAS thread pools of this process at ``n`` threads.
@@ -19,6 +14,12 @@ def limit_blas_threads(n: int = 1):
     Returns the ``threadpoolctl`` limiter, or ``None`` when threadpoolctl is missing (the
     limit is a speed matter only).
     """
+    # Both OpenBLAS copies (numpy's and scipy's) must be loaded before the limit is set:
+    # threadpoolctl limits the libraries loaded at the time of the call only. Imported
+    # here, not at module level: importing this module must not cost scipy's import
+    # (the sim node's start-up imports it only when it needs the physics).
+    import numpy  # noqa: F401
+    import scipy.linalg  # noqa: F401
     try:
         from threadpoolctl import threadpool_limits
     except ImportError:

@@ -70,7 +70,7 @@ def run_fault_study(specs=None, flight: FlightCondition = FlightCondition(),
 
     ``nonlinear_method``: periodic-solution method for the freeplay and friction kinds
     (``'harmonic_balance'``, verified against time marching in the tests, or
-    ``'time_marching'``, ~6 s each). ``progress(i, n, text)`` is called before each solve.
+    ``'time_marching'``, 0.5-2 s CPU each). ``progress(i, n, text)`` is called before each solve.
     """
     t0 = time.perf_counter()
     specs = [FaultSpec(k) for k in FAULT_KINDS] if specs is None else list(specs)

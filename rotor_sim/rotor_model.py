@@ -10,6 +10,7 @@ solver, the time-marching solver and the force-summation loads all call it.
 """
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass
 
 import numpy as np
@@ -18,7 +19,11 @@ from . import aerodynamics
 from .baseline import RotorDefinition
 from .inflow import INFLOW_MODELS
 from .root_elements import RootElements
-from .structure import BladeStructure, ModalBasis
+from .structure import BladeStructure, ModalBasis, same_structure
+
+#: operating points whose state-independent terms a model keeps (the trim Jacobian's eight
+#: perturbed points and the current one)
+OP_CACHE_SIZE = 10
 
 
 @dataclass(frozen=True)
@@ -76,18 +81,40 @@ class RotorModel:
     """Stacked modal models of all blades of ``rotor`` (vectorised over blades)."""
 
     def __init__(self, rotor: RotorDefinition, options: ModelOptions = ModelOptions(),
-                 density_kg_m3: float = 1.225):
+                 density_kg_m3: float = 1.225, reuse: RotorModel | None = None):
+        """``reuse``: a model (same rotor speed and options) whose blade structures, modes
+        and Coriolis tensors are taken over for every blade of the same structural
+        definition (:func:`~rotor_sim.structure.same_structure`), e.g. the undamaged blades
+        of a faulted rotor."""
         options.validate()
         self.rotor, self.options = rotor, options
         self.omega = rotor.rotor_speed_rad_s
         self.radius = rotor.radius_m
         self.nb = rotor.number_of_blades
+        #: blades of the whole rotor and each modelled blade's place among them (a
+        #: :meth:`blade_subset` keeps its blades' azimuths)
+        self.blades_total = self.nb
+        self.azimuth_index = np.arange(self.nb)
         self.density = density_kg_m3
-        self.structures = [BladeStructure(b, self.omega, options.n_elements) for b in rotor.blades]
-        self.bases: list[ModalBasis] = [
-            s.modal_basis(options.n_flap, options.n_lag, options.n_torsion)
-            for s in self.structures]
+        # blades with the same structural definition share one FE model and modal basis:
+        # the other blades of this rotor first, then those of ``reuse``
+        donors = [] if reuse is None or reuse.options != options or reuse.omega != self.omega \
+            else list(zip(reuse.rotor.blades, reuse.structures, reuse.bases))
+        self._coriolis_known = {} if reuse is None or reuse.coriolis is None else \
+            {id(basis): reuse.coriolis[b] for b, basis in enumerate(reuse.bases)}
+        self.structures: list[BladeStructure] = []
+        self.bases: list[ModalBasis] = []
+        for blade in rotor.blades:
+            own = list(zip(rotor.blades, self.structures, self.bases))
+            match = next(((st, ba) for bl, st, ba in own + donors if same_structure(bl, blade)),
+                         None)
+            if match is None:
+                st = BladeStructure(blade, self.omega, options.n_elements)
+                match = (st, st.modal_basis(options.n_flap, options.n_lag, options.n_torsion))
+            self.structures.append(match[0])
+            self.bases.append(match[1])
         self._stack()
+        del self._coriolis_known              # keyed by id(): valid while building only
         self.root = RootElements(rotor.blades, self)
 
     # ---------------------------------------------------------------------------------
@@ -123,16 +150,62 @@ class RotorModel:
         # apparent mass (constant added-mass matrix) over the aerodynamic span
         m_ww, m_wp, m_pp = aerodynamics.apparent_mass_coefficients(self.chord[:, None], rho)
         aw = self.aero_w
-        self.M_nc = (np.einsum("bs,bsi,bsj->bij", aw * m_ww, self.phi_w, self.phi_w)
-                     + np.einsum("bs,bsi,bsj->bij", aw * m_wp, self.phi_w, self.phi_p)
-                     + np.einsum("bs,bsi,bsj->bij", aw * m_wp, self.phi_p, self.phi_w)
-                     + np.einsum("bs,bsi,bsj->bij", aw * m_pp, self.phi_p, self.phi_p))
+        quad = lambda c, A, B: (A * c[..., None]).transpose(0, 2, 1) @ B  # noqa: E731
+        self.M_nc = (quad(aw * m_ww, self.phi_w, self.phi_w)
+                     + quad(aw * m_wp, self.phi_w, self.phi_p)
+                     + quad(aw * m_wp, self.phi_p, self.phi_w)
+                     + quad(aw * m_pp, self.phi_p, self.phi_p))
         self.M = np.eye(self.n_modes)[None] + self.M_nc
         self.tip = {k: np.stack([getattr(b, "tip_" + k) for b in bases]) for k in ("w", "v", "phi")}
         self.root_slope_flap = np.stack([b.root_flap_slope for b in bases])
         self.root_slope_lag = np.stack([b.root_lag_slope for b in bases])
         self.root_twist = np.stack([b.root_twist for b in bases])
         self.coriolis = self._coriolis_tensor() if self.options.coriolis else None
+        self._stack_operators()
+        self._op_cache: dict = {}
+
+    def _stack_operators(self):
+        """State-independent products of the mode shapes for the vectorised evaluation.
+
+        Projections and generalised forces are a handful of batched matrix products over
+        stacked mode shapes (BLAS) instead of one ``einsum`` per field; the Jacobian's
+        station sums ``sum_s c_s phi_a(s) phi_b(s)^T`` are one product with the stacked
+        outer products ``phi_a phi_b^T`` of every (force, displacement) pair.
+        """
+        nm = self.n_modes
+        # propeller moment -Omega^2 I_prop (sin(2 theta) / 2 - cos(2 theta_ref) phi)
+        self._prop_coef = -self.omega ** 2 * self.di_prop[:, None, :]
+        self._cos_two_ref = np.cos(2 * self.theta_ref[:, None, :])
+        t = lambda P: P.transpose(0, 2, 1)                              # noqa: E731
+        # displacement fields of q: (w, w', phi); of qdot: (w, v, phi) -> (Nb, nm, 3 S)
+        self._shapes_q = np.ascontiguousarray(np.concatenate(
+            [t(self.phi_w), t(self.phi_w1), t(self.phi_p)], axis=2))
+        self._shapes_qd = np.ascontiguousarray(np.concatenate(
+            [t(self.phi_w), t(self.phi_v), t(self.phi_p)], axis=2))
+        # generalised force of per-station (lead force, up force, moment): (Nb, 3 S, nm)
+        self._proj_aero = np.ascontiguousarray(
+            np.concatenate([self.phi_v, self.phi_w, self.phi_p], axis=1))
+        # ... and of the state-independent inertial forcing (f_w, f_v, f_w1, f_v1, m_p)
+        self._proj_inertial = np.ascontiguousarray(np.concatenate(
+            [self.phi_w, self.phi_v, self.phi_w1, self.phi_v1, self.phi_p], axis=1))
+        outer = lambda A, B: (A[..., :, None] * B[..., None, :]).reshape(  # noqa: E731
+            A.shape[0], A.shape[1], nm * nm)
+        force = (self.phi_v, self.phi_w, self.phi_p)        # row of dF: f_y, f_z, m
+        # dQ/dq: (force o) x (w' [times u_r], phi) for o = f_y, f_z, m; the propeller-moment
+        # term rides on (m, phi) (its coefficient is added there)
+        self._outer_q = np.ascontiguousarray(np.concatenate(
+            [outer(F, D) for D in (self.phi_w1, self.phi_p) for F in force], axis=1))
+        # dQ/dqdot: (force o) x (v [u_t], w [u_p], phi [theta_dot])
+        self._outer_qd = np.ascontiguousarray(np.concatenate(
+            [outer(F, D) for D in (self.phi_v, self.phi_w, self.phi_p) for F in force], axis=1))
+        if self.coriolis is not None:
+            G = self.coriolis                                          # (Nb, i, j, k)
+            self._cor_force = np.ascontiguousarray(G.transpose(0, 2, 3, 1).reshape(
+                self.nb, nm * nm, nm))                                  # [(j, k), i]
+            self._cor_dq = np.ascontiguousarray(G.transpose(0, 3, 1, 2).reshape(
+                self.nb, nm, nm * nm))                                  # [k, (i, j)]
+            self._cor_dqd = np.ascontiguousarray(G.transpose(0, 2, 1, 3).reshape(
+                self.nb, nm, nm * nm))                                  # [j, (i, k)]
 
     def _coriolis_tensor(self):
         """G[b,i,j,k]: Coriolis generalised force Q_i = sum_jk G_ijk q_j qdot_k.
@@ -144,6 +217,9 @@ class RotorModel:
         O = self.omega
         out = []
         for b in range(self.nb):
+            if id(self.bases[b]) in self._coriolis_known:   # a shared modal basis
+                out.append(self._coriolis_known[id(self.bases[b])])
+                continue
             s = self.bases[b].stations
             n = s.radius_m.size
             w1, v1, v = self.phi_w1[b, :n], self.phi_v1[b, :n], self.phi_v[b, :n]
@@ -153,106 +229,251 @@ class RotorModel:
             cum = np.zeros_like(prod)
             inboard = _cumulative_inboard(prod[order].reshape(n, -1), lw[order])
             cum[order] = inboard.reshape(prod[order].shape)
-            A = np.einsum("s,si,sjk->ijk", s.mass_kg, v, cum)
+            nm = v.shape[1]
+            A = ((v * s.mass_kg[:, None]).T @ cum.reshape(n, nm * nm)).reshape(nm, nm, nm)
             # H_k(x) = int_x^R m phi_v,k ; tension from radial Coriolis 2 Omega H_k qdot_k
             mv = s.mass_kg[:, None] * v
             tot = mv.sum(axis=0)
             cin = np.zeros_like(mv)
             cin[order] = np.cumsum(mv[order], axis=0) - 0.5 * mv[order]
             H = tot[None, :] - cin
-            B = -np.einsum("s,sk,sij->ijk", lw, H, prod)
+            B = -(prod.reshape(n, nm * nm).T @ (H * lw[:, None])).reshape(nm, nm, nm)
             out.append(2.0 * O * (A + B))
+            self._coriolis_known[id(self.bases[b])] = out[-1]
         return np.stack(out)
 
     # ---------------------------------------------------------------------------------
+    def _per_blade_arrays(self):
+        return {k: v for k, v in vars(self).items()
+                if isinstance(v, np.ndarray) and v.ndim and v.shape[0] == self.nb
+                and k != "azimuth_index"}
+
+    def blade_classes(self) -> list:
+        """Blades with the same equations of motion, as lists of 0-based indices in blade
+        order (the classes ordered by their first blade): same structure, modes,
+        aerodynamics, pitch setting and root elements. At fixed inflow the blades do not
+        interact, so a blade's periodic response is that of the first of its class delayed
+        by their azimuth difference; the harmonic-balance grid holds the delay exactly when
+        ``n_time`` is a multiple of the number of blades (else every blade is its own
+        class)."""
+        if self.options.n_time % self.blades_total:
+            return [[b] for b in range(self.nb)]
+        arrays = list(self._per_blade_arrays().values()) + list(self.tip.values())
+        root = [tuple(nl for i, nl in self.root.items if i == b) for b in range(self.nb)]
+        classes: list = []
+        for b in range(self.nb):
+            for c in classes:
+                a = c[0]
+                if root[a] == root[b] and all(np.array_equal(x[a], x[b]) for x in arrays):
+                    c.append(b)
+                    break
+            else:
+                classes.append([b])
+        return classes
+
+    @property
+    def identical_blades(self) -> bool:
+        """Whether all blades form one class of :meth:`blade_classes`."""
+        return self.nb > 1 and len(self.blade_classes()) == 1
+
+    def blade_subset(self, blades) -> RotorModel:
+        """A model of the blades ``blades`` (0-based indices) only, each at its own azimuth,
+        e.g. one blade of each of the :meth:`blade_classes`. Rotor-level values (the
+        solidity, the azimuth spacing) stay the whole rotor's."""
+        idx = np.asarray(blades, dtype=int)
+        sub = copy.copy(self)
+        for k, v in self._per_blade_arrays().items():
+            setattr(sub, k, np.ascontiguousarray(v[idx]))
+        sub.azimuth_index = self.azimuth_index[idx]
+        sub.tip = {k: np.ascontiguousarray(v[idx]) for k, v in self.tip.items()}
+        sub.structures = [self.structures[i] for i in idx]
+        sub.bases = [self.bases[i] for i in idx]
+        sub.rotor = self.rotor.with_blades([self.rotor.blades[i] for i in idx])
+        sub.nb = int(idx.size)
+        sub._op_cache = {}
+        sub.__dict__.pop("_hb_linear_jacobian", None)
+        sub.root = RootElements(sub.rotor.blades, sub)
+        return sub
+
     def azimuths(self, psi):
         """Azimuth of every blade, ``(Nb, N)``, for blade-1 azimuths ``psi (N,)``."""
-        return psi[None, :] + 2 * np.pi * np.arange(self.nb)[:, None] / self.nb
+        return psi[None, :] + 2 * np.pi * self.azimuth_index[:, None] / self.blades_total
+
+    def _op_terms(self, op: OperatingPoint, psi):
+        """Everything of the evaluation that depends on the operating point and the azimuths
+        only (commanded pitch, inflow, free-stream velocities, the inertial forcing and its
+        generalised force), cached for the last :data:`OP_CACHE_SIZE` ``(op, psi)``: a
+        periodic solve evaluates the same point many times, a trim Jacobian the eight
+        perturbed points twice. Keyed on every value they depend on; the arrays are
+        read-only (shared between calls)."""
+        psi = np.asarray(psi, dtype=float)
+        key = (float(op.mu_x), float(op.mu_z), np.asarray(op.inflow, float).tobytes(),
+               float(op.theta0), float(op.theta1c), float(op.theta1s),
+               float(op.density_kg_m3), psi.tobytes())
+        cache = self._op_cache
+        if key in cache:
+            cache[key] = cache.pop(key)                # most recently used last
+            return cache[key]
+        O, R = self.omega, self.radius
+        psik = self.azimuths(psi)                                   # (Nb, N)
+        sk, ck = np.sin(psik), np.cos(psik)
+        th_c = op.theta0 + op.theta1c * ck + op.theta1s * sk + self.pitch_offset[:, None]
+        thd_c = O * (-op.theta1c * sk + op.theta1s * ck)
+        thdd_c = -O * O * (op.theta1c * ck + op.theta1s * sk)
+        r = self.r[:, None, :]
+        rr = r / R
+        lam0, lamc, lams = op.inflow
+        lam = op.mu_z + lam0 + rr * (lamc * ck[..., None] + lams * sk[..., None])
+        u_r = (op.mu_x * O * R) * ck[..., None]
+        u_t0 = O * r + (op.mu_x * O * R) * sk[..., None]
+        u_p0 = lam * O * R
+        theta_geo = th_c[..., None] + self.twist[:, None, :]
+        chord = self.chord[:, None, None]
+        m_ww, m_wp, m_pp = aerodynamics.apparent_mass_coefficients(chord, op.density_kg_m3)
+        aw = self.aero_w[:, None, :]
+        tdd = thdd_c[..., None]
+        # commanded pitch acceleration: apparent mass of the section (f_z, m)
+        am_z, am_m = (m_wp * tdd) * aw, (m_pp * tdd) * aw
+        # inertial forcing not contained in the modal stiffness (SI, per station)
+        O2 = O * O
+        dm = self.dm[:, None, :]
+        xi = self.x_cg[:, None, :]
+        cg, sg = np.cos(theta_geo), np.sin(theta_geo)
+        f_w = -dm * xi * cg * tdd - am_z
+        f_v = dm * xi * sg * tdd + O2 * dm * xi * cg
+        f_w1 = -O2 * dm * r * xi * sg
+        f_v1 = -O2 * dm * r * xi * cg
+        m_p = -self.di_polar[:, None, :] * tdd - am_m
+        forcing = np.concatenate([f_w, f_v, f_w1, f_v1, m_p], axis=-1)
+        terms = dict(rho_w=op.density_kg_m3 * aw, psi_blade=psik, thd_c=thd_c, thdd_c=thdd_c,
+                     lam=lam, u_r=u_r, u_t0=u_t0, u_p0=u_p0, theta_geo=theta_geo, cos_theta_geo=cg,
+                     sin_theta_geo=sg,
+                     theta_dot0=thd_c[..., None], am_z=am_z, am_m=am_m,
+                     Q0=forcing @ self._proj_inertial)
+        for v in terms.values():
+            v.flags.writeable = False
+        cache[key] = terms
+        while len(cache) > OP_CACHE_SIZE:
+            cache.pop(next(iter(cache)))              # least recently used
+        return terms
 
     def kinematics_and_loads(self, q, qd, op: OperatingPoint, psi, qdd=None,
-                             jacobian=False, alpha_lag=None):
+                             jacobian=False, alpha_lag=None, forces=True):
         """Section kinematics, airloads and modal forcing.
 
         ``q``, ``qd`` (and ``qdd``): modal coordinates and rates ``(Nb, N, nm)`` at
         blade-1 azimuths ``psi (N,)``. Returns a dict with section quantities ``(Nb, N, S)``
         and the generalised force ``Q (Nb, N, nm)`` (aero + inertial forcing + Coriolis
         + root elements); with ``jacobian=True`` also ``dQ_dq`` and ``dQ_dqd``
-        ``(Nb, N, nm, nm)``.
+        ``(Nb, N, nm, nm)``; with ``forces=False`` the section quantities only (no ``Q``).
         """
-        O, R = self.omega, self.radius
-        af = self.airfoil
-        psik = self.azimuths(psi)                                   # (Nb, N)
-        sk, ck = np.sin(psik), np.cos(psik)
-        th_c = op.theta0 + op.theta1c * ck + op.theta1s * sk + self.pitch_offset[:, None]
-        thd_c = O * (-op.theta1c * sk + op.theta1s * ck)
-        thdd_c = -O * O * (op.theta1c * ck + op.theta1s * sk)
-        e = lambda a, P: np.einsum("bnm,bsm->bns", a, P)             # noqa: E731
-        w, w1, phi = e(q, self.phi_w), e(q, self.phi_w1), e(q, self.phi_p)
-        wd, vd, phid = e(qd, self.phi_w), e(qd, self.phi_v), e(qd, self.phi_p)
-        r = self.r[:, None, :]
-        rr = r / R
-        lam0, lamc, lams = op.inflow
-        lam = op.mu_z + lam0 + rr * (lamc * ck[..., None] + lams * sk[..., None])
-        u_r = (op.mu_x * O * R) * ck[..., None]
-        u_t = O * r + (op.mu_x * O * R) * sk[..., None] + vd
-        u_p = lam * O * R + u_r * w1 + wd
-        theta_geo = th_c[..., None] + self.twist[:, None, :]
-        theta = theta_geo + phi
-        theta_dot = thd_c[..., None] + phid
+        if not forces:
+            if jacobian:
+                raise ValueError("jacobian=True needs forces=True")
+            return self._section_quantities(q, qd, op, psi, alpha_lag)
+        return self._evaluate(q, qd, op, psi, jacobian, alpha_lag, full=True)
+
+    def _section_quantities(self, q, qd, op, psi, alpha_lag):
+        """The section part of :meth:`_evaluate` (kinematics and airloads, no projection)."""
+        S = self.r.shape[1]
+        c = self._op_terms(op, psi)
+        fq = q @ self._shapes_q
+        fqd = qd @ self._shapes_qd
+        w, w1, phi = fq[..., :S], fq[..., S:2 * S], fq[..., 2 * S:]
+        wd, vd, phid = fqd[..., :S], fqd[..., S:2 * S], fqd[..., 2 * S:]
+        u_r = c["u_r"]
+        u_t = c["u_t0"] + vd
+        u_p = c["u_p0"] + u_r * w1 + wd
+        theta = c["theta_geo"] + phi
+        theta_dot = c["theta_dot0"] + phid
+        F, _ = aerodynamics.section_load_parts(
+            u_t, u_p, theta, theta_dot, self.airfoil, self.chord[:, None, None], c["rho_w"],
+            self.rotor.speed_of_sound_m_s, alpha_lag=alpha_lag)
+        rows = np.stack([F[0], F[1] - c["am_z"], F[2] - c["am_m"]], axis=2)
+        return dict(psi_blade=c["psi_blade"], theta=theta, theta_geo=c["theta_geo"],
+                    cos_theta_geo=c["cos_theta_geo"], sin_theta_geo=c["sin_theta_geo"],
+                    theta_dot=theta_dot, thdd_c=c["thdd_c"], u_t=u_t, u_p=u_p, u_r=u_r,
+                    w=w, w1=w1, phi=phi, airload=rows.transpose(0, 1, 3, 2), lam=c["lam"])
+
+    def generalised_forces(self, q, qd, op: OperatingPoint, psi, jacobian=False,
+                           alpha_lag=None):
+        """The generalised force only (what the solvers need): ``Q (Nb, N, nm)``, or with
+        ``jacobian=True`` the tuple ``(Q, dQ_dq, dQ_dqd)``. Same values as
+        :meth:`kinematics_and_loads`, without assembling the section quantities."""
+        out = self._evaluate(q, qd, op, psi, jacobian, alpha_lag, full=False)
+        return (out["Q"], out["dQ_dq"], out["dQ_dqd"]) if jacobian else out["Q"]
+
+    def _evaluate(self, q, qd, op, psi, jacobian, alpha_lag, full):
+        nb, n, nm = q.shape
+        S = self.r.shape[1]
+        c = self._op_terms(op, psi)
+        # displacement fields: one batched product per state vector (Nb, N, 3 S)
+        fq = q @ self._shapes_q
+        fqd = qd @ self._shapes_qd
+        w, w1, phi = fq[..., :S], fq[..., S:2 * S], fq[..., 2 * S:]
+        wd, vd, phid = fqd[..., :S], fqd[..., S:2 * S], fqd[..., 2 * S:]
+        u_r = c["u_r"]
+        u_t = c["u_t0"] + vd
+        u_p = c["u_p0"] + u_r * w1 + wd
+        theta = c["theta_geo"] + phi
+        theta_dot = c["theta_dot0"] + phid
         chord = self.chord[:, None, None]
-        res = aerodynamics.section_loads(u_t, u_p, theta, theta_dot, af, chord, op.density_kg_m3,
-                                         self.rotor.speed_of_sound_m_s, alpha_lag=alpha_lag,
-                                         jacobian=jacobian)
-        F, dF = (res if jacobian else (res, None))
-        aw = self.aero_w[:, None, :, None]
-        Fa = F * aw                                                  # per-station airload
-        # commanded pitch acceleration: apparent mass of the section
-        m_ww, m_wp, m_pp = aerodynamics.apparent_mass_coefficients(chord, op.density_kg_m3)
-        Fa[..., 1] -= (m_wp * thdd_c[..., None]) * self.aero_w[:, None, :]
-        Fa[..., 2] -= (m_pp * thdd_c[..., None]) * self.aero_w[:, None, :]
-        # inertial forcing not contained in the modal stiffness (SI, per station)
-        O2 = O * O
-        dm = self.dm[:, None, :]
-        xi = self.x_cg[:, None, :]
-        cg, sg = np.cos(theta_geo), np.sin(theta_geo)
-        f_w = -dm * xi * cg * thdd_c[..., None]
-        f_v = dm * xi * sg * thdd_c[..., None] + O2 * dm * xi * cg
-        f_w1 = -O2 * dm * r * xi * sg
-        f_v1 = -O2 * dm * r * xi * cg
-        ip = self.di_prop[:, None, :]
-        two_ref = 2 * self.theta_ref[:, None, :]
-        m_p = (-self.di_polar[:, None, :] * thdd_c[..., None]
-               - O2 * ip * (0.5 * np.sin(2 * theta) - np.cos(two_ref) * phi))
-        P = lambda f, S: np.einsum("bns,bsm->bnm", f, S)              # noqa: E731
-        Q = (P(Fa[..., 0], self.phi_v) + P(Fa[..., 1], self.phi_w) + P(Fa[..., 2], self.phi_p)
-             + P(f_w, self.phi_w) + P(f_v, self.phi_v) + P(f_w1, self.phi_w1)
-             + P(f_v1, self.phi_v1) + P(m_p, self.phi_p))
+        # the section loads are linear in the density: with the density times the
+        # aerodynamic weight of each station they come out already weighted (and their
+        # derivatives too)
+        F, dF = aerodynamics.section_load_parts(
+            u_t, u_p, theta, theta_dot, self.airfoil, chord, c["rho_w"],
+            self.rotor.speed_of_sound_m_s, alpha_lag=alpha_lag, jacobian=jacobian)
+        # station loads (lead force, up force, moment), with the state-dependent part of the
+        # propeller moment on the moment row
+        loads = np.empty((nb, n, 3, S))
+        loads[:, :, 0] = F[0]
+        loads[:, :, 1] = F[1]
+        m_prop = self._prop_coef * (0.5 * np.sin(2 * theta) - self._cos_two_ref * phi)
+        np.add(F[2], m_prop, out=loads[:, :, 2])
+        Fa_m = F[2] if full else None
+        Q = loads.reshape(nb, n, 3 * S) @ self._proj_aero + c["Q0"]
         if self.coriolis is not None:
-            Q = Q + np.einsum("bijk,bnj,bnk->bni", self.coriolis, q, qd)
-        Qr = self.root.forces(q, qd, jacobian=jacobian)
-        out = dict(psi_blade=psik, theta=theta, theta_geo=theta_geo, theta_dot=theta_dot,
-                   thdd_c=thdd_c, u_t=u_t, u_p=u_p, u_r=u_r, w=w, w1=w1, phi=phi,
-                   airload=Fa, lam=lam)
+            qq = (q[..., :, None] * qd[..., None, :]).reshape(nb, n, nm * nm)
+            Q = Q + qq @ self._cor_force
+        out = {}
+        if full:
+            # (Nb, N, S, 3) view of contiguous rows (lead force, up force, moment)
+            rows = np.stack([loads[:, :, 0], loads[:, :, 1] - c["am_z"], Fa_m - c["am_m"]],
+                            axis=2)
+            Fa = rows.transpose(0, 1, 3, 2)
+            out = dict(psi_blade=c["psi_blade"], theta=theta, theta_geo=c["theta_geo"],
+                       cos_theta_geo=c["cos_theta_geo"], sin_theta_geo=c["sin_theta_geo"],
+                       theta_dot=theta_dot, thdd_c=c["thdd_c"], u_t=u_t, u_p=u_p, u_r=u_r,
+                       w=w, w1=w1, phi=phi, airload=Fa, lam=c["lam"])
+        linear_root = self.root.is_linear
         if not jacobian:
-            out["Q"] = Q + Qr
+            out["Q"] = Q if linear_root else Q + self.root.forces(q, qd)
             return out
-        Qr, dQr_dq, dQr_dqd = Qr
-        out["Q"] = Q + Qr
-        # chain rule: inputs (u_t, u_p, theta, theta_dot) against q and qdot
-        T = dF * aw[..., None]                                       # (Nb,N,S,3,4)
-        proj = np.stack([self.phi_v, self.phi_w, self.phi_p], axis=2)  # (Nb,S,3,nm)
-        a_q = (T[..., 1][..., None] * (u_r[..., None, None] * self.phi_w1[:, None, :, None, :])
-               + T[..., 2][..., None] * self.phi_p[:, None, :, None, :])
-        a_qd = (T[..., 0][..., None] * self.phi_v[:, None, :, None, :]
-                + T[..., 1][..., None] * self.phi_w[:, None, :, None, :]
-                + T[..., 3][..., None] * self.phi_p[:, None, :, None, :])
-        dQ_dq = np.einsum("bsoi,bnsoj->bnij", proj, a_q)
-        dQ_dqd = np.einsum("bsoi,bnsoj->bnij", proj, a_qd)
-        dprop = -O2 * ip * (np.cos(2 * theta) - np.cos(two_ref))
-        dQ_dq = dQ_dq + np.einsum("bns,bsi,bsj->bnij", dprop, self.phi_p, self.phi_p)
+        # chain rule: inputs (u_t, u_p, theta, theta_dot) against q and qdot, summed over the
+        # stations as one product with the stacked shape outer products
+        dprop = self._prop_coef * (np.cos(2 * theta) - self._cos_two_ref)
+        cq = np.empty((nb, n, 6, S))
+        cqd = np.empty((nb, n, 9, S))
+        for o in range(3):
+            row = dF[o]
+            np.multiply(row[1], u_r, out=cq[:, :, o])               # u_p = ... + u_r w'
+            cq[:, :, 3 + o] = row[2]                                # theta = ... + phi
+            cqd[:, :, o] = row[0]                                   # u_t = ... + v_dot
+            cqd[:, :, 3 + o] = row[1]                               # u_p = ... + w_dot
+            cqd[:, :, 6 + o] = row[3]                               # theta_dot = ... + phi_dot
+        cq[:, :, 5] += dprop                                        # (m, phi): dm/dtheta = 0
+        dQ_dq = cq.reshape(nb, n, 6 * S) @ self._outer_q            # (Nb, N, nm * nm)
+        dQ_dqd = cqd.reshape(nb, n, 9 * S) @ self._outer_qd
         if self.coriolis is not None:
-            dQ_dq = dQ_dq + np.einsum("bijk,bnk->bnij", self.coriolis, qd)
-            dQ_dqd = dQ_dqd + np.einsum("bijk,bnj->bnik", self.coriolis, q)
-        out["dQ_dq"] = dQ_dq + dQr_dq
-        out["dQ_dqd"] = dQ_dqd + dQr_dqd
+            dQ_dq += qd @ self._cor_dq
+            dQ_dqd += q @ self._cor_dqd
+        dQ_dq = dQ_dq.reshape(nb, n, nm, nm)
+        dQ_dqd = dQ_dqd.reshape(nb, n, nm, nm)
+        if not linear_root:
+            Qr, dQr_dq, dQr_dqd = self.root.forces(q, qd, jacobian=True)
+            Q = Q + Qr
+            dQ_dq = dQ_dq + dQr_dq
+            dQ_dqd = dQ_dqd + dQr_dqd
+        out["Q"], out["dQ_dq"], out["dQ_dqd"] = Q, dQ_dq, dQ_dqd
         return out

@@ -20,9 +20,9 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 from . import truth, wire
+from .flight import FlightCondition
 from .status import ERROR, OK, StatusReport, value_pairs
 from .stream import NOISE_CHANNELS, PeriodicStream
-from .trim import FlightCondition
 
 __all__ = ["ActiveConfiguration", "PublishingState", "SolverState", "sim_reports"]
 

@@ -151,23 +151,28 @@ def _moment_matched_weights(table_r, nodes, gx):
     n_g = gx.size
     table_r = np.asarray(table_r, float)
     n_t = table_r.size
-    rows = []
     g3, w3 = np.polynomial.legendre.leggauss(n_g)      # exact for linear x degree 2n-2
-    for a, b in zip(nodes[:-1], nodes[1:]):
-        c, h = 0.5 * (a + b), 0.5 * (b - a)
-        xg = c + h * gx
+    # every element cut at the table radii inside it: sub-intervals, all at once
+    lo, hi, el = [], [], []
+    for e, (a, b) in enumerate(zip(nodes[:-1], nodes[1:])):
         cuts = np.concatenate([[a], table_r[(table_r > a) & (table_r < b)], [b]])
-        # moments of each table "hat" basis function (linear interpolation weights)
-        mom = np.zeros((n_g, n_t))
-        for lo, hi in zip(cuts[:-1], cuts[1:]):
-            xs = 0.5 * (hi + lo) + 0.5 * (hi - lo) * g3
-            ws = 0.5 * (hi - lo) * w3
-            basis = _hat_basis(table_r, xs)                              # (n_t, n_s)
-            u = (xs - c) / h
-            mom += (u[None, :] ** np.arange(n_g)[:, None] * ws[None, :]) @ basis.T
-        V = ((xg - c) / h)[None, :] ** np.arange(n_g)[:, None]        # (k, g)
-        rows.append(np.linalg.solve(V, mom))                           # (g, n_t)
-    return np.concatenate(rows, axis=0)
+        lo.append(cuts[:-1])
+        hi.append(cuts[1:])
+        el.append(np.full(cuts.size - 1, e))
+    lo, hi, el = np.concatenate(lo), np.concatenate(hi), np.concatenate(el)
+    c = 0.5 * (nodes[:-1] + nodes[1:])[el][:, None]
+    h = 0.5 * (nodes[1:] - nodes[:-1])[el][:, None]
+    xs = 0.5 * (hi + lo)[:, None] + 0.5 * (hi - lo)[:, None] * g3[None, :]   # (n_sub, g)
+    ws = 0.5 * (hi - lo)[:, None] * w3[None, :]
+    basis = _hat_basis(table_r, xs.ravel()).reshape(n_t, *xs.shape)        # (n_t, n_sub, g)
+    # moments of each table "hat" basis function (linear interpolation weights)
+    powers = ((xs - c) / h)[:, None, :] ** np.arange(n_g)[None, :, None] * ws[:, None, :]
+    contrib = np.einsum("skg,tsg->skt", powers, basis)                     # (n_sub, k, n_t)
+    mom = np.zeros((nodes.size - 1, n_g, n_t))
+    np.add.at(mom, el, contrib)
+    # the stations sit at c + h gx in every element: one Vandermonde system for all
+    V = gx[None, :] ** np.arange(n_g)[:, None]                             # (k, g)
+    return np.linalg.solve(V[None], mom).reshape(-1, n_t)                  # (e g, n_t)
 
 
 def build_stations(blade: BladeDefinition, nodes: np.ndarray, n_gauss: int = 4) -> Stations:
@@ -268,6 +273,31 @@ class ModalBasis:
         return self.frequencies_rad_s / self.rotor_speed_rad_s
 
 
+#: the fields of a :class:`~rotor_sim.blade.BladeDefinition` the finite-element model and its
+#: modes depend on (not: chord, airfoil, cut-out, arms, pitch offset, root nonlinearities)
+STRUCTURAL_FIELDS = ("radius_m", "hinge_offset_m", "linear_twist_rad", "sections",
+                     "point_masses", "pitch_link_stiffness_n_m_rad", "lag_damper_n_m_s_rad",
+                     "stiffness_changes", "structural_damping_ratio", "reference_pitch_rad")
+
+
+def same_structure(a: BladeDefinition, b: BladeDefinition) -> bool:
+    """Whether two blades have the same finite-element model (and modes): every field of
+    :data:`STRUCTURAL_FIELDS` the same object or equal (fields holding arrays must be the
+    same object: blades derived with :func:`dataclasses.replace` share them)."""
+    if a is b:
+        return True
+    for name in STRUCTURAL_FIELDS:
+        x, y = getattr(a, name), getattr(b, name)
+        if x is y:
+            continue
+        try:
+            if not bool(x == y):
+                return False
+        except (ValueError, TypeError):          # array-valued fields compare elementwise
+            return False
+    return True
+
+
 class BladeStructure:
     """Finite-element model of one blade rotating at ``rotor_speed_rad_s``."""
 
@@ -334,9 +364,8 @@ class BladeStructure:
         energy = []
         for group in ((W, W1), (V, V1), (PHI,)):
             mask = np.isin(dofs, group)
-            Mg = np.zeros_like(self.M)
-            Mg[np.ix_(mask, mask)] = self.M[np.ix_(mask, mask)]
-            energy.append(np.einsum("im,ij,jm->m", vec, Mg, vec))
+            part = vec[mask]                         # the group's rows of every mode
+            energy.append(np.sum(part * (self.M[np.ix_(mask, mask)] @ part), axis=0))
         e = np.array(energy)
         return [MODE_KINDS[i] for i in np.argmax(e, axis=0)], e / e.sum(axis=0)
 

@@ -8,9 +8,12 @@ and roll ``roll`` (rad, positive right side down), and the inflow state
 balances about the centre of gravity (rotor hub loads from the blade response, weight,
 fuselage drag through the c.g., tail-rotor side force), and the inflow model's fixed point.
 The tail-rotor force follows from the yaw balance. The blade response is solved for every
-trial set of unknowns (warm-started harmonic balance with a reused factorisation); the
-Newton iteration on the trim unknowns starts from a finite-difference Jacobian and
-updates it by Broyden's method.
+trial set of unknowns (harmonic balance, chord Newton with the factorisation of the first
+solve, started from the response predicted by the linearised rotor). The Newton iteration
+on the trim unknowns starts from the Jacobian of the linearised rotor
+(:meth:`Trim.sensitivity_jacobian`: no periodic re-solve per column) and updates it by
+Broyden's method; far from trim the periodic solves are inexact (to a fraction of the trim
+residual), the last one exact.
 """
 from __future__ import annotations
 
@@ -27,9 +30,12 @@ from .flight import (  # noqa: F401 - re-exported: FlightCondition owns its boun
     FlightCondition,
 )
 from .inflow import target_inflow
-from .loads import ForceSummation, RotorLoads
+from .loads import ForceSummation, HubMeans, RotorLoads
 from .response import HarmonicBalance, PeriodicResponse
 from .rotor_model import OperatingPoint, RotorModel
+
+#: periodic-solve tolerance (relative Newton step) of every converged trim
+HB_TOL = 1e-10
 
 TRIM_NAMES = ("theta0", "theta1c", "theta1s", "pitch", "roll", "lambda0", "lambda_c", "lambda_s")
 
@@ -49,9 +55,19 @@ class TrimResult:
     converged: bool
     history: list = field(default_factory=list)
     jacobian: np.ndarray | None = None   # final Broyden estimate d residual / d x (warm starts)
+    #: d q / d x (Nb, N, nm, 8) of the linearised rotor at the start (predicts re-trim steps)
+    response_sensitivity: np.ndarray | None = None
+    #: cost accounting: collocation residuals evaluated and Jacobians factorised (Nb LUs each)
+    residual_evaluations: int = 0
+    jacobian_factorisations: int = 0
 
     def value(self, name):
         return float(self.x[TRIM_NAMES.index(name)])
+
+
+def _op_values(op: OperatingPoint) -> tuple:
+    return (op.mu_x, op.mu_z, tuple(np.asarray(op.inflow, float)), op.theta0, op.theta1c,
+            op.theta1s, op.density_kg_m3)
 
 
 def density_for(flight: FlightCondition, aircraft: Aircraft, solidity: float,
@@ -65,11 +81,23 @@ def density_for(flight: FlightCondition, aircraft: Aircraft, solidity: float,
 class Trim:
     """Propulsive trim of a :class:`RotorModel` with an :class:`Aircraft`."""
 
-    def __init__(self, model: RotorModel, aircraft: Aircraft, flight: FlightCondition):
+    def __init__(self, model: RotorModel, aircraft: Aircraft, flight: FlightCondition,
+                 use_symmetry: bool = True):
+        """``use_symmetry``: iterate on one blade of each class of blades with the same
+        equations (:meth:`RotorModel.blade_classes`; the others' responses are its own
+        delayed, and at fixed inflow the blades do not interact) and solve every blade at
+        the trimmed state only."""
         flight.validate()
         self.model, self.aircraft, self.flight = model, aircraft, flight
-        self.hb = HarmonicBalance(model)
-        self.fs = ForceSummation(model)
+        classes = model.blade_classes() if use_symmetry and \
+            model.options.aero == "quasi_steady" else [[b] for b in range(model.nb)]
+        #: blade classes, and whether the iterations solve one blade of each only
+        self.classes = classes
+        self.symmetric = len(classes) < model.nb
+        self._reps = [c[0] for c in classes]
+        solver = model.blade_subset(self._reps) if self.symmetric else model
+        self.hb = HarmonicBalance(solver)
+        self.fs = ForceSummation(solver)
         self.rotor_solves = 0
         self._q: np.ndarray | None = None
         self.mu = flight.advance_ratio
@@ -81,22 +109,111 @@ class Trim:
                               inflow=np.array(x[5:8]), theta0=x[0], theta1c=x[1],
                               theta1s=x[2], density_kg_m3=self.model.density)
 
-    def rotor(self, x, reuse=True):
+    def rotor(self, x, reuse=True, q0=None, tol=HB_TOL):
+        """Periodic response and mean hub loads (:class:`HubMeans`) at the trim state ``x``,
+        warm-started from ``q0`` (or the last response) with the last factorisation when
+        ``reuse``; ``tol`` of the periodic solve (:meth:`HarmonicBalance.solve`). The
+        response is that of the solved blades (one per class when :attr:`symmetric`), the
+        loads the whole rotor's."""
         op = self.operating_point(x)
-        resp = self.hb.solve(op, q0=self._q, reuse_jacobian=reuse and self._q is not None)
+        start = self._q if q0 is None else q0
+        resp = self.hb.solve(op, q0=start, reuse_jacobian=reuse and start is not None, tol=tol)
         self._q = resp.q
         self.rotor_solves += 1
-        return op, resp, self.fs(resp, op)
+        return op, resp, self._hub_means(resp, op)
 
-    def balance(self, x, loads: RotorLoads):
+    def _hub_means(self, resp, op) -> HubMeans:
+        """Mean hub loads of the rotor; each solved blade counted once per blade of its
+        class (their contributions are its own, delayed: the means are equal)."""
+        weights = [len(c) for c in self.classes] if self.symmetric else None
+        return self.fs.hub_means(resp, op, blade_weights=weights)
+
+    def _all_blades(self, a):
+        """Arrays ``(n_classes, N, ...)`` of the solved blades to every blade ``(Nb, N,
+        ...)``: blade ``k`` of the class of blade ``r`` at sample ``n`` is blade ``r`` at
+        sample ``n + (k - r) N / Nb``."""
+        nb, n = self.model.nb, a.shape[1]
+        out = np.empty((nb,) + a.shape[1:])
+        for j, c in enumerate(self.classes):
+            for k in c:
+                out[k] = np.roll(a[j], -(k - c[0]) * n // nb, axis=0)
+        return out
+
+    def _solve_all_blades(self, op, q_solved, tol=HB_TOL, max_iter=10) -> PeriodicResponse:
+        """The periodic solve of every blade from the solved blades' responses: Newton steps
+        on the whole rotor's residual, each blade's with the factorisation of the blade of
+        its class (the Jacobian of a delayed blade is the same with the azimuth shifted)."""
+        hb = HarmonicBalance(self.model)
+        nb, n = self.model.nb, hb.n
+        width = max(len(c) for c in self.classes)
+        q = self._all_blades(q_solved)
+        scale = max(float(np.max(np.abs(q))), 1e-12)
+        step, it = np.inf, 0
+        for it in range(1, max_iter + 1):   # noqa: B007 - the count is reported after
+            R, _ = hb.residual(q, op)
+            rhs = np.zeros((len(self.classes),) + R.shape[1:] + (width,))
+            for j, c in enumerate(self.classes):
+                for i, k in enumerate(c):
+                    rhs[j, ..., i] = np.roll(-R[k], (k - c[0]) * n // nb, axis=0)
+            sol = self.hb.solve_linear(rhs)
+            dq = np.empty_like(q)
+            for j, c in enumerate(self.classes):
+                for i, k in enumerate(c):
+                    dq[k] = np.roll(sol[j, ..., i], -(k - c[0]) * n // nb, axis=0)
+            q = q + dq
+            step = np.max(np.abs(dq)) / max(np.max(np.abs(q)), scale * 1e-3)
+            if not np.all(np.isfinite(q)):
+                raise FloatingPointError("harmonic balance diverged (non-finite response)")
+            if step < tol:
+                break
+        self.hb.residuals += hb.residuals
+        qd, qdd = hb.rates(q)
+        return PeriodicResponse(hb.psi, q, qd, qdd, it, float(step), "harmonic_balance")
+
+    def sensitivity_jacobian(self, x, op, resp, loads, r, step=1e-4):
+        """Trim Jacobian ``d r / d x`` by forward differences of the *linearised* rotor.
+
+        The periodic response of a perturbed state is ``q + dq`` with ``dq = -J_q^-1
+        dR/dx_j dx_j`` (implicit function theorem; one residual per column and one
+        back substitution with the factorisation of the converged solve) instead of a
+        re-solve; the loads are summed at that response. A state the rotor does not see
+        (the roll attitude) keeps ``loads``. Returns ``(jacobian (8, 8), dq/dx (Nb, N, nm,
+        8))``; the latter predicts the response of later trim steps.
+        """
+        hb = self.hb
+        R0, _ = hb.residual(resp.q, op, alpha_lag=resp.alpha_lag)
+        n = x.size
+        states = []
+        for j in range(n):
+            xp = x.copy()
+            xp[j] += step
+            states.append(xp)
+        ops = [self.operating_point(xp) for xp in states]
+        moves = [j for j in range(n) if _op_values(ops[j]) != _op_values(op)]
+        rhs = [hb.residual(resp.q, ops[j], alpha_lag=resp.alpha_lag)[0] - R0 for j in moves]
+        dq = np.zeros(resp.q.shape + (n,))
+        dq[..., moves] = hb.solve_linear(-np.stack(rhs, axis=-1))   # (Nb, N, nm, n)
+        J = np.zeros((n, n))
+        for j in range(n):
+            lj = loads
+            if j in moves:
+                qj = resp.q + dq[..., j]
+                qd, qdd = hb.rates(qj)
+                rj = PeriodicResponse(resp.psi, qj, qd, qdd, 0, 0.0, resp.method,
+                                      resp.alpha_lag)
+                lj = self._hub_means(rj, ops[j])
+            J[:, j] = (self.residual(states[j], lj)[0] - r) / step
+        return J, dq / step
+
+    def balance(self, x, loads: RotorLoads | HubMeans):
         """Force/moment residuals about the c.g. (body = hub frame) and tail-rotor force."""
         ac, m = self.aircraft, self.model
         pitch, roll = x[3], x[4]
         W = ac.weight_n
         V = self.mu * m.omega * m.radius
         drag = 0.5 * m.density * V * V * ac.fuselage_drag_area_m2
-        F = loads.hub_force_n.mean(axis=0)
-        M = loads.hub_moment_n_m.mean(axis=0)
+        means = HubMeans.of(loads)
+        F, M = means.force_n, means.moment_n_m
         grav = W * np.array([np.sin(pitch) * np.cos(roll), -np.sin(roll),
                              -np.cos(pitch) * np.cos(roll)])
         dragv = drag * np.array([-np.cos(pitch), 0.0, -np.sin(pitch)])
@@ -110,8 +227,9 @@ class Trim:
         bal = np.array([force[0], force[1], force[2], moment[0], moment[1]])
         return bal, t_y, drag
 
-    def residual(self, x, loads: RotorLoads):
+    def residual(self, x, loads: RotorLoads | HubMeans):
         m = self.model
+        loads = HubMeans.of(loads)
         bal, t_y, drag = self.balance(x, loads)
         W, R = self.aircraft.weight_n, m.radius
         norm = np.array([W, W, W, W * R, W * R])
@@ -136,29 +254,37 @@ class Trim:
                          lam, 0.0, 0.0])
 
     def solve(self, x0=None, tol=1e-6, max_iter=30, fd_step=1e-4, jacobian=None,
-              q0=None) -> TrimResult:
+              q0=None, response_sensitivity=None) -> TrimResult:
         """Newton-Broyden iteration on the trim unknowns. ``tol`` on the normalised residual.
 
         ``jacobian``: a starting estimate of d residual / d x (e.g. the baseline's final
-        one, :attr:`TrimResult.jacobian`) that skips the finite-difference Jacobian; a fault
-        re-trim from the baseline state then costs a few rotor solves instead of ~13.
+        one, :attr:`TrimResult.jacobian`) that skips :meth:`sensitivity_jacobian`; a fault
+        re-trim from the baseline state then costs a few rotor solves.
         ``q0``: modal response ``(Nb, N, nm)`` to start the first periodic solve from.
+        ``response_sensitivity``: ``dq/dx`` ``(Nb, N, nm, 8)`` that predicts the response of
+        each trim step (:attr:`TrimResult.response_sensitivity` of a nearby trim); without
+        it (and without ``jacobian``) it comes from :meth:`sensitivity_jacobian`.
+
+        Cost (SH-60 baseline, cold): one periodic solve from rest, the Jacobian of the
+        linearised rotor (eight residuals and force summations, one back substitution) and
+        about four Newton-Broyden steps, each a chord-Newton periodic solve from the
+        predicted response.
         """
         if q0 is not None:
-            self._q = np.array(q0, dtype=float)
+            self._q = np.array(q0, dtype=float)[self._reps]
         x = self.initial_guess() if x0 is None else np.array(x0, dtype=float)
-        op, resp, loads = self.rotor(x, reuse=False)
+        # from the initial guess (trim residual ~1) the first periodic solve need not be exact
+        loose = x0 is None                   # the last periodic solve was an inexact one
+        op, resp, loads = self.rotor(x, reuse=False, tol=1e-8 if loose else HB_TOL)
         r, bal, t_y, drag = self.residual(x, loads)
-        n = x.size
+        dq_dx = None
+        if response_sensitivity is not None:
+            sens = np.asarray(response_sensitivity, dtype=float)[self._reps]
+            dq_dx = sens if sens.shape == resp.q.shape + (x.size,) else None
         if jacobian is not None:
             J = np.array(jacobian, dtype=float)
         else:
-            J = np.zeros((n, n))
-            for j in range(n):
-                xp = x.copy()
-                xp[j] += fd_step
-                _, _, lp = self.rotor(xp)
-                J[:, j] = (self.residual(xp, lp)[0] - r) / fd_step
+            J, dq_dx = self.sensitivity_jacobian(x, op, resp, loads, r, fd_step)
         self._q = resp.q
         history = [float(np.max(np.abs(r)))]
         it = 0
@@ -170,19 +296,44 @@ class Trim:
             if np.max(np.abs(dx)) > lim:
                 dx *= lim / np.max(np.abs(dx))
             x_new = x + dx
-            op, resp, loads = self.rotor(x_new)
+            # start from the linearised response at the new state when it is known
+            q_pred = None if dq_dx is None else resp.q + dq_dx @ dx
+            # inexact Newton: far from trim the periodic solve need only be accurate to a
+            # fraction of the trim residual; the step expected to be the last is exact
+            r_max = float(np.max(np.abs(r)))
+            hb_tol = HB_TOL if r_max < 100 * tol else \
+                float(np.clip(1e-2 * r_max, HB_TOL, 1e-4))
+            loose = hb_tol > HB_TOL
+            op, resp, loads = self.rotor(x_new, q0=q_pred, tol=hb_tol)
             r_new, bal, t_y, drag = self.residual(x_new, loads)
             dr = r_new - r
             J += np.outer(dr - J @ dx, dx) / (dx @ dx)        # Broyden rank-one update
             x, r = x_new, r_new
             history.append(float(np.max(np.abs(r))))
-        converged = bool(np.max(np.abs(r)) < tol)
+        if loose:
+            # converged on an inexact periodic solve: finish it to the full tolerance
+            op, resp, loads = self.rotor(x)
+            r, bal, t_y, drag = self.residual(x, loads)
+        limit = tol
+        converged = bool(np.max(np.abs(r)) < limit)
         if not converged:
             # tighten: a fresh periodic solve (no reused factorisation) at the final point
             op, resp, loads = self.rotor(x, reuse=False)
             r, bal, t_y, drag = self.residual(x, loads)
-            converged = bool(np.max(np.abs(r)) < 10 * tol)
+            limit = 10 * tol
+            converged = bool(np.max(np.abs(r)) < limit)
+        fs = self.fs
+        if self.symmetric:
+            # every blade from the solved ones, checked against the whole rotor's equations
+            resp = self._solve_all_blades(op, resp.q)
+            dq_dx = None if dq_dx is None else self._all_blades(dq_dx)
+            fs = ForceSummation(self.model)
+            r, bal, t_y, drag = self.residual(x, fs.hub_means(resp, op))
+            converged = converged and bool(np.max(np.abs(r)) < limit)
+        loads = fs(resp, op)                   # all loads, once, at the final response
         return TrimResult(x=x, residual=r, balance_n=bal, response=resp, loads=loads, op=op,
                           iterations=it, rotor_solves=self.rotor_solves, tail_rotor_force_n=t_y,
                           fuselage_drag_n=drag, converged=converged, history=history,
-                          jacobian=J)
+                          jacobian=J, response_sensitivity=dq_dx,
+                          residual_evaluations=self.hb.residuals,
+                          jacobian_factorisations=self.hb.jacobians)

@@ -2,7 +2,7 @@
 
 Every trimmed solution and every time-marching solve is built once per test session and
 shared between the test modules (a baseline trim takes ~0.7 s, a time-marching shooting
-solve ~6-9 s). Fixtures return the library's own result objects; the tests compare them
+solve ~0.5-1 s). Fixtures return the library's own result objects; the tests compare them
 with independent results (analytic, published, a second numerical method, symmetry).
 """
 from __future__ import annotations
@@ -20,7 +20,7 @@ from rotor_sim import api, baseline
 from rotor_sim.blade import StiffnessChange
 from rotor_sim.response import HarmonicBalance
 from rotor_sim.rotor_model import ModelOptions, RotorModel
-from rotor_sim.time_march import time_march_periodic
+from rotor_sim.time_march import initial_state, time_march_periodic
 from rotor_sim.trim import FlightCondition
 
 # ---------------------------------------------------------------- ROS graph isolation
@@ -119,9 +119,10 @@ def baseline_solution():
 
 @pytest.fixture(scope="session")
 def baseline_time_march(baseline_solution):
-    """RK4 shooting solution at the trimmed baseline operating point (second method)."""
+    """RK4 shooting solution at the trimmed baseline operating point (second method),
+    started from the trim's orbit (converges to the cold start's orbit: test_time_march)."""
     sol = baseline_solution
-    return time_march_periodic(sol.model, sol.trim.op)
+    return time_march_periodic(sol.model, sol.trim.op, y0=initial_state(sol.trim.response))
 
 
 @pytest.fixture(scope="session")
@@ -148,7 +149,7 @@ def structurally_dissimilar(baseline_solution):
     model = RotorModel(rotor.with_blades(blades), sol.options, density_kg_m3=sol.density_kg_m3)
     op = sol.trim.op
     hb = HarmonicBalance(model).solve(op)
-    tm = time_march_periodic(model, op)
+    tm = time_march_periodic(model, op, y0=initial_state(hb))
     return model, op, hb, tm
 
 

@@ -416,8 +416,11 @@ def _values(path):
 @pytest.mark.node
 def test_dataset_is_deterministic(tmp_path):
     """Regenerating a scenario twice gives byte-identical bags, and the same content as
-    the committed one (here byte-identical too; numbers compared to 1e-9 so that another
-    CPU's last-bit BLAS differences in the physics would not fail it)."""
+    the committed one: the same messages, names and stamps, and values within the physics'
+    own solution tolerance. The trim stops at 1e-6 of the normalised balance residual, so a
+    change of the solver's iteration path (issue 13's faster trim) or another CPU's BLAS
+    moves the values by up to ~1e-7 relative; 1e-6 of each column's largest value bounds
+    that and still fails on any change of the model or the stream."""
     from rotor_sim.ros.dataset_capture import generate_dataset
 
     name = "track_split"
@@ -430,10 +433,12 @@ def test_dataset_is_deterministic(tmp_path):
     a, b = _values(one), _values(ref)
     assert {t: len(v) for t, v in a.items()} == {t: len(v) for t, v in b.items()}
     for topic in a:
+        arrays = [y[-1] for y in b[topic] if isinstance(y[-1], np.ndarray)]
+        scale = np.max(np.abs(arrays), axis=0) if arrays else None   # per column
         for x, y in zip(a[topic], b[topic]):
             assert x[:-1] == y[:-1] if isinstance(x[-1], np.ndarray) else x == y, topic
             if isinstance(x[-1], np.ndarray):
-                np.testing.assert_allclose(x[-1], y[-1], rtol=1e-9, atol=1e-12)
+                np.testing.assert_allclose(x[-1], y[-1], rtol=0, atol=1e-6 * scale + 1e-12)
     ref_e = next(x for x in ENTRIES if x["bag"] == name)
     assert docs[0]["bags"][0] == docs[1]["bags"][0]
     drop = lambda e: {k: v for k, v in e.items() if k != "size_bytes"}  # noqa: E731

@@ -3,6 +3,8 @@ import dataclasses
 import json
 import subprocess
 import sys
+import time
+from pathlib import Path
 
 import hums_support as hs
 import numpy as np
@@ -21,11 +23,18 @@ from rotor_hums.feature_map import (
 )
 from rotor_hums.feature_map_build import (
     BackgroundBuild,
+    CaseResult,
+    MapCase,
+    assemble_map,
+    build_feature_map,
     cache_key,
     cache_path,
     load_or_build,
+    map_cases,
     map_magnitudes,
     map_source_files,
+    run_cases,
+    solve_case,
 )
 from rotor_sim.faults import FAULT_KINDS
 
@@ -243,3 +252,114 @@ def test_checksum_covers_every_array_and_the_metadata(fm):
     other = dict(arrays, baseline=arrays["baseline"].astype(np.complex64))
     assert c != content_checksum(other, meta)
     assert c == content_checksum(arrays, dict(meta, checksum="ignored"))
+
+
+# ---------------------------------------------------------------- parallel build
+#: a reduced build: a smooth kind and a friction kind (damped Newton), two magnitudes each
+REDUCED = dict(kinds=("chordwise_imbalance", "friction_lag_hinge"), factors=(0.5, 1.0))
+
+
+def _same_map(a, b):
+    assert list(a.entries) == list(b.entries) and a.failed == b.failed
+    np.testing.assert_array_equal(a.baseline, b.baseline)
+    for k, e in a.entries.items():
+        np.testing.assert_array_equal(e.magnitudes, b.entries[k].magnitudes)
+        d = np.max(np.abs(e.signatures - b.entries[k].signatures) / L.scale[:, None])
+        assert d <= 1e-12 * np.max(np.abs(e.signatures) / L.scale[:, None]), (k, d)
+
+
+@pytest.fixture(scope="module")
+def serial_reduced():
+    return build_feature_map(**REDUCED, workers=1)
+
+
+def test_map_built_on_a_process_pool_equals_the_serial_map(serial_reduced):
+    """Two spawned workers, each solving its own undamaged warm start: the same map."""
+    par = build_feature_map(**REDUCED, workers=2)
+    assert set(par.entries) == set(REDUCED["kinds"]) and not par.failed
+    _same_map(serial_reduced, par)
+
+
+def test_any_executor_with_submit_runs_the_cases(serial_reduced):
+    """The seam a dask Client takes: ``submit(fn, case)`` and ``future.result()``; the
+    cases are collected in their order whatever the order they finish in."""
+    from concurrent.futures import ThreadPoolExecutor
+    submitted = []
+
+    class Recording(ThreadPoolExecutor):
+        def submit(self, fn, /, *args, **kw):
+            submitted.append(args[0])
+            return super().submit(fn, *args, **kw)
+    with Recording(2) as ex:
+        fm = build_feature_map(**REDUCED, executor=ex)
+    cases = map_cases(**REDUCED)
+    assert sorted(submitted, key=cases.index) == cases
+    assert [c.kind for c in submitted[:2]] == ["friction_lag_hinge"] * 2   # slow ones first
+    _same_map(serial_reduced, fm)
+
+
+def test_cases_are_independent_and_small():
+    """Baseline first, then each kind at its magnitudes; a case pickles in well under a
+    kilobyte (it travels to a worker), and so does its function, by name."""
+    import pickle
+    cases = map_cases(**REDUCED)
+    assert [c.kind for c in cases] == [None, *(k for k in REDUCED["kinds"] for _ in range(2))]
+    assert cases[1].magnitude == 0.5 * FAULT_KINDS["chordwise_imbalance"].default_magnitude
+    assert all(len(pickle.dumps(c)) < 1000 for c in cases)
+    assert pickle.loads(pickle.dumps(solve_case)) is solve_case
+    with pytest.raises(ValueError):
+        map_cases(advance_ratio=-1.0)
+
+
+def test_a_failed_case_is_left_out_not_fatal():
+    base = solve_case(MapCase(0.3, 0.0726))
+    bad = run_cases([MapCase(0.3, 0.0726, "no_such_kind", 1.0)], workers=1)[0]
+    assert base.phasors is not None and bad.phasors is None and "no_such_kind" in bad.error
+    ok = CaseResult(MapCase(0.3, 0.0726, "track_split", 0.635), base.phasors * 1.01)
+    fm = assemble_map([base, bad, ok])
+    assert list(fm.entries) == ["track_split"] and fm.failed == {
+        "no_such_kind@1": bad.error, "no_such_kind": "no magnitude converged"}
+    with pytest.raises(RuntimeError, match="baseline"):
+        assemble_map([dataclasses.replace(base, phasors=None, error="x"), ok])
+
+
+def _children(pid):
+    """Pids of the processes whose parent is ``pid`` (Linux /proc)."""
+    out = []
+    for d in Path("/proc").iterdir():
+        try:
+            if d.name.isdigit() and int((d / "stat").read_text().rsplit(")", 1)[1].split()[1]) \
+                    == pid:
+                out.append(int(d.name))
+        except (OSError, ValueError, IndexError):
+            continue
+    return out
+
+
+def _running(pid):
+    """Whether ``pid`` exists and is not a zombie (Linux /proc)."""
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
+    except (OSError, IndexError):
+        return False
+
+
+@pytest.mark.skipif(not Path("/proc/self/stat").is_file(), reason="needs Linux /proc")
+def test_a_cancelled_build_leaves_no_worker_running(tmp_path):
+    """The node's process build runs a pool of its own; cancelling the build (SIGTERM to
+    the child) must end the pool's workers too (they watch their parent)."""
+    b = BackgroundBuild(0.3, 0.0726, tmp_path, mode="process", workers=2)
+    assert b._proc is not None
+    t0 = time.monotonic()
+    while len(_children(b._proc.pid)) < 2 and time.monotonic() - t0 < 30:
+        time.sleep(0.1)
+    workers = _children(b._proc.pid)
+    assert workers
+    time.sleep(2.0)                           # the workers are solving now
+    b.cancel()
+    t0 = time.monotonic()
+    alive = workers
+    while alive and time.monotonic() - t0 < 20:
+        time.sleep(0.2)
+        alive = [p for p in workers if _running(p)]
+    assert not alive, f"workers {alive} outlived the cancelled build"

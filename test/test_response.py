@@ -167,3 +167,101 @@ def test_hinge_moments_by_force_summation(baseline_solution):
     assert np.abs(lag_fs + lag_root).max() < 0.02 * torque_per_blade
     # ... and that comparison is not trivially satisfied by two zeros
     assert np.abs(lag_root).max() > 0.05 * torque_per_blade
+
+
+# ----------------------------------------------------------------------------- fast paths
+def _perturbed_state(sol, scale=0.05, seed=3):
+    """The trimmed response with every modal coordinate perturbed by ``scale`` of itself."""
+    from rotor_sim.response import HarmonicBalance
+    rng = np.random.default_rng(seed)
+    q = sol.trim.response.q * (1 + scale * rng.standard_normal(sol.trim.response.q.shape))
+    return q, HarmonicBalance(sol.model)
+
+
+def _faulted_model(sol, kind):
+    from rotor_sim.faults import FaultSpec, apply_faults
+    from rotor_sim.rotor_model import RotorModel
+    rotor = apply_faults(sol.rotor, [FaultSpec(kind)], sol.lag_rate_1p_rad_s)
+    return RotorModel(rotor, sol.options, density_kg_m3=sol.density_kg_m3)
+
+
+@pytest.mark.parametrize("kind", [None, "chordwise_imbalance", "freeplay_pitch_control",
+                                  "friction_lag_hinge"])
+def test_collocation_jacobian_matches_central_differences(baseline_solution, kind):
+    """The assembled harmonic-balance Jacobian (batched station sums, Kronecker blocks)
+    against central differences of the residual along random directions."""
+    from rotor_sim.response import HarmonicBalance
+    sol = baseline_solution
+    model = sol.model if kind is None else _faulted_model(sol, kind)
+    hb = HarmonicBalance(model)
+    q, _ = _perturbed_state(sol)
+    op = sol.trim.op
+    R, J = hb.residual(q, op, jacobian=True)
+    nb, n, nm = q.shape
+    rng = np.random.default_rng(7)
+    for _ in range(3):
+        v = rng.standard_normal(q.shape) * np.abs(q).max(axis=1, keepdims=True)
+        eps = 1e-6
+        fd = (hb.residual(q + eps * v, op)[0] - hb.residual(q - eps * v, op)[0]) / (2 * eps)
+        jv = np.einsum("bij,bj->bi", J, v.reshape(nb, n * nm)).reshape(q.shape)
+        scale = np.abs(jv).max(axis=(1, 2), keepdims=True)
+        assert np.abs(jv - fd).max() < 1e-5 * scale.max(), np.abs(jv - fd).max() / scale.max()
+
+
+def test_generalised_forces_and_section_quantities_agree_with_the_full_evaluation(
+        baseline_solution):
+    sol = baseline_solution
+    m, op = sol.model, sol.trim.op
+    q, hb = _perturbed_state(sol)
+    qd, _ = hb.rates(q)
+    full = m.kinematics_and_loads(q, qd, op, hb.psi, jacobian=True)
+    Q, dq, dqd = m.generalised_forces(q, qd, op, hb.psi, jacobian=True)
+    np.testing.assert_array_equal(Q, full["Q"])
+    np.testing.assert_array_equal(dq, full["dQ_dq"])
+    np.testing.assert_array_equal(dqd, full["dQ_dqd"])
+    np.testing.assert_array_equal(m.generalised_forces(q, qd, op, hb.psi), Q)
+    sec = m.kinematics_and_loads(q, qd, op, hb.psi, forces=False)
+    assert "Q" not in sec
+    for k in ("airload", "u_t", "u_p", "theta", "theta_dot", "w", "w1", "phi", "lam"):
+        np.testing.assert_allclose(sec[k], full[k], rtol=1e-13, atol=0, err_msg=k)
+
+
+def test_operating_point_terms_follow_the_operating_point(baseline_solution):
+    """The per-operating-point cache is keyed on every value (an inflow array changed in
+    place, a new point with equal values): results equal a fresh model's each time."""
+    import dataclasses
+
+    from rotor_sim.rotor_model import RotorModel
+    sol = baseline_solution
+    m = sol.model
+    q, hb = _perturbed_state(sol)
+    qd, _ = hb.rates(q)
+    op = dataclasses.replace(sol.trim.op, inflow=np.array(sol.trim.op.inflow, dtype=float))
+    first = m.generalised_forces(q, qd, op, hb.psi)
+    op.inflow[0] += 0.01                                     # mutated in place
+    moved = m.generalised_forces(q, qd, op, hb.psi)
+    fresh = RotorModel(sol.rotor, sol.options, density_kg_m3=sol.density_kg_m3)
+    np.testing.assert_allclose(moved, fresh.generalised_forces(q, qd, op, hb.psi), rtol=0,
+                               atol=1e-12 * np.abs(moved).max())
+    assert np.abs(moved - first).max() > 1e-3 * np.abs(first).max()
+    op.inflow[0] -= 0.01
+    back = dataclasses.replace(op, theta0=float(op.theta0))
+    np.testing.assert_array_equal(m.generalised_forces(q, qd, back, hb.psi), first)
+
+
+def test_hub_means_equal_the_force_summation(baseline_solution):
+    from rotor_sim.loads import HubMeans
+    from rotor_sim.response import PeriodicResponse
+    sol = baseline_solution
+    for model in (sol.model, _faulted_model(sol, "friction_pitch_control")):
+        q, hb = _perturbed_state(sol)
+        qd, qdd = hb.rates(q)
+        resp = PeriodicResponse(hb.psi, q, qd, qdd, 0, 0.0, "test")
+        fs = ForceSummation(model)
+        full, lean = HubMeans.of(fs(resp, sol.trim.op)), fs.hub_means(resp, sol.trim.op)
+        for k in ("force_n", "moment_n_m"):
+            a, b = getattr(full, k), getattr(lean, k)
+            np.testing.assert_allclose(b, a, rtol=0, atol=1e-12 * np.abs(a).max(), err_msg=k)
+        assert lean.thrust_coefficient == pytest.approx(full.thrust_coefficient, rel=1e-12)
+        np.testing.assert_allclose(lean.lift_moment_coefficients,
+                                   full.lift_moment_coefficients, rtol=1e-10)

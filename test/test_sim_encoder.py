@@ -148,4 +148,4 @@ def test_stamps_are_start_plus_k_dt_exactly(baseline_solution):
     st.next_block(k)
     b = st.next_block(3)
     e = enc.encode(b, k, 3)
-    assert e.stamp_ns == [enc.stamp_ns(k + j) for j in range(3)]
+    assert e.stamp_ns.tolist() == [enc.stamp_ns(k + j) for j in range(3)]

@@ -324,7 +324,7 @@ def test_fault_set_at_runtime_switches_at_revolution_boundary(graph, baseline_so
     sim, probe = graph
     k_request = sim.stream.next_index
     sw = set_and_wait(sim, {"faults": ["torsion_crack"], "torsion_crack.blade": 2})
-    assert sw.index % N == 0 and sw.index > k_request
+    assert sw.index % N == 0 and sw.index >= k_request     # not streamed yet at the request
     assert sim.active.faults == (FaultSpec("torsion_crack", (2,), 0.25, 0.5),)
     expected = api.solve_with_faults([FaultSpec("torsion_crack", (2,))],
                                      baseline=baseline_solution)
@@ -337,7 +337,9 @@ def test_fault_set_at_runtime_switches_at_revolution_boundary(graph, baseline_so
     assert before["azimuth"][-1] == pytest.approx(2 * np.pi * (N - 1) / N)
     assert after["azimuth"][0] == 0.0
     # ground truth follows the stream
-    assert wait_for(lambda: "torsion_crack" in (probe.latest_status(STATUS_TRUTH).message))
+    # (the faults value, not the message: a "change pending" message names the request)
+    assert wait_for(lambda: {kv.key: kv.value for kv in probe.latest_status(STATUS_TRUTH)
+                             .values}.get("faults") == "torsion_crack")
     truth = probe.latest_status(STATUS_TRUTH)
     tv = {kv.key: kv.value for kv in truth.values}
     assert tv["faults"] == "torsion_crack" and tv["torsion_crack.blades"] == "2"
@@ -638,6 +640,42 @@ def test_given_publishers_and_start_stamp_drive_the_stream_synchronously(context
         node.destroy_node()
 
 
+def test_start_from_the_cache_then_the_solved_baseline_checks_it(context, baseline_solution,
+                                                                 monkeypatch, tmp_path):
+    """A healthy start streams the cached baseline (no trim before the first block); the
+    solver thread then solves the baseline and checks the cache against it: a cache that
+    differs (written under the right key by someone else) is replaced and the solved
+    baseline switches in at a revolution boundary, with the same configuration tag."""
+    from rotor_sim import baseline_cache
+    from rotor_sim.ros import rotor_sim_node as rsn
+
+    monkeypatch.setenv("SH60_ROTOR_CACHE", str(tmp_path))
+    monkeypatch.setattr(rsn, "_BASELINES", {})          # this process has solved nothing
+    good = baseline_cache.StreamBaseline.from_solution(baseline_solution)
+    wrong = dataclasses.replace(good, loads=dataclasses.replace(
+        good.loads, pitch_link_n=good.loads.pitch_link_n * 1.01))
+    baseline_cache.save(wrong)
+    pubs = SimPublishers(wrench=lambda m: None, tip=lambda m: None, loads=lambda m: None,
+                         diagnostics=lambda m: None, clock=lambda m: None, serialized=True)
+    node = RotorSimNode({"publish_clock": True, "real_time_factor": 0.0}, context=context,
+                        node_name="rotor_sim_cached", autostart=False, publishers=pubs,
+                        start_ns=0)
+    try:
+        cached = node.stream.active_solution
+        assert isinstance(cached, baseline_cache.StreamBaseline) and cached.same_stream(wrong)
+        assert rsn._BASELINES == {}                      # not solved before the first block
+        node.publish_block(N)
+        assert wait_for(lambda: node.stream.pending, 60.0), "solved baseline not queued"
+        node.publish_block(N)
+        assert node.stream.active_solution is rsn._BASELINES[good.flight]
+        sw = node.stream.switches[-1]
+        assert sw.index == N and sw.tag.generation == 0 and sw.tag.faults == ()
+        reloaded = baseline_cache.load(good.flight)
+        assert reloaded is not None and reloaded.same_stream(baseline_solution)
+    finally:
+        node.destroy_node()
+
+
 def test_never_nan(graph):
     sim, probe = graph
     assert probe.nonfinite == 0 and sim.blocks_skipped == 0
@@ -867,3 +905,17 @@ def test_params_file_applies_under_a_namespace(tmp_path):
         client.close()
         proc.stop()
         gs.release_domain("test_sim_node:namespace")
+
+
+def test_stream_benchmark_figures_run():
+    """The benchmark's floors and the start-up measurement run (numbers only, no bound)."""
+    from rotor_sim.ros import stream_benchmark as sb
+
+    typed = sb.bare_publisher_rate(n_instants=600, domain_id=DOMAIN)
+    raw = sb.bare_publisher_rate(n_instants=600, domain_id=DOMAIN, serialized=True)
+    assert typed["instants_per_s"] > 0 and raw["instants_per_s"] > 0 and raw["serialized"]
+    r = sb.startup_to_first_message_s(repeats=1, domain_id=DOMAIN)
+    assert r["startup_s"] > 0 and r["cache"] == "warm"
+    assert Path(r["module_file"]).resolve() == Path(sb.__file__).resolve().with_name(
+        "rotor_sim_node.py")
+    graph_support.record("sim_start_to_first_message_s", round(r["startup_s"], 3))

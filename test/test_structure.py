@@ -269,3 +269,28 @@ def test_rigid_body_energies_of_baseline_blade(rotor, blade):
     assert ql @ st.K @ ql == pytest.approx(om ** 2 * e * s_beta, abs=2e-3 * om ** 2 * cf)
     assert ql @ st.K @ ql == pytest.approx(om ** 2 * (cf - i_beta), abs=2e-3 * om ** 2 * cf)
     assert qf @ st.M @ ql == pytest.approx(0.0, abs=1e-9 * i_beta)
+
+
+def test_blades_of_one_structure_share_their_fe_model_and_modes():
+    """A rotor of identical blades builds one FE model; a faulted rotor built with the
+    baseline's model takes over every blade whose structure is unchanged (a pitch offset
+    or a root nonlinearity does not change it, a crack does) and equals a model built from
+    scratch."""
+    from rotor_sim.faults import FaultSpec, apply_faults
+    from rotor_sim.rotor_model import ModelOptions, RotorModel
+    from rotor_sim.structure import same_structure
+    rotor = baseline.baseline_rotor()
+    base = RotorModel(rotor, ModelOptions())
+    assert all(s is base.structures[0] for s in base.structures)
+    for kind, shared in (("torsion_crack", False), ("track_split", True),
+                         ("friction_pitch_control", True)):
+        faulted = apply_faults(rotor, [FaultSpec(kind)], 1.0)
+        assert same_structure(faulted.blades[0], rotor.blades[0]) == shared, kind
+        reused = RotorModel(faulted, ModelOptions(), reuse=base)
+        scratch = RotorModel(faulted, ModelOptions())
+        assert (reused.structures[0] is base.structures[0]) == shared, kind
+        assert all(s is base.structures[0] for s in reused.structures[1:])
+        for name in ("M", "K", "C", "freq", "phi_w", "phi_v", "phi_p", "phi_w1", "phi_v1",
+                     "coriolis", "pitch_offset", "r"):
+            np.testing.assert_array_equal(getattr(reused, name), getattr(scratch, name),
+                                          err_msg=f"{kind}: {name}")

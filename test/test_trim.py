@@ -113,3 +113,77 @@ def test_advance_ratio_outside_range_is_rejected():
         api.solve_rotor(flight=FlightCondition(0.5))
     with pytest.raises(ValueError, match=r"0\.4"):
         api.solve_rotor(flight=FlightCondition(-0.1))
+
+
+def test_linearised_rotor_jacobian_matches_resolved_differences(baseline_solution):
+    """The trim Jacobian of the linearised rotor (one back substitution per column) against
+    forward differences with a converged periodic re-solve per column (the old method)."""
+    from rotor_sim.trim import Trim
+    sol = baseline_solution
+    tr = Trim(sol.model, baseline.baseline_aircraft(), sol.flight, use_symmetry=False)
+    x = sol.trim.x.copy()
+    op, resp, loads = tr.rotor(x, reuse=False, q0=sol.trim.response.q)
+    r = tr.residual(x, loads)[0]
+    J, dq_dx = tr.sensitivity_jacobian(x, op, resp, loads, r, step=1e-4)
+    fd = np.zeros_like(J)
+    for j in range(x.size):
+        xp = x.copy()
+        xp[j] += 1e-4
+        _, rp, lp = tr.rotor(xp, reuse=False, q0=resp.q)
+        fd[:, j] = (tr.residual(xp, lp)[0] - r) / 1e-4
+        # and the predicted response is the re-solved one to first order
+        dq = rp.q - resp.q
+        floor = 1e-9 * np.abs(resp.q).max()          # roll: the rotor does not move
+        assert np.abs(dq_dx[..., j] * 1e-4 - dq).max() < 1e-2 * max(np.abs(dq).max(), floor)
+    scale = np.abs(fd).max(axis=0)
+    assert np.all(np.abs(J - fd).max(axis=0) < 1e-3 * scale), np.abs(J - fd).max(axis=0) / scale
+
+
+def test_cold_trim_reports_its_cost(baseline_solution):
+    tr = baseline_solution.trim
+    assert tr.converged
+    assert tr.residual_evaluations >= tr.rotor_solves >= 2
+    assert 1 <= tr.jacobian_factorisations <= tr.residual_evaluations
+    assert tr.response_sensitivity is not None
+    assert tr.response_sensitivity.shape == tr.response.q.shape + (tr.x.size,)
+
+
+@pytest.mark.parametrize("fault", [None, ("track_split", (1, 3)), ("torsion_crack", (3,)),
+                                   ("friction_lag_hinge", (2,))],
+                         ids=["identical", "track_split_1_3", "crack_blade_3",
+                              "friction_blade_2"])
+def test_trim_on_one_blade_per_class_equals_the_whole_rotor_trim(baseline_solution, fault):
+    """Iterating on one blade of each class of identical blades trims to the same state and
+    loads as iterating on all four, and its response satisfies every blade's equations."""
+    from rotor_sim.faults import FaultSpec, apply_faults
+    from rotor_sim.response import HarmonicBalance
+    from rotor_sim.rotor_model import RotorModel
+    from rotor_sim.trim import Trim
+    sol = baseline_solution
+    aircraft = baseline.baseline_aircraft()
+    model = sol.model if fault is None else RotorModel(
+        apply_faults(sol.rotor, [FaultSpec(fault[0], fault[1])], sol.lag_rate_1p_rad_s),
+        sol.options, density_kg_m3=sol.density_kg_m3, reuse=sol.model)
+    n_classes = {None: 1, "track_split": 2}.get(fault and fault[0], 2)
+    sym = Trim(model, aircraft, sol.flight)
+    assert sym.symmetric and sym.hb.model.nb == n_classes
+    assert model.identical_blades == (fault is None)
+    warm = dict(x0=sol.trim.x, jacobian=sol.trim.jacobian, q0=sol.trim.response.q,
+                response_sensitivity=sol.trim.response_sensitivity) if fault else {}
+    a = sym.solve(**warm)
+    b = Trim(model, aircraft, sol.flight, use_symmetry=False).solve(**warm)
+    assert a.converged and b.converged
+    np.testing.assert_allclose(a.x, b.x, rtol=0, atol=1e-6)
+    for la, lb in ((a.loads.hub_force_n, b.loads.hub_force_n),
+                   (a.loads.hub_moment_n_m, b.loads.hub_moment_n_m),
+                   (a.loads.pitch_link_n, b.loads.pitch_link_n),
+                   (a.loads.tip_flap_m, b.loads.tip_flap_m)):
+        np.testing.assert_allclose(la, lb, rtol=0, atol=1e-5 * np.abs(lb).max())
+    hb = HarmonicBalance(model)
+    R, _ = hb.residual(a.response.q, a.op)
+    R0, _ = hb.residual(np.zeros_like(a.response.q), a.op)
+    assert np.abs(R).max() < 1e-8 * np.abs(R0).max()
+    if a.response_sensitivity is not None:
+        assert a.response_sensitivity.shape == a.response.q.shape + (a.x.size,)
+    # the same Trim solves again (its solvers are left as they were)
+    np.testing.assert_allclose(sym.solve(**warm).x, a.x, rtol=0, atol=1e-6)

@@ -1,8 +1,20 @@
-"""``rotor_benchmark``: speed figures of the rotor analysis (prints, never asserts)."""
+"""``rotor_benchmark``: speed figures of the rotor analysis (prints, never asserts).
+
+Without options: this tree's figures, human-readable (``make bench``). With ``--json``,
+``--compare``, ``--against COMMIT`` or ``--old-tree PATH``: every figure of
+:data:`rotor_hums.bench_compare.FIGURES` measured against the old commit side by side in
+one run (child interpreters, old and new interleaved, minimum of ``--rounds``), with its
+ratio to the old commit and to its floor; a table, and with ``--json`` the document
+(:func:`rotor_hums.bench_compare.document`) on stdout or into a file.
+"""
 from __future__ import annotations
 
 import argparse
+import json
+import subprocess
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -21,6 +33,8 @@ from rotor_sim.trim import (
     density_for,
 )
 
+from .. import bench_compare
+
 
 def _best(fn, repeat):
     times = []
@@ -32,14 +46,40 @@ def _best(fn, repeat):
     return min(times), float(np.median(times)), out
 
 
-def main(argv=None):
-    limit_blas_threads(1)
-    ap = argparse.ArgumentParser(description=__doc__)
+def _parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--skip-time-marching", action="store_true")
     ap.add_argument("--skip-tables", action="store_true")
     ap.add_argument("--skip-ros", action="store_true", help="skip the rclpy stream figures")
-    a = ap.parse_args(argv)
+    c = ap.add_argument_group("comparison with an old commit")
+    c.add_argument("--json", nargs="?", const="-", default=None, metavar="PATH",
+                   help="compare and write the JSON document to PATH (default stdout; the "
+                        "table then goes to stderr)")
+    c.add_argument("--compare", action="store_true", help="compare, print the table")
+    c.add_argument("--against", default=None, metavar="COMMIT",
+                   help=f"old commit (default {bench_compare.OLD_COMMIT}: main before the "
+                        "speed work of issue 13); a clean worktree at it is reused or added")
+    c.add_argument("--old-tree", type=Path, default=None, metavar="PATH",
+                   help="checkout of the old code to use as it is (instead of --against)")
+    c.add_argument("--worktree-dir", type=Path, default=None, metavar="DIR",
+                   help="where an added worktree goes (default: the cache dir/worktrees)")
+    c.add_argument("--rounds", type=int, default=3,
+                   help="interleaved old/new rounds; each time is the minimum (default 3)")
+    c.add_argument("--probes", default=None, metavar="NAMES",
+                   help=f"comma-separated probes (of {','.join(bench_compare.PROBES)}; "
+                        "default: all but hums_ceiling)")
+    c.add_argument("--hums-ceiling", action="store_true",
+                   help="also the separate-process HUMS ceiling (long)")
+    return ap
+
+
+def main(argv=None):
+    limit_blas_threads(1)
+    a = _parser().parse_args(argv)
+    if a.json is not None or a.compare or a.against or a.old_tree:
+        return compare_main(a)
     rotor, aircraft, flight = baseline_rotor(), baseline_aircraft(), FlightCondition()
     rho = density_for(flight, aircraft, rotor.solidity, rotor.tip_speed_m_s, rotor.radius_m)
     options = ModelOptions()
@@ -86,6 +126,57 @@ def main(argv=None):
         _ros_figures()
         _bag_figures()
     print(fig5_summary(sol))
+    return 0
+
+
+def selected_probes(a) -> list:
+    """The probes of a comparison run from the options."""
+    if a.probes:
+        names = [n.strip() for n in a.probes.split(",") if n.strip()]
+        unknown = set(names) - set(bench_compare.PROBES)
+        if unknown:
+            raise SystemExit(f"unknown probes {sorted(unknown)}; "
+                             f"known: {', '.join(bench_compare.PROBES)}")
+    else:
+        names = [n for n, p in bench_compare.PROBES.items() if p.group != "long"
+                 and not (a.skip_ros and p.group == "ros")
+                 and not (a.skip_time_marching and n == "time_march")]
+        if a.hums_ceiling:
+            names.append("hums_ceiling")
+    return [bench_compare.PROBES[n] for n in names]
+
+
+def compare_main(a) -> int:
+    """``--json``/``--compare``: old vs new, interleaved (see the module docstring)."""
+    if a.old_tree is not None:
+        old = a.old_tree.resolve()
+    else:
+        against = a.against or bench_compare.OLD_COMMIT
+        try:
+            old = bench_compare.old_tree(against, cache_dir=a.worktree_dir)
+        except (OSError, subprocess.SubprocessError) as exc:
+            raise SystemExit(f"rotor_benchmark: no worktree of {against} from "
+                             f"{bench_compare.NEW_TREE} ({exc}); pass --old-tree PATH") from None
+    sides = [bench_compare.Side("old", old), bench_compare.Side("new", bench_compare.NEW_TREE)]
+    probes = selected_probes(a)
+
+    def log(line):
+        print(line, file=sys.stderr, flush=True)
+    log(f"rotor_benchmark: old {old}, new {bench_compare.NEW_TREE}, {a.rounds} rounds of "
+        f"{', '.join(p.name for p in probes)}")
+    samples = bench_compare.measure(probes, sides, a.rounds, log=log)
+    doc = bench_compare.document(samples, sides, a.rounds, probes)
+    table = bench_compare.format_table(doc)
+    if a.json is None:
+        print(table)
+        return 0
+    text = json.dumps(doc, indent=1, default=float)
+    if a.json == "-":
+        print(table, file=sys.stderr)
+        print(text)
+    else:
+        Path(a.json).write_text(text + "\n")
+        print(table)
     return 0
 
 

@@ -8,9 +8,10 @@ from __future__ import annotations
 
 import argparse
 
+from rotor_sim.blas import limit_blas_threads
 from rotor_sim.flight import DEFAULT_ADVANCE_RATIO, DEFAULT_CT_SIGMA
 
-from ..feature_map_build import cache_path, load_or_build
+from ..feature_map_build import cache_path, load_or_build, usable_cpus
 
 
 def main(argv=None) -> int:
@@ -23,14 +24,18 @@ def main(argv=None) -> int:
     ap.add_argument("--thrust-coefficient-over-solidity", type=float, default=DEFAULT_CT_SIGMA)
     ap.add_argument("--cache-dir", default=None,
                     help="cache directory (default $SH60_ROTOR_CACHE or ~/.cache/sh60_rotor)")
+    ap.add_argument("--workers", type=int, default=None,
+                    help=f"processes solving the cases (default: the usable CPUs, here "
+                         f"{usable_cpus()}; 1: serially in this process)")
     ap.add_argument("--quiet", action="store_true", help="no line per solve")
     a = ap.parse_args(argv)
+    limit_blas_threads(1)
 
     def progress(kind, m, dt):
         if not a.quiet:
             print(f"  {kind:24s} {m:10.4g}  {dt:5.2f} s", flush=True)
     fm = load_or_build(a.advance_ratio, a.thrust_coefficient_over_solidity, a.cache_dir,
-                       progress=progress)
+                       progress=progress, workers=a.workers)
     print(cache_path(a.advance_ratio, a.thrust_coefficient_over_solidity, a.cache_dir))
     if fm.failed:
         print("failed:", fm.failed)

@@ -46,7 +46,7 @@ def main(argv=None):
     ap.add_argument("--nonlinear-method", default="harmonic_balance",
                     choices=("harmonic_balance", "time_marching"),
                     help="periodic solution of the freeplay/friction kinds "
-                         f"({', '.join(NONLINEAR_KINDS)}); time marching is ~6 s per fault")
+                         f"({', '.join(NONLINEAR_KINDS)}); time marching is 0.5-2 s per fault")
     ap.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     ap.add_argument("--quiet", action="store_true", help="no progress display")
     a = ap.parse_args(argv)

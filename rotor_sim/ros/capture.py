@@ -52,6 +52,12 @@ def _serialiser(topic: str, sink: list, transform=None):
     return publish
 
 
+def _bytes_sink(topic: str, sink: list):
+    """A publish callable for the encoder's pre-serialised payloads: they are canonical CDR
+    already (:mod:`rotor_sim.cdr_encode`), so they are recorded as they are."""
+    return lambda data: sink.append((topic, data))
+
+
 @dataclass
 class CaptureResult:
     """One captured scenario.
@@ -118,10 +124,10 @@ def capture_scenario(parameters: dict, healthy_revs: int, fault_revs: int,
     """
     sink: list = []
     pubs = SimPublishers(
-        wrench=_serialiser(wire.HUB_WRENCH, sink), tip=_serialiser(wire.TIP_STATE, sink),
-        loads=_serialiser(wire.BLADE_LOADS, sink),
+        wrench=_bytes_sink(wire.HUB_WRENCH, sink), tip=_bytes_sink(wire.TIP_STATE, sink),
+        loads=_bytes_sink(wire.BLADE_LOADS, sink),
         diagnostics=_serialiser(wire.DIAGNOSTICS, sink, _deterministic_diagnostics),
-        clock=_serialiser(wire.CLOCK, sink))
+        clock=_bytes_sink(wire.CLOCK, sink), serialized=True)
     node = RotorSimNode(parameters, autostart=False, context=context, node_name=node_name,
                         publishers=pubs, start_ns=int(start_ns), **node_kwargs)
     try:

@@ -15,6 +15,14 @@ velocity m/s, rad/s; names :func:`rotor_sim.wire.tip_joint_names`), ``JointState
 the samples of each interval ``/clock`` jumps to that interval's last stamp, so data never
 come from the future. The message objects are reused from instant to instant (a sink that
 keeps them must copy or serialise them at once).
+
+Pre-serialised publishing: with ``SimPublishers(serialized=True)`` the data messages and the
+``/clock`` ticks are handed over as CDR ``bytes`` (what rclpy's ``Publisher.publish``
+accepts), encoded for the whole block at once by :mod:`rotor_sim.cdr_encode` (one template
+per topic, the stamps and values written with numpy): the same messages, about a fifth of
+the cost of filling typed messages per instant. The bytes decode to exactly the typed
+messages and are their canonical CDR (:func:`rotor_sim.bags.cdr.canonical_cdr`);
+``test/test_cdr_crosscheck.py`` checks both with rclpy and rosbags.
 """
 from __future__ import annotations
 
@@ -28,10 +36,11 @@ from geometry_msgs.msg import WrenchStamped
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
-from .. import wire
+from .. import cdr_encode, wire
 from ..stream import SampleBlock
 
-__all__ = ["CLOCK_TICKS_PER_REV", "EncodedBlock", "MessageEncoder", "SimPublishers"]
+__all__ = ["CLOCK_TICKS_PER_REV", "EncodedBlock", "MessageEncoder", "SerializedBlock",
+           "SimPublishers"]
 
 #: /clock ticks per revolution in simulated time
 CLOCK_TICKS_PER_REV = 4
@@ -40,44 +49,70 @@ CLOCK_TICKS_PER_REV = 4
 @dataclass(frozen=True)
 class SimPublishers:
     """Where the sim's messages go: one callable per topic (``publisher.publish`` or a
-    sink). ``clock`` is None in wall-clock time (no ``/clock``)."""
+    sink). ``clock`` is None in wall-clock time (no ``/clock``). ``serialized``: ``wrench``,
+    ``tip``, ``loads`` and ``clock`` take the messages' CDR ``bytes`` instead of message
+    objects (``diagnostics`` always takes a DiagnosticArray)."""
 
     wrench: Callable[[WrenchStamped], object]        # /rotor/hub_wrench
     tip: Callable[[JointState], object]              # /rotor/blade_tip_state
     loads: Callable[[JointState], object]            # /rotor/blade_loads
     diagnostics: Callable[[DiagnosticArray], object]  # /diagnostics
     clock: Callable[[Clock], object] | None = None   # /clock (simulated time only)
+    serialized: bool = False
 
 
 @dataclass(frozen=True)
 class EncodedBlock:
-    """A block's message contents, as Python lists ready to be put into messages.
+    """A block's message contents, as arrays in message order.
 
     Attributes
     ----------
-    position, velocity : list of list of float
+    position, velocity : numpy.ndarray
         ``(S, 1 + 3 Nb)`` tip-state positions (rad, then m, m, rad per blade) and
         velocities (rad/s, then m/s, m/s, rad/s per blade), in joint-name order.
-    effort : list of list of float
+    effort : numpy.ndarray
         ``(S, 3 Nb)`` loads: pitch link N, lag damper N, flap moment at 15 % span N m.
-    hub : list of list of float
+    hub : numpy.ndarray
         ``(S, 6)`` hub force x, y, z (N) and moment x, y, z (N m), ``rotor_hub`` frame.
-    stamp_ns : list of int
-        ``(S,)`` header stamps, ns.
+    stamp_ns : numpy.ndarray
+        ``(S,)`` int64 header stamps, ns.
     segments : list of (int, int, int or None)
         ``(lo, hi, clock_ns)``: publish ``/clock`` = ``clock_ns`` (None: no tick), then
         instants ``lo:hi``.
     """
 
-    position: list
-    velocity: list
-    effort: list
-    hub: list
-    stamp_ns: list
+    position: np.ndarray
+    velocity: np.ndarray
+    effort: np.ndarray
+    hub: np.ndarray
+    stamp_ns: np.ndarray
     segments: list
 
     def __len__(self):
         return len(self.stamp_ns)
+
+
+@dataclass(frozen=True)
+class SerializedBlock:
+    """A block's messages as CDR payloads (:meth:`MessageEncoder.serialize`).
+
+    Attributes
+    ----------
+    wrench, tip, loads : list of bytes
+        ``(S,)`` payloads of ``/rotor/hub_wrench``, ``/rotor/blade_tip_state``,
+        ``/rotor/blade_loads``, one per instant.
+    segments : list of (int, int, bytes or None)
+        ``(lo, hi, clock)``: publish the ``/clock`` payload (None: no tick), then instants
+        ``lo:hi``.
+    """
+
+    wrench: list
+    tip: list
+    loads: list
+    segments: list
+
+    def __len__(self):
+        return len(self.wrench)
 
 
 class MessageEncoder:
@@ -116,6 +151,13 @@ class MessageEncoder:
         self.loads.header.stamp = self._stamp
         self.loads.name = wire.load_joint_names(self.n_blades)
         self._clock = Clock()
+        # the same messages as fixed CDR layouts, for pre-serialised publishing
+        n_tip = 1 + 3 * self.n_blades
+        self.wrench_layout = cdr_encode.wrench_stamped_layout(wire.HUB_FRAME)
+        self.tip_layout = cdr_encode.joint_state_layout(self.tip.name, n_tip, n_tip, 0)
+        self.loads_layout = cdr_encode.joint_state_layout(self.loads.name, 0, 0,
+                                                          3 * self.n_blades)
+        self.clock_layout = cdr_encode.clock_layout()
 
     def stamp_ns(self, index: int) -> int:
         """Stamp of sample number ``index``, ns."""
@@ -148,7 +190,7 @@ class MessageEncoder:
         if not (np.isfinite(pos).all() and np.isfinite(vel).all()
                 and np.isfinite(eff).all() and np.isfinite(hub).all()):
             return None
-        t_ns = (np.rint(b.time_s * 1e9).astype(np.int64) + self.start_ns).tolist()
+        t_ns = np.rint(b.time_s * 1e9).astype(np.int64) + self.start_ns
         if self.clock:
             # ticks at fixed sample numbers, whatever is dropped: before the samples of a
             # tick interval, /clock jumps to that interval's last stamp
@@ -161,17 +203,38 @@ class MessageEncoder:
             segments = list(zip(at, at[1:] + [m], clk))
         else:
             segments = [(0, m, None)]
-        return EncodedBlock(pos.tolist(), vel.tolist(), eff.tolist(), hub.tolist(), t_ns,
-                            segments)
+        return EncodedBlock(pos, vel, eff, hub, t_ns, segments)
+
+    def serialize(self, enc: EncodedBlock) -> SerializedBlock:
+        """The CDR payloads of an encoded block (vectorised over its instants)."""
+        m = len(enc)
+        t = enc.stamp_ns
+        none = np.empty((m, 0))
+        wrench = cdr_encode.payloads(self.wrench_layout.encode(t, wrench=enc.hub))
+        tip = cdr_encode.payloads(self.tip_layout.encode(
+            t, position=enc.position, velocity=enc.velocity, effort=none))
+        loads = cdr_encode.payloads(self.loads_layout.encode(
+            t, position=none, velocity=none, effort=enc.effort))
+        ticks = [c for _, _, c in enc.segments if c is not None]
+        clk = iter(cdr_encode.payloads(self.clock_layout.encode(ticks)) if ticks else ())
+        segments = [(lo, hi, None if c is None else next(clk)) for lo, hi, c in enc.segments]
+        return SerializedBlock(wrench, tip, loads, segments)
 
     def publish(self, enc: EncodedBlock, pubs: SimPublishers) -> None:
         """Hand an encoded block's messages to ``pubs`` in stream order (see the module
-        docstring); ``pubs.clock`` is called only for the ticks (when not None)."""
+        docstring); ``pubs.clock`` is called only for the ticks (when not None). With
+        ``pubs.serialized`` the block is serialised (:meth:`serialize`) and published as
+        bytes (:meth:`publish_serialized`)."""
+        if pubs.serialized:
+            self.publish_serialized(self.serialize(enc), pubs)
+            return
         stamp, clock = self._stamp, self._clock
         wrench, tip, loads = self.wrench, self.tip, self.loads
         force, torque = wrench.wrench.force, wrench.wrench.torque
         pw, pt, pl, pc = pubs.wrench, pubs.tip, pubs.loads, pubs.clock
-        P, V, E, H, t_ns = enc.position, enc.velocity, enc.effort, enc.hub, enc.stamp_ns
+        P, V, E, H = (enc.position.tolist(), enc.velocity.tolist(), enc.effort.tolist(),
+                      enc.hub.tolist())
+        t_ns = enc.stamp_ns.tolist()
         for lo, hi, c_ns in enc.segments:
             if c_ns is not None and pc is not None:
                 clock.clock.sec, clock.clock.nanosec = divmod(c_ns, 1_000_000_000)
@@ -187,3 +250,18 @@ class MessageEncoder:
                 pw(wrench)
                 pt(tip)
                 pl(loads)
+
+    @staticmethod
+    def publish_serialized(ser: SerializedBlock, pubs: SimPublishers) -> None:
+        """Hand a serialised block's payloads to ``pubs`` (which take bytes) in stream
+        order: per segment its ``/clock`` tick (when ``pubs.clock``), then per instant
+        wrench, tip state, loads."""
+        pw, pt, pl, pc = pubs.wrench, pubs.tip, pubs.loads, pubs.clock
+        W, T, L = ser.wrench, ser.tip, ser.loads
+        for lo, hi, c in ser.segments:
+            if c is not None and pc is not None:
+                pc(c)
+            for w, t, ld in zip(W[lo:hi], T[lo:hi], L[lo:hi]):
+                pw(w)
+                pt(t)
+                pl(ld)

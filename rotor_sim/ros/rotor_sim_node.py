@@ -34,9 +34,19 @@ sample that is due (in blocks, ~50 wakes per second); in simulated time it publi
 data never come from the future) and paces to ``real_time_factor`` (0 = flat out).
 Parameter changes are validated in the set-parameters callback; flight-condition and fault
 changes are solved in a background thread and switched in at a revolution boundary.
+The data messages go out pre-serialised (CDR bytes encoded per block,
+:meth:`rotor_sim.ros.encoder.MessageEncoder.serialize`).
+
+Start-up: a healthy start streams the baseline from its on-disk cache
+(:mod:`rotor_sim.baseline_cache`; validated by key and checksum, solved and cached when
+missing or bad), so the first message waits neither for the trim nor for the import of the
+physics (:func:`_api`: scipy and the model load on first use); the solver thread then
+solves the full baseline in the background (fault solves start from it) and checks the
+cache against it.
 """
 from __future__ import annotations
 
+import logging
 import math
 import threading
 import time
@@ -55,7 +65,8 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
-from .. import api, wire
+from .. import baseline_cache, wire
+from ..flight import FlightCondition
 from ..sim_params import (
     all_parameter_specs,
     coerce_parameter,
@@ -64,7 +75,6 @@ from ..sim_params import (
 )
 from ..sim_status import ActiveConfiguration, PublishingState, SolverState, sim_reports
 from ..stream import PeriodicStream
-from ..trim import FlightCondition
 from . import runtime
 from .diagnostics import to_diagnostic_array
 from .encoder import MessageEncoder, SimPublishers
@@ -76,6 +86,12 @@ DATA_QOS = QoSProfile(depth=wire.DATA_QOS_DEPTH, reliability=ReliabilityPolicy.R
                       history=HistoryPolicy.KEEP_LAST)
 WALL_WAKE_S = 0.02
 SOLVE_DEBOUNCE_S = 0.05
+#: how long the solver thread lets the first block go out before it solves the baseline
+#: behind a cached start (s)
+WARM_UP_DELAY_S = 2.0
+_log = logging.getLogger(__name__)
+
+
 def _plain(v):
     if isinstance(v, (list, tuple)) or hasattr(v, "tolist"):
         return list(v.tolist() if hasattr(v, "tolist") else v)
@@ -88,6 +104,27 @@ class UndeclaredParameterError(ParameterNotDeclaredException):
 
     def __init__(self, message: str):
         Exception.__init__(self, message)
+
+
+_PHYSICS_LOCK = threading.Lock()
+#: BLAS threads to limit the process to once the physics is loaded (None: leave as is);
+#: :func:`main` sets 1, as :func:`rotor_sim.ros.runtime.run` does for the other tools
+_blas_threads: int | None = None
+_blas_limited = False
+
+
+def _api():
+    """:mod:`rotor_sim.api`, imported on first use: the physics (scipy among it, ~0.3-0.5 s
+    of imports) is not needed before the first message when the baseline is cached."""
+    global _blas_limited
+    from .. import api
+    with _PHYSICS_LOCK:
+        if _blas_threads and not _blas_limited:
+            # after the import: threadpoolctl limits the BLAS libraries loaded by then
+            from ..blas import limit_blas_threads
+            limit_blas_threads(_blas_threads)
+            _blas_limited = True
+    return api
 
 
 def _finite_solution(sol) -> bool:
@@ -105,15 +142,33 @@ _BASELINES_LOCK = threading.Lock()
 
 def baseline_solution(flight: FlightCondition = FlightCondition()):
     """The undamaged trimmed solution at ``flight``, solved once per process and shared
-    (by every sim node of the process, e.g. the in-process demo and tests)."""
+    (by every sim node of the process, e.g. the in-process demo and tests); its streamed
+    parts are cached on disk (:mod:`rotor_sim.baseline_cache`) for the next start."""
     with _BASELINES_LOCK:
         base = _BASELINES.get(flight)
         if base is None:
-            base = api.solve_rotor(flight=flight)
+            base = _api().solve_rotor(flight=flight)
             if not base.converged or not _finite_solution(base):
                 raise RuntimeError(f"baseline trim did not converge at {flight}")
             _BASELINES[flight] = base
+            cached = baseline_cache.load(flight)
+            if cached is None or not cached.same_stream(base):
+                if cached is not None:
+                    _log.warning("cached sim baseline differs from the solved one: "
+                                 "replacing the cache")
+                baseline_cache.save(base)
         return base
+
+
+def stream_baseline(flight: FlightCondition = FlightCondition()):
+    """What to start streaming at ``flight``: the solved baseline when this process has it,
+    else its valid on-disk copy (:class:`rotor_sim.baseline_cache.StreamBaseline`: no
+    physics import, no trim), else :func:`baseline_solution` (solved now, and cached)."""
+    with _BASELINES_LOCK:
+        base = _BASELINES.get(flight)
+    if base is None:
+        base = baseline_cache.load(flight)
+    return base if base is not None else baseline_solution(flight)
 
 
 class RotorSimNode(Node):
@@ -121,8 +176,9 @@ class RotorSimNode(Node):
 
     ``RotorSimNode(parameters={...})`` (values as Python objects, typed by the schema) or
     ``RotorSimNode(parameter_overrides=[Parameter, ...])``; command-line ``--ros-args -p``
-    and ``--params-file`` work as for any node. Start-up solves the configuration
-    synchronously (about a second) and raises ``ValueError`` on an invalid configuration.
+    and ``--params-file`` work as for any node. Start-up prepares the configuration
+    synchronously (the cached baseline when healthy, else a solve of about a second) and
+    raises ``ValueError`` on an invalid configuration.
     ``autostart=False`` defers the publishing thread to :meth:`start`.
 
     ``publishers``: where the messages go (:class:`rotor_sim.ros.encoder.SimPublishers`;
@@ -172,16 +228,9 @@ class RotorSimNode(Node):
         self._solves_failed = 0
         self._requested = (cfg.flight, tuple(cfg.faults))
         self._diag_dirty = True
-        # initial solution (synchronous: the first sample already shows the configuration)
-        base = self._baseline(cfg.flight)
-        sol, tag = base, self._tag(0, cfg.flight, (), base)
-        if cfg.faults:
-            try:
-                sol, tag = self._solve(0, cfg.flight, tuple(cfg.faults))
-            except Exception as e:      # start streaming the healthy rotor, report ERROR
-                self._record_failure(e, cfg.faults)
-        self.stream = PeriodicStream(sol, cfg.samples_per_rev, cfg.realism, tag=tag)
-        # publishers, and the encoder of their messages
+        # publishers first: DDS discovers them while the configuration is prepared (a
+        # subscriber then gets the first message without waiting for a later discovery
+        # round)
         if publishers is None:
             publishers = SimPublishers(
                 wrench=self.create_publisher(WrenchStamped, wire.HUB_WRENCH, DATA_QOS).publish,
@@ -190,8 +239,22 @@ class RotorSimNode(Node):
                 diagnostics=self.create_publisher(DiagnosticArray, wire.DIAGNOSTICS,
                                                   wire.STATUS_QOS_DEPTH).publish,
                 clock=(self.create_publisher(Clock, wire.CLOCK, wire.STATUS_QOS_DEPTH).publish
-                       if self.sim_time else None))
+                       if self.sim_time else None),
+                serialized=True)         # pre-serialised CDR: ~5x cheaper than typed
         self.sim_publishers = publishers  # (Node.publishers is rclpy's list)
+        # initial solution (synchronous: the first sample already shows the configuration);
+        # the healthy rotor from the on-disk cache when valid (the full baseline, needed by
+        # fault solves, is then solved by the solver thread once the stream runs)
+        self._first_block = threading.Event()
+        base = stream_baseline(cfg.flight) if not cfg.faults else self._baseline(cfg.flight)
+        sol, tag = base, self._tag(0, cfg.flight, (), base)
+        if cfg.faults:
+            try:
+                sol, tag = self._solve(0, cfg.flight, tuple(cfg.faults))
+            except Exception as e:      # start streaming the healthy rotor, report ERROR
+                self._record_failure(e, cfg.faults)
+        self.stream = PeriodicStream(sol, cfg.samples_per_rev, cfg.realism, tag=tag)
+        # the encoder of the messages
         self._fixed_start = start_ns is not None
         st = self.stream
         self.encoder = MessageEncoder(st.n_blades, st.sample_period_s, st.samples_per_rev,
@@ -347,7 +410,7 @@ class RotorSimNode(Node):
     def _solve(self, gen, flight, faults):
         t0 = time.perf_counter()
         base = self._baseline(flight)
-        sol = api.solve_with_faults(list(faults), flight=flight, baseline=base)
+        sol = _api().solve_with_faults(list(faults), flight=flight, baseline=base)
         self._last_solve_time = time.perf_counter() - t0
         if not sol.converged:
             raise RuntimeError("trim did not converge (max |residual| "
@@ -365,7 +428,26 @@ class RotorSimNode(Node):
         self._last_error = f"{type(e).__name__}: {e}"
         self.get_logger().error(f"solve failed, keeping the last good solution: {self._last_error}")
 
+    def _warm_up(self):
+        """Behind a start from the cached baseline: solve the full baseline (fault solves
+        start from it) once the first block is out, and check the cache against it (a
+        difference: the solved one switches in and replaces the cache)."""
+        cached = self.stream.active_solution
+        if not isinstance(cached, baseline_cache.StreamBaseline):
+            return
+        self._first_block.wait(WARM_UP_DELAY_S)
+        if self._stop.is_set():
+            return
+        try:
+            base = self._baseline(cached.flight)
+        except Exception as e:  # noqa: BLE001 - the fault solves will report it
+            self.get_logger().warning(f"baseline solve behind the cached start failed: {e}")
+            return
+        if not cached.same_stream(base) and self.stream.active_solution is cached:
+            self.stream.set_solution(base, tag=self._tag(0, cached.flight, (), base))
+
     def _solver_loop(self):
+        self._warm_up()
         while not self._stop.is_set():
             if not self._job_event.wait(0.1):
                 continue
@@ -510,6 +592,7 @@ class RotorSimNode(Node):
             return 0
         self.encoder.publish(enc, self.sim_publishers)
         self.samples_published += len(enc)
+        self._first_block.set()
         if self._diag_dirty or self._sim_time_s >= self._next_diag_s:
             self._diag_dirty = False
             if self._sim_time_s >= self._next_diag_s:
@@ -580,7 +663,9 @@ class RotorSimNode(Node):
 def main(args=None):
     """Console script / ``ros2 run sh60_rotor rotor_sim_node``. Exit 0 on SIGINT/SIGTERM, 2
     on an invalid start-up configuration (the reason is printed)."""
-    return runtime.run(lambda stop: RotorSimNode(), NODE_NAME, args)
+    global _blas_threads
+    _blas_threads = 1        # limited once the physics is imported (see _api)
+    return runtime.run(lambda stop: RotorSimNode(), NODE_NAME, args, blas_threads=None)
 
 
 if __name__ == "__main__":
