@@ -20,6 +20,19 @@ def average_phasors(Z):
     ``sqrt(sum |z - mean|^2 / (n (n - 1)))`` (NaN for n < 2).
     """
     Z = np.asarray(Z)
+    R = Z.shape[0]
+    if Z.dtype == complex and R > 1:
+        # the common case, all finite: sums over the (real, imaginary) float pairs of the
+        # complex layout, no masks (a NaN or inf anywhere makes a sum non-finite)
+        f = np.ascontiguousarray(Z).view(np.float64)
+        total = f.sum(axis=0)
+        if np.isfinite(total).all():
+            mean_f = total / R
+            d = f - mean_f
+            d *= d
+            dev = (d[..., 0::2] + d[..., 1::2]).sum(axis=0)
+            return (mean_f.view(complex), np.sqrt(dev / (R * (R - 1))),
+                    np.full(dev.shape, R))
     ok = ~np.isnan(Z)
     n = ok.sum(axis=0)
     Zs = np.where(ok, Z, 0)

@@ -5,7 +5,11 @@ revolution, 30 channels) through :meth:`HumsCore.feed` in chunks, as the node's
 processing timer does, and reports revolutions per second for
 
 * ``core_revs_per_s`` — join-free batch path: unwrap, segment, least-squares fit of
-  harmonics 0..8 of all channels, averaging window, baseline learning;
+  harmonics 0..8 of all channels, change-point test, averaging window, baseline learning;
+* ``lsq_floor_revs_per_s`` — the least-squares floor: the bare fit of the same samples in
+  the same chunks, one pseudo-inverse of the design matrix on the fixed azimuth grid applied
+  by one batched matrix product per chunk (``pinv (P, n) @ X (R, n, C)``; nothing else), and
+  ``core_to_lsq_floor`` = ``core_revs_per_s / lsq_floor_revs_per_s``;
 * ``ingest_revs_per_s`` — the per-message path the node's callbacks use
   (``add_tip_state``/``add_loads``/``add_hub`` for every sample, then ``process``), i.e.
   the Python cost per message on top of rclpy's own;
@@ -16,6 +20,10 @@ processing timer does, and reports revolutions per second for
   1 Hz of ROS time by the node;
 * ``fft_revs_per_s`` — a bare ``numpy.fft.rfft`` of the same ``(R, 64, 30)`` samples, the
   platform's limit for the harmonic analysis alone.
+
+Core and floor are timed in the same run, interleaved, the minimum of ``repeat`` passes, in
+CPU time of the measuring thread (``time.thread_time``: the machine may be shared); the
+other figures are wall time.
 """
 from __future__ import annotations
 
@@ -27,6 +35,7 @@ from rotor_sim.api import solve_rotor
 
 from .channels import DEFAULT_LAYOUT
 from .core import HumsConfig, HumsCore
+from .harmonic_fit import TWO_PI, FitSettings, design_matrix
 from .synthetic import synthetic_stream
 
 
@@ -41,17 +50,21 @@ def benchmark_core(n_revs: int = 4000, samples_per_rev: int = 64, chunk_revs: in
     sol = solution or _solution()
     s = synthetic_stream(sol, n_revs, samples_per_rev, rng=0)
     step = chunk_revs * samples_per_rev
-    best = np.inf
-    for _ in range(repeat):
+    best = floor = np.inf
+    for _ in range(repeat):                  # interleaved: core, floor, core, floor, ...
         core = HumsCore(HumsConfig(), feature_map=feature_map)
-        t0 = time.perf_counter()
+        t0 = time.thread_time()
         for i in range(0, len(s), step):
             sl = slice(i, i + step)
             core.feed(s.stamp_ns[sl], s.azimuth[sl], s.values[sl], s.omega)
-        best = min(best, time.perf_counter() - t0)
+        best = min(best, time.thread_time() - t0)
+        floor = min(floor, _lsq_floor_s(s, samples_per_rev, chunk_revs))
+    n_floor = len(s) // samples_per_rev
     out = {"n_revs": n_revs, "samples_per_rev": samples_per_rev,
            "channels": DEFAULT_LAYOUT.n_channels,
            "core_revs_per_s": core.revolutions / best,
+           "lsq_floor_revs_per_s": n_floor / floor,
+           "core_to_lsq_floor": (core.revolutions / best) / (n_floor / floor),
            "revolutions_fitted": core.revolutions}
     # evaluation (classification + isolation)
     t0 = time.perf_counter()
@@ -98,6 +111,21 @@ def benchmark_core(n_revs: int = 4000, samples_per_rev: int = 64, chunk_revs: in
     return out
 
 
+def _lsq_floor_s(s, samples_per_rev: int, chunk_revs: int) -> float:
+    """CPU seconds of the bare least-squares fit of the stream ``s`` (module docstring)."""
+    n = samples_per_rev
+    grid = TWO_PI * np.arange(n) / n
+    pinv = np.linalg.pinv(design_matrix(grid, FitSettings().n_fit))      # (P, n)
+    R = len(s) // n
+    X = s.values[:R * n]
+    C = X.shape[1]
+    t0 = time.thread_time()
+    for r in range(0, R, chunk_revs):
+        k = min(chunk_revs, R - r)
+        pinv @ X[r * n:(r + k) * n].reshape(k, n, C)
+    return time.thread_time() - t0
+
+
 def _ros_serialized_ingest(*args):
     """The serialised-message ingest figure (needs rclpy; NaN without it)."""
     try:
@@ -110,8 +138,10 @@ def _ros_serialized_ingest(*args):
 def main(argv=None) -> int:
     """``python -m rotor_hums.benchmark``: print the figures."""
     r = benchmark_core()
-    print(f"HUMS core: {r['core_revs_per_s']:,.0f} revolutions/s "
-          f"({r['samples_per_rev']} samples/rev x {r['channels']} channels, harmonics 0-8); "
+    print(f"HUMS core: {r['core_revs_per_s']:,.0f} revolutions/CPU-s "
+          f"({r['samples_per_rev']} samples/rev x {r['channels']} channels, harmonics 0-8), "
+          f"{r['core_to_lsq_floor']:.2f} of the least-squares floor "
+          f"({r['lsq_floor_revs_per_s']:,.0f} revolutions/CPU-s); "
           f"bare numpy FFT of the same data: {r['fft_revs_per_s']:,.0f} revolutions/s")
     print(f"serialised messages decoded in batches (the node's raw subscriptions): "
           f"{r['serialized_ingest_revs_per_s']:,.0f} revolutions/s; one message object per "

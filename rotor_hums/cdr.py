@@ -127,10 +127,19 @@ def _doubles(M, off, n):
 
 
 def _groups(msgs):
-    """Indices of the messages grouped by byte length."""
-    lens = np.fromiter((len(m) for m in msgs), dtype=np.int64, count=len(msgs))
+    """Indices of the messages grouped by byte length (None: all of them, one length)."""
+    lens = np.fromiter(map(len, msgs), dtype=np.int64, count=len(msgs))
+    if lens.size and lens.min() == lens.max():          # the common case: one layout
+        yield int(lens[0]), None
+        return
     for L in np.unique(lens):
         yield int(L), np.flatnonzero(lens == L)
+
+
+def _matrix(msgs, idx, L):
+    """The messages ``idx`` (None: all) as one ``(n, L)`` byte matrix."""
+    data = b"".join(msgs) if idx is None else b"".join([msgs[i] for i in idx])
+    return np.frombuffer(data, dtype=np.uint8).reshape(-1, L)
 
 
 def _parse_each(msgs, idx, field, problems, out):
@@ -153,13 +162,18 @@ def decode_joint_states(msgs, field: str, problems: dict | None = None):
     and counted in ``problems['malformed']``."""
     out: list = []
     for L, idx in _groups(msgs):
+        if idx is None:
+            idx = np.arange(len(msgs))
+            whole = True
+        else:
+            whole = False
         try:
             _, names, _, _, _, lay = parse_joint_state(msgs[idx[0]])
         except DECODE_ERRORS:
             _parse_each(msgs, idx, field, problems, out)    # the others may still be fine
             continue
         if lay["little"]:
-            M = np.frombuffer(b"".join(msgs[i] for i in idx), dtype=np.uint8).reshape(-1, L)
+            M = _matrix(msgs, None if whole else idx, L)
             # frame_id, names and the three sequence lengths must match the first message
             _, hi = lay["names"]
             same = np.all(M[:, 12:hi] == M[0, 12:hi], axis=1)
@@ -186,12 +200,15 @@ def decode_wrench_stampeds(msgs, problems: dict | None = None):
     Malformed messages are left out and counted in ``problems['malformed']``."""
     stamps, vals = [], []
     for L, idx in _groups(msgs):
+        whole = idx is None
+        if whole:
+            idx = np.arange(len(msgs))
         try:
             _, _, lay = parse_wrench_stamped(msgs[idx[0]])
         except DECODE_ERRORS:
             lay = {"little": False}                      # parse each: some may be fine
         if lay["little"]:
-            M = np.frombuffer(b"".join(msgs[i] for i in idx), dtype=np.uint8).reshape(-1, L)
+            M = _matrix(msgs, None if whole else idx, L)
             stamps.append(_stamps(M))
             vals.append(_doubles(M, lay["wrench"], 6))
         else:

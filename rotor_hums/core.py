@@ -49,6 +49,7 @@ more than ``restart_gap_s`` of stamp time, and on :meth:`HumsCore.reconfigure`.
 from __future__ import annotations
 
 import array
+import statistics
 from collections import deque
 from dataclasses import dataclass, field
 
@@ -64,7 +65,7 @@ from .cdr import decode_joint_states, decode_wrench_stampeds
 from .channels import AZIMUTH_JOINT, LOAD_CHANNELS, TIP_CHANNELS, ChannelLayout
 from .harmonic_fit import FitResult, FitSettings, RevolutionFitter
 from .isolation import Isolation, IsolationSettings, Isolator, detect_changes
-from .stream import TWO_PI, RevolutionSegmenter, SampleBuffer, StreamJoiner
+from .stream import TWO_PI, RevolutionSegmenter, SampleBuffer, StreamJoiner, concatenate_parts
 from .thresholds import SIGNIFICANT, ChangeClasses, classify_changes
 
 #: bad-input counters of the data status (key -> what its message calls them)
@@ -78,6 +79,8 @@ INPUT_PROBLEMS = {
     "tach_invalid_samples": "tach azimuths outside [0, 2 pi)",
     "tach_backwards_samples": "tach samples running backwards",
 }
+#: sample counts of the last used revolutions the reference count is the median of
+COUNT_HISTORY = 8
 #: revolutions fitted but not used (key -> reason)
 EXCLUDED = {
     "excluded_bad_input": "bad input",
@@ -143,7 +146,9 @@ def pooled_sigma(se) -> np.ndarray:
     """Noise of phasor means ``(C, H)``: per entry, but never below the channel's pooled
     value (white noise gives harmonics 1..N equal complex variance and the steady term a
     quarter of it), which steadies a scatter estimated from a few revolutions."""
-    se = np.nan_to_num(np.asarray(se, dtype=float), nan=0.0)
+    se = np.asarray(se, dtype=float)
+    if not np.isfinite(se).all():
+        se = np.nan_to_num(se, nan=0.0)
     if se.shape[1] < 2:
         return se
     pooled = np.sqrt(np.mean(se[:, 1:] ** 2, axis=1))
@@ -188,7 +193,10 @@ class HumsCore:
         self.map_error = ""
         self._maps: dict = {}                 # stream -> (names, _JointMap)
         self.revolutions = 0                  # fitted (at least one channel)
-        self.skipped = {"samples": 0, "gap": 0, "nan": 0}
+        #: revolutions not fitted, by reason: too few samples, an azimuth gap, all NaN, or
+        #: ``missing`` -- never arrived (lost upstream, in the queue, or by a node that
+        #: fell behind: numbers absent from the sequence of revolutions)
+        self.skipped = {"samples": 0, "gap": 0, "nan": 0, "missing": 0}
         self.channel_fits_dropped = 0
         self.last_stamp_ns = 0
         self._restarts_seen = 0
@@ -209,7 +217,7 @@ class HumsCore:
         self._ingest_front_ns = 0             # newest stamp of the latest accepted rows
         self._stream_front: dict = {}         # stream -> newest accepted stamp
         self._call_fronts: dict | None = None  # the same at the start of this batch
-        self._counts: deque = deque(maxlen=8)  # sample counts of recent used revolutions
+        self._counts: deque = deque(maxlen=COUNT_HISTORY)  # of recent used revolutions
         self.reference_samples = 0.0          # reference sample count per revolution
         self._suspect: tuple | None = None    # (phasors (C, H), rev, n_samples) held back
         self._quality_snaps: deque = deque(maxlen=max(1, config.quality_hold_reports))
@@ -485,8 +493,8 @@ class HumsCore:
         (all fitted ones; :attr:`FitResult` does not say which were used)."""
         tach = self.tach.drain()
         self._tach_rows += tach[0].size
-        st, az, vals = self.joiner.join(tach, self.loads.drain(), self.hub.drain(),
-                                        active, final)
+        st, az, vals, psi = self.joiner.join(tach, self.loads.drain(), self.hub.drain(),
+                                             active, final, with_psi=True)
         if self.joiner.rejected_ns:
             for r in self.joiner.rejected_ns:
                 self._mark_bad(r)
@@ -494,37 +502,49 @@ class HumsCore:
         self.quality["tach_backwards_samples"] = self.joiner.stats.tach_backwards
         if self.joiner.restarts != self._restarts_seen:          # time jumped back
             self._after_restart()
-        return self._consume(st, az, vals, final)
+        return self._consume(st, az, vals, final, psi)
 
     def feed(self, stamp_ns, azimuth, values, omega=None, final: bool = False):
         """Joined samples (see the module docstring); returns the fitted revolutions."""
         t = np.asarray(stamp_ns, dtype=np.int64)
-        o = np.argsort(t, kind="stable")
-        t = t[o]
-        keep = np.r_[True, t[1:] != t[:-1]]
-        if self.joiner.front_ns is not None:
-            keep &= t > self.joiner.front_ns
-        t = t[keep]
-        psi = np.asarray(azimuth, dtype=float)[o][keep]
-        v = np.asarray(values, dtype=float)[o][keep]
-        w = np.full(t.size, np.nan) if omega is None else \
-            np.broadcast_to(np.asarray(omega, dtype=float), (o.size,))[o][keep]
+        psi = np.mod(np.asarray(azimuth, dtype=float), TWO_PI)
+        v = np.asarray(values, dtype=float)
+        front = self.joiner.front_ns
+        if t.size == 0:                       # nothing new (final=True ends the stream)
+            return self._consume(t, psi, v.reshape(0, self.layout.n_channels), final, psi)
+        if (np.diff(t) > 0).all() and (front is None or t[0] > front):
+            # the common case, already sorted, unique and new: no copies
+            w = np.full(t.size, np.nan) if omega is None else \
+                np.broadcast_to(np.asarray(omega, dtype=float), t.shape)
+        else:
+            o = np.argsort(t, kind="stable")
+            t = t[o]
+            keep = np.r_[True, t[1:] != t[:-1]]
+            if front is not None:
+                keep &= t > front
+            t = t[keep]
+            psi = psi[o][keep]
+            v = v[o][keep]
+            w = np.full(t.size, np.nan) if omega is None else \
+                np.broadcast_to(np.asarray(omega, dtype=float), (o.size,))[o][keep]
         self._tach_rows += t.size
         if t.size == 0:
-            return self._consume(t, psi, v, final)
+            return self._consume(t, psi, v, final, psi)
         u, ok = self.joiner._unwrap(t, psi, w)
         if not ok.all():
             self._mark_bad(t[~ok])
-            t, v = t[ok], v[ok]
+            t, v, psi = t[ok], v[ok], psi[ok]
         self.quality["tach_backwards_samples"] = self.joiner.stats.tach_backwards
         if t.size:
             self.joiner.front_ns = int(t[-1])
-        return self._consume(t, u, v, final)
+        return self._consume(t, u, v, final, psi)
 
     def _bad_in(self, starts, ends):
         """Which revolutions ``(prev end, end]`` hold a bad mark; drops marks now behind."""
         R = ends.size
         bad = np.zeros(R, dtype=bool)
+        if not self._bad_pts and not self._bad_iv:
+            return bad
         lo = np.empty(R, dtype=np.int64)
         lo[0] = (self._prev_rev_end_ns + 1) if self._prev_rev_end_ns is not None \
             else int(starts[0])
@@ -545,19 +565,29 @@ class HumsCore:
             self._bad_iv = keep
         return bad
 
-    def _consume(self, stamps, az, values, final) -> FitResult | None:
+    def _consume(self, stamps, az, values, final, psi=None) -> FitResult | None:
+        """Segment, fit, check and admit joined rows (``az`` unwrapped; ``psi`` the wrapped
+        tach azimuth of each row when known, see :meth:`RevolutionSegmenter.push`)."""
         if stamps.size:
             if (self.last_stamp_ns and self.config.restart_gap_s > 0
                     and int(stamps[0]) - self.last_stamp_ns > self.config.restart_gap_s * 1e9):
-                self.segmenter.reset()
+                # the revolutions lost in the gap are counted as missing (turns still count)
+                self.segmenter.reset(keep_count=True)
                 gap_s = (int(stamps[0]) - self.last_stamp_ns) * 1e-9
                 self.restart_averaging(f"a gap of {gap_s:.3g} s in the data")
             self.last_stamp_ns = int(stamps[-1])
             self._rate_hist.append((self.last_stamp_ns, self._tach_rows))
-        psi, v, off, rev_all, t = self.segmenter.push(stamps, az, values, final)
-        if rev_all.size == 0:
+        parts = self.segmenter.push_parts(stamps, az, values, final, psi)
+        self.skipped["missing"] = self.segmenter.missing
+        if not parts:
             return None
-        res = self.fitter.fit(psi, v, off, rev_all, t)
+        res = self.fitter.fit_parts(parts)
+        if res is not None and res.complete:   # every revolution, every channel fitted
+            self._use(res, res.phasors, np.zeros(res.rev.size, dtype=bool))
+            return res
+        psi, v, off, rev_all, t = concatenate_parts(parts, self.layout.n_channels)
+        if res is None:
+            res = self.fitter.fit(psi, v, off, rev_all, t)
         for r in res.skip_reason:
             self.skipped[r] += 1
         self.channel_fits_dropped += res.channel_fits_dropped
@@ -577,46 +607,74 @@ class HumsCore:
             present[i] = np.logical_or.reduceat(rows, off[:-1]) if rows.size else False
         Z = res.phasors
         if Z.shape[0]:
-            self.revolutions += Z.shape[0]
-            ends = res.stamp_end_ns if res.stamp_end_ns is not None else res.stamp_ns
-            bad = self._bad_in(res.stamp_ns, ends)
-            self._prev_rev_end_ns = int(ends[-1])
             pos = np.searchsorted(rev_all, res.rev)
             missing = np.isnan(Z).any(axis=2)                        # (R, C)
             incomplete = np.zeros(Z.shape[0], dtype=bool)
             for i, cols in enumerate(self._stream_cols):
                 incomplete |= present[i, pos] & missing[:, cols].any(axis=1)
-            few = (self.reference_samples > 0) & (
-                res.n_samples < (1.0 - self.config.max_sample_loss) * self.reference_samples)
-            incomplete &= ~bad
-            few &= ~bad & ~incomplete
+            self._use(res, Z, incomplete)
+        self.last_batch = res
+        return res
+
+    def _use(self, res: FitResult, Z, incomplete) -> None:
+        """Fitted revolutions ``Z (R, C, H)`` of ``res``: the bad-input, incomplete and
+        few-samples exclusions, then :meth:`_admit` of the clean ones."""
+        self.revolutions += Z.shape[0]
+        ends = res.stamp_end_ns if res.stamp_end_ns is not None else res.stamp_ns
+        bad = self._bad_in(res.stamp_ns, ends)
+        self._prev_rev_end_ns = int(ends[-1])
+        few = (self.reference_samples > 0) & (
+            res.n_samples < (1.0 - self.config.max_sample_loss) * self.reference_samples)
+        incomplete = incomplete & ~bad
+        few &= ~bad & ~incomplete
+        if bad.any() or incomplete.any() or few.any():
             for key, m in (("excluded_bad_input", bad), ("excluded_incomplete", incomplete),
                            ("excluded_few_samples", few)):
                 self._count(key, int(m.sum()))
             clean = ~(bad | incomplete | few)
-            if clean.any():
-                self.excluded_since_used = int(clean.size - 1 - np.flatnonzero(clean)[-1])
-                self._admit(Z[clean], res.rev[clean], res.n_samples[clean])
-            else:
+            if not clean.any():
                 self.excluded_since_used += int(clean.size)
+                self.last_batch = res
+                return
+            self.excluded_since_used = int(clean.size - 1 - np.flatnonzero(clean)[-1])
+            Z, revs, ns = Z[clean], res.rev[clean], res.n_samples[clean]
+        else:
+            self.excluded_since_used = 0
+            revs, ns = res.rev, res.n_samples
+        self._admit(Z, revs, ns)
         self.last_batch = res
-        return res
 
     # -- using clean revolutions ----------------------------------------------------------
-    def _scatter_var(self, ref) -> np.ndarray:
+    def _scatter_var(self, ref, stats=None) -> np.ndarray:
         """Revolution-to-revolution variance ``(C, H)`` (complex, E|z - mean|^2): from
         ``ref (R, C, H)`` pooled per channel, never below the learned baseline's, plus the
-        isolation's noise floor squared."""
-        L = self.layout
+        isolation's noise floor squared. ``stats``: ``average_phasors(ref)`` if known."""
         var = np.zeros(ref.shape[1:])
         if ref.shape[0] >= 2:
-            _, se, n = average_phasors(ref)
+            _, se, n = average_phasors(ref) if stats is None else stats
             var = pooled_sigma(se) ** 2 * np.maximum(n, 1)
+        return np.maximum(var, self._baseline_var()) + self._floor_var()
+
+    def _baseline_var(self):
+        """The learned baseline's revolution variance ``(C, H)`` (0 without one); cached
+        per baseline object."""
         b = self.baseline
-        if b is not None and b.n_revolutions > 1:
-            var = np.maximum(var, pooled_sigma(b.std_error) ** 2 * b.n_revolutions)
-        floor = self.config.isolation.noise_floor * L.scale[:, None]
-        return var + floor ** 2
+        if b is None or b.n_revolutions <= 1:
+            return 0.0
+        cached = getattr(self, "_bvar", None)
+        if cached is None or cached[0] is not b:
+            cached = (b, pooled_sigma(b.std_error) ** 2 * b.n_revolutions)
+            self._bvar = cached
+        return cached[1]
+
+    def _floor_var(self):
+        """The isolation's noise floor squared per channel ``(C, 1)``; cached per value."""
+        nf = self.config.isolation.noise_floor
+        cached = getattr(self, "_fvar", None)
+        if cached is None or cached[0] != nf:
+            cached = (nf, (nf * self.layout.scale[:, None]) ** 2)
+            self._fvar = cached
+        return cached[1]
 
     def _agree(self, Zb, ref) -> np.ndarray:
         """Which revolutions ``Zb (k, C, H)`` fit the mean of ``ref (R, C, H)``: their
@@ -624,15 +682,31 @@ class HumsCore:
         expectation, or no entry moved by more than the isolation's ``detection_threshold``
         (a change the isolation could not see is no reason to restart); ``(k,)`` bool."""
         R = ref.shape[0]
-        m = average_phasors(ref)[0] if R > 1 else ref[0]
-        var = self._scatter_var(ref) * (1.0 + 1.0 / R)
+        k = Zb.shape[0]
+        stats = average_phasors(ref) if R > 1 else None
+        m = ref[0] if stats is None else stats[0]
+        var = self._scatter_var(ref, stats) * (1.0 + 1.0 / R)
+        thr = self.config.isolation.detection_threshold * self.layout.scale[:, None]
+        if np.isfinite(m).all() and Zb.dtype == complex:
+            # |d|^2 from the (real, imaginary) pairs of the complex memory layout, and the
+            # chi-square as one matrix-vector product: no complex abs, no masks
+            d = np.ascontiguousarray(Zb).view(np.float64) - m.view(np.float64)
+            d *= d                                                 # (k, C, 2H)
+            w = np.repeat(1.0 / var, 2, axis=1).ravel()            # real and imaginary
+            chi = d.reshape(k, -1) @ w
+            if np.isfinite(chi).all():                             # no NaN phasor
+                E = float(var.size)
+                within = chi <= E + self.config.change_sigma * np.sqrt(2.0 * E)
+                if within.all():
+                    return within
+                d2 = d[..., 0::2] + d[..., 1::2]                   # |d|^2 (k, C, H)
+                return within | ~(d2 > thr ** 2).any(axis=(1, 2))
         d = Zb - m
         ok = np.isfinite(d)
         ad = np.where(ok, np.abs(np.where(ok, d, 0)), 0.0)
-        chi = (ad ** 2 / var).sum(axis=(1, 2))
         E = ok.sum(axis=(1, 2))
+        chi = (ad ** 2 / var).sum(axis=(1, 2))
         within = chi <= E + self.config.change_sigma * np.sqrt(2.0 * E)
-        thr = self.config.isolation.detection_threshold * self.layout.scale[:, None]
         material = (ad > thr).any(axis=(1, 2))
         return within | ~material | (E == 0)
 
@@ -648,6 +722,14 @@ class HumsCore:
             ref = self.window.contents()
             testing = test_on and ref.shape[0] >= self.MIN_TEST_REVS
             agree = self._agree(Z[i:], ref) if testing else np.ones(R - i, dtype=bool)
+            if testing and agree.all():
+                # the common case: the rest agrees with the window (a held-back one was
+                # then a lone outlier)
+                if self._suspect is not None:
+                    self._suspect = None
+                    self._count("excluded_outlier")
+                self._push_arrays(Z[i:], revs[i:], ns[i:])
+                return
             seg = []
             j = i
             while j < R:
@@ -685,15 +767,22 @@ class HumsCore:
 
     def _push_many(self, items) -> None:
         """Learn and average revolutions ``[(phasors (C, H), rev, n_samples)]``."""
-        if not items:
+        if items:
+            self._push_arrays(np.stack([z for z, _, _ in items]),
+                              np.array([r for _, r, _ in items], dtype=np.int64),
+                              [n for _, _, n in items])
+
+    def _push_arrays(self, Zs, revs, ns) -> None:
+        """Learn and average revolutions ``Zs (k, C, H)``, numbers ``revs (k,)``, sample
+        counts ``ns (k,)``."""
+        k = Zs.shape[0]
+        if k == 0:
             return
-        Zs = np.stack([z for z, _, _ in items])
-        revs = np.array([r for _, r, _ in items], dtype=np.int64)
-        self.revolutions_used += len(items)
-        self._counts.extend(n for _, _, n in items)
+        self.revolutions_used += k
+        self._counts.extend(ns[-COUNT_HISTORY:])
         if len(self._counts) >= 4:
             self.reference_samples = max(self.reference_samples,
-                                         float(np.median(self._counts)))
+                                         float(statistics.median(self._counts)))
         if self.baseline is None and self.config.baseline == "learn":
             need = self.config.learn_revs - self._learn_n
             take = Zs[:need]
@@ -724,6 +813,11 @@ class HumsCore:
         t0, n0 = older[-1] if older else h[0]
         dt = (t1 - t0) * 1e-9
         return (n1 - n0) / dt if dt > 0 else float("nan")
+
+    @property
+    def samples_received(self) -> int:
+        """Tach samples taken in so far (:meth:`feed` rows, or rows of the tach buffer)."""
+        return self._tach_rows
 
     @property
     def rotor_speed_rad_s(self) -> float:

@@ -162,7 +162,8 @@ class FitResult:
     ``phasors (R, C, H)`` complex (own azimuth; NaN where a channel lacked samples),
     ``rev (R,)`` revolution numbers, ``stamp_ns (R,)`` / ``stamp_end_ns (R,)`` stamps of
     each revolution's first / last sample, ``n_samples (R,)``; ``skipped`` revolution
-    numbers rejected as a whole, with ``skip_reason`` ('samples' or 'gap').
+    numbers rejected as a whole, with ``skip_reason`` ('samples' or 'gap'); ``complete``
+    when nothing was rejected or left out (the grid fast path).
     """
 
     phasors: np.ndarray
@@ -173,6 +174,8 @@ class FitResult:
     skip_reason: list = field(default_factory=list)
     channel_fits_dropped: int = 0
     stamp_end_ns: np.ndarray | None = None
+    #: every revolution of the batch fitted on every channel from finite samples
+    complete: bool = False
 
 
 class RevolutionFitter:
@@ -184,6 +187,11 @@ class RevolutionFitter:
     single matrix product; other all-finite revolutions go through batched normal
     equations; revolutions with NaN samples are fitted one by one, per group of channels
     with the same finite samples.
+
+    A batch that is entirely the common case (every revolution ``n`` samples on one cached
+    grid, all values finite) skips the bookkeeping: one product of the ``(R, C, n)`` view
+    of the samples with the grid's phasor operator writes the complex phasors directly
+    (:meth:`fit_parts`); anything else takes the general path above.
     """
 
     GRID_TOL_RAD = 1e-9
@@ -199,6 +207,98 @@ class RevolutionFitter:
     def _pinv(self, grid):
         return np.linalg.pinv(design_matrix(grid, self.settings.n_fit))
 
+    def _phasor_operator(self, pinv) -> np.ndarray:
+        """``pinv (P, n)`` -> ``W (n, 2 H)``: ``x (n,) @ W`` is the phasors ``(H,)`` as
+        interleaved (real, imaginary) floats, i.e. the memory layout of a complex array,
+        so one real matrix product writes the complex result in place (no conversion)."""
+        H = self.settings.n_harmonics + 1
+        W = np.zeros((pinv.shape[1], 2 * H))
+        W[:, 0] = pinv[0]
+        W[:, 2::2] = pinv[1:2 * H - 1:2].T                 # a_n
+        W[:, 3::2] = -pinv[2:2 * H:2].T                    # -b_n
+        return W
+
+    def _grid_operator(self, Psi):
+        """The cached ``W`` of :meth:`_phasor_operator` whose grid every row of
+        ``Psi (R, n)`` matches (within :attr:`GRID_TOL_RAD`); None when there is none."""
+        grids = self._grids.get(Psi.shape[1])
+        if not grids:
+            return None
+        for entry in grids:
+            if np.abs(Psi - entry[0]).max() < self.GRID_TOL_RAD:
+                if len(entry) == 2:                        # W made on first use
+                    entry.append(self._phasor_operator(entry[1]))
+                return entry[2]
+        return None
+
+    def fit_parts(self, parts) -> FitResult | None:
+        """The common case in one matrix product per part: each part ``(psi, values,
+        offsets, rev, stamp_ns)`` (as :meth:`fit` takes them; ``stamp_ns`` may be None)
+        holds ``R`` revolutions of ``n`` samples back to back, every one on a cached
+        azimuth grid. Returns one FitResult for all parts (``complete`` when every value was
+        finite; channels without any finite sample NaN, revolutions with a partly NaN
+        channel fitted by :func:`fit_revolution`), or None when the parts are not like that
+        (:meth:`fit` then fits them the general way)."""
+        s = self.settings
+        H = s.n_harmonics + 1
+        plan = []
+        for psi, values, offsets, _, _ in parts:
+            R = offsets.size - 1
+            if R < 1 or values.ndim != 2 or values.dtype != np.float64:
+                return None
+            n = int(offsets[1] - offsets[0])
+            lo, hi = int(offsets[0]), int(offsets[-1])
+            if n < s.min_samples or hi - lo != n * R:
+                return None
+            if R > 1 and not (np.diff(offsets) == n).all():
+                return None
+            W = self._grid_operator(np.asarray(psi[lo:hi], dtype=float).reshape(R, n))
+            if W is None:
+                return None
+            plan.append((R, n, lo, hi, W))
+        if not plan:
+            return None
+        C = parts[0][1].shape[1]
+        total = sum(q[0] for q in plan)
+        Z = np.empty((total, C, H), dtype=complex)
+        st0 = np.zeros(total, dtype=np.int64)
+        st1 = np.zeros(total, dtype=np.int64)
+        counts = np.empty(total, dtype=np.intp)
+        a = 0
+        with np.errstate(invalid="ignore", over="ignore"):   # NaN input: checked below
+            for (R, n, lo, hi, W), (_, values, _, _, stamp_ns) in zip(plan, parts):
+                Y = values[lo:hi].reshape(R, n, C)
+                np.matmul(Y.transpose(0, 2, 1), W, out=Z[a:a + R].view(np.float64))
+                if stamp_ns is not None:
+                    st0[a:a + R] = stamp_ns[lo:hi:n]
+                    st1[a:a + R] = stamp_ns[lo + n - 1:hi:n]
+                counts[a:a + R] = n
+                a += R
+        # a NaN or inf sample makes its channel's steady term non-finite (every weight of
+        # the mean is nonzero). A channel with no finite sample in a revolution (a stream
+        # that is absent) is correctly NaN; a revolution with a channel partly NaN is fitted
+        # again by the NaN-aware least squares
+        ok = np.isfinite(Z[:, :, 0].real)
+        complete = bool(ok.all())
+        dropped = 0
+        if not complete:
+            a = 0
+            for (R, n, lo, hi, _), (psi, values, _, _, _) in zip(plan, parts):
+                Y = values[lo:hi].reshape(R, n, C)
+                for r in np.flatnonzero(~ok[a:a + R].all(axis=1)):
+                    if np.isnan(Y[r][:, ~ok[a + r]]).all():
+                        Z[a + r, ~ok[a + r]] = np.nan       # inf: NaN as lstsq leaves it
+                    else:
+                        sl = slice(lo + r * n, lo + (r + 1) * n)
+                        Z[a + r] = fit_revolution(psi[sl], values[sl], s)
+                    dropped += int(np.isnan(Z[a + r, :, 0]).sum())
+                a += R
+        if self._rot is not None:
+            Z *= self._rot
+        rev = parts[0][3] if len(parts) == 1 else np.concatenate([q[3] for q in parts])
+        return FitResult(Z, np.asarray(rev), st0, counts, [], [], dropped, st1,
+                         complete=complete)
+
     def _fit_equal_count(self, Psi, Y):
         """``Psi (G, n)``, ``Y (G, n, C)`` all finite -> coefficients ``(G, P, C)``."""
         G, n = Psi.shape
@@ -206,7 +306,8 @@ class RevolutionFitter:
         P = self.settings.n_basis
         beta = np.empty((G, P, C))
         todo = np.ones(G, dtype=bool)
-        for grid, pinv in self._grids.get(n, []):
+        for entry in self._grids.get(n, []):
+            grid, pinv = entry[0], entry[1]
             hit = todo & (np.max(np.abs(Psi - grid), axis=1) < self.GRID_TOL_RAD)
             if hit.any():
                 k = int(hit.sum())
@@ -220,7 +321,7 @@ class RevolutionFitter:
             grids = self._grids.setdefault(n, [])
             if len(grids) < self.MAX_GRIDS_PER_COUNT:
                 first = Psi[np.flatnonzero(todo)[0]].copy()
-                grids.append((first, self._pinv(first)))
+                grids.append([first, self._pinv(first)])
         return beta
 
     def fit(self, psi, values, offsets, rev=None, stamp_ns=None) -> FitResult:
@@ -237,6 +338,10 @@ class RevolutionFitter:
         R = offsets.size - 1
         C = values.shape[1]
         rev = np.arange(R) if rev is None else np.asarray(rev)
+        if R and psi.size:
+            on_grid = self.fit_parts([(psi, values, offsets, rev, stamp_ns)])
+            if on_grid is not None:
+                return on_grid
         counts = np.diff(offsets)
         # largest azimuth gap of each revolution, wrap-around included (vectorised)
         gap = np.full(R, TWO_PI)

@@ -202,6 +202,8 @@ def _data_report(core: HumsCore, stale: bool, stale_for_s: float, clock_warning:
     vals += [("skipped_too_few_samples", core.skipped["samples"]),
              ("skipped_azimuth_gap", core.skipped["gap"]),
              ("skipped_all_nan", core.skipped["nan"]),
+             ("skipped_never_arrived", core.skipped["missing"]),
+             ("samples_received", core.samples_received),
              ("leading_partial_revolutions", core.segmenter.leading_partial),
              ("channel_fits_dropped", core.channel_fits_dropped)]
     vals += [(k, core.quality[k]) for k in INPUT_PROBLEMS]

@@ -116,6 +116,10 @@ class StreamJoiner:
         self.C = n_channels
         self.columns = tuple(np.asarray(c, dtype=np.intp) for c in columns)
         self.max_interp_gap_rad = max_interp_gap_rad
+        every = np.concatenate(self.columns)
+        # when the streams' columns are a permutation of the layout: its inverse
+        self._order = (np.argsort(every) if np.array_equal(np.sort(every), np.arange(self.C))
+                       else None)
         widths = (self.columns[0].size + 2, self.columns[1].size, self.columns[2].size)
         self._pending = [np.empty(0, np.int64) for _ in range(3)]
         self._pending_rows = [np.empty((0, w)) for w in widths]
@@ -165,10 +169,17 @@ class StreamJoiner:
         counted in ``stats.tach_backwards``) and the next is unwrapped from the last
         accepted sample instead.
         """
-        good_w = omega[np.isfinite(omega) & (omega > 0)]
-        if good_w.size:
-            self.omega_rad_s = float(np.median(good_w))
+        if omega.size and omega[0] > 0 and omega.min() == omega.max():
+            self.omega_rad_s = float(omega[0])       # one speed (the common case)
+        else:
+            good_w = omega[np.isfinite(omega) & (omega > 0)]
+            if good_w.size:
+                self.omega_rad_s = float(np.median(good_w))
         keep = np.ones(t.size, dtype=bool)
+        step = self._steps(t, psi, self.omega_rad_s) if t.size else None
+        if step is not None and not (step < -self.BACKWARDS_TOL_RAD).any():
+            idx = np.arange(t.size)                 # the common case: nothing backwards
+            return self._accumulate(t, psi, idx, step), keep
         for _ in range(self.MAX_UNWRAP_PASSES):
             idx = np.flatnonzero(keep)
             if idx.size == 0:
@@ -191,20 +202,27 @@ class StreamJoiner:
         if idx.size == 0:
             return np.empty(0), keep
         step = self._steps(t[idx], psi[idx], self.omega_rad_s)
+        return self._accumulate(t, psi, idx, step), keep
+
+    def _accumulate(self, t, psi, idx, step):
+        """Unwrapped azimuth of the accepted samples ``idx`` from their steps."""
         step = np.maximum(step, 0.0)
         base = psi[idx[0]] if self._last_t is None else self._last_u
         u = base + np.cumsum(step)
         self._last_t, self._last_u = int(t[idx[-1]]), float(u[-1])
-        return u, keep
+        return u
 
     # -- join ---------------------------------------------------------------------------
-    def join(self, tach, loads, hub, active=(True, True, True), final: bool = False):
+    def join(self, tach, loads, hub, active=(True, True, True), final: bool = False,
+             with_psi: bool = False):
         """Join newly drained rows of the three streams.
 
         ``tach``, ``loads``, ``hub``: ``(stamp_ns (m,), rows)`` from
         :meth:`SampleBuffer.drain`. ``active``: streams that count for the cutoff (one
         that stopped must not hold the others back). ``final``: consume everything (end of
-        a recording).
+        a recording). ``with_psi``: also return the wrapped azimuth of each row (the tach's
+        own value; ``u mod 2 pi`` where it was interpolated) for
+        :meth:`RevolutionSegmenter.push`.
         """
         st = self.stats
         for i, (s, r) in enumerate((tach, loads, hub)):
@@ -219,7 +237,7 @@ class StreamJoiner:
         else:
             cutoff = min(int(p.max()) for p, a in zip(self._pending, active) if a)
         if cutoff is None:
-            return self._empty()
+            return self._empty(with_psi)
         parts = []
         for i in range(3):
             s, r = self._pending[i], self._pending_rows[i]
@@ -246,20 +264,32 @@ class StreamJoiner:
         if not ok.all():
             self.rejected_ns.append(tt[~ok])
         tt, tr = tt[ok], tr[ok]
-        stamps = np.union1d(np.union1d(tt, lt), ht)
+        complete = (tt.size == lt.size == ht.size and (tt == lt).all()
+                    and (tt == ht).all())     # the common case: every instant whole
+        stamps = tt if complete else np.union1d(np.union1d(tt, lt), ht)
         if stamps.size == 0:
-            return self._empty()
+            return self._empty(with_psi)
         prev_t, prev_u = self._last_t, self._last_u
-        values = np.full((stamps.size, self.C), np.nan)
-        az = np.full(stamps.size, np.nan)
         if tt.size:
             u, keep = self._unwrap(tt, tr[:, 0], tr[:, 1])
             if not keep.all():
                 self.rejected_ns.append(tt[~keep])
                 tt, tr = tt[keep], tr[keep]
+                complete = False
+        if complete and self._order is not None:
+            # every row has all three streams: the table is the streams side by side,
+            # columns put in layout order by one take (no NaN fill, no scatter)
+            values = np.concatenate((tr[:, 2:], lr, hr), axis=1).take(self._order, axis=1)
+            top = int(stamps[-1])
+            self.front_ns = top if self.front_ns is None else max(self.front_ns, top)
+            return (stamps, u, values, tr[:, 0].copy()) if with_psi else (stamps, u, values)
+        values = np.full((stamps.size, self.C), np.nan)
+        az = np.full(stamps.size, np.nan)
+        wrapped = np.full(stamps.size, np.nan)
         if tt.size:
             i = np.searchsorted(stamps, tt)
             az[i] = u
+            wrapped[i] = tr[:, 0]
             values[np.ix_(i, self.columns[0])] = tr[:, 2:]
             known_t, known_u = tt, u
             if prev_t is not None:
@@ -283,13 +313,32 @@ class StreamJoiner:
             drop = np.isnan(az)
             st.unsynchronised += int(drop.sum())
             stamps, az, values = stamps[~drop], az[~drop], values[~drop]
+            wrapped = wrapped[~drop]
+            lost = np.isnan(wrapped)
+            wrapped[lost] = np.mod(az[lost], TWO_PI)
         if stamps.size:
             top = int(stamps[-1])
             self.front_ns = top if self.front_ns is None else max(self.front_ns, top)
-        return stamps, az, values
+        return (stamps, az, values, wrapped) if with_psi else (stamps, az, values)
 
-    def _empty(self):
-        return np.empty(0, np.int64), np.empty(0), np.empty((0, self.C))
+    def _empty(self, with_psi: bool = False):
+        e = (np.empty(0, np.int64), np.empty(0), np.empty((0, self.C)))
+        return (*e, np.empty(0)) if with_psi else e
+
+
+def concatenate_parts(parts, n_channels: int):
+    """Parts of :meth:`RevolutionSegmenter.push_parts` as one ``(psi, values, offsets, rev,
+    stamp_ns)`` table (copies; empty arrays for no parts)."""
+    if not parts:
+        return (np.empty(0), np.empty((0, n_channels)), np.zeros(1, np.intp),
+                np.empty(0, np.int64), np.empty(0, np.int64))
+    if len(parts) == 1:
+        return parts[0]
+    base = np.cumsum([0] + [q[0].size for q in parts[:-1]])
+    return (np.concatenate([q[0] for q in parts]), np.concatenate([q[1] for q in parts]),
+            np.concatenate([q[2][:-1] + b for q, b in zip(parts, base)]
+                           + [[base[-1] + parts[-1][0].size]]),
+            np.concatenate([q[3] for q in parts]), np.concatenate([q[4] for q in parts]))
 
 
 class RevolutionSegmenter:
@@ -301,52 +350,145 @@ class RevolutionSegmenter:
     after a (re)start is dropped as ``leading_partial`` when it starts past ``max_gap``.
     """
 
+    #: a wrapped azimuth within this of 2 pi is taken as 0 of the next revolution (rad)
+    WRAP_TOL_RAD = 1e-9
+
     def __init__(self, n_channels: int, max_gap_rad: float):
         self.C = n_channels
         self.max_gap_rad = max_gap_rad
         self._t = np.empty(0, np.int64)
         self._u = np.empty(0)
+        self._p = np.empty(0)
         self._v = np.empty((0, n_channels))
+        self._rev_held = 0                    # number of the revolution in progress
         self._first_rev: int | None = None
+        self._last_rev: int | None = None     # number of the newest revolution returned
         self.leading_partial = 0
+        #: revolutions that never arrived: numbers missing between consecutive ones
+        self.missing = 0
 
-    def reset(self):
-        """Drop the revolution in progress (the stream restarted)."""
+    def reset(self, keep_count: bool = False):
+        """Drop the revolution in progress (the stream restarted).
+
+        ``keep_count``: the same stream goes on after a gap (the unwrapped azimuth still
+        counts turns): the revolutions lost in it, the one dropped here included, are
+        counted in :attr:`missing` when the next one arrives, and the first revolution
+        after the gap is not a leading partial one.
+        """
         self._t = np.empty(0, np.int64)
         self._u = np.empty(0)
+        self._p = np.empty(0)
         self._v = np.empty((0, self.C))
-        self._first_rev = None
+        if not keep_count:
+            self._first_rev = None
+            self._last_rev = None
 
-    def push(self, stamp_ns, azimuth_unwrapped, values, final: bool = False):
-        t = np.concatenate((self._t, stamp_ns))
-        u = np.concatenate((self._u, azimuth_unwrapped))
-        v = np.concatenate((self._v, values))
-        if t.size == 0:
-            return self._none()
-        rev = np.floor(u / TWO_PI).astype(np.int64)
-        last = rev[-1] + (1 if final else 0)
-        done = rev < last
-        self._t, self._u, self._v = t[~done], u[~done], v[~done]
-        t, u, v, rev = t[done], u[done], v[done], rev[done]
-        if t.size == 0:
-            return self._none()
-        if self._first_rev is None:
+    def push(self, stamp_ns, azimuth_unwrapped, values, final: bool = False, psi=None):
+        """Add joined rows; returns the revolutions completed so far (class docstring).
+
+        ``psi (M,)``, optional: the tach's own wrapped azimuth of each row (rad, [0, 2 pi)).
+        With it the position within the revolution is the measured azimuth itself, exactly
+        on the sensor's grid however long the stream has run, and the revolution number
+        ``(u - psi) / 2 pi`` is an integer up to rounding (a sample at the wrap is never
+        put at the end of the previous revolution). Without it both come from ``u``.
+        """
+        parts = self.push_parts(stamp_ns, azimuth_unwrapped, values, final, psi)
+        return concatenate_parts(parts, self.C)
+
+    def push_parts(self, stamp_ns, azimuth_unwrapped, values, final: bool = False,
+                   psi=None) -> list:
+        """:meth:`push` without joining the result into one table: a list of parts
+        ``(psi_in_rev, values, offsets, rev, stamp_ns)`` in order, each whole revolutions.
+        In the common case (time-ordered rows) the first part is the revolution that
+        straddles the previous call and the second is a *view* of this call's rows, so the
+        samples are not copied (the fit reads them in place)."""
+        u_new = np.asarray(azimuth_unwrapped, dtype=float)
+        p_new = np.mod(u_new, TWO_PI) if psi is None else np.asarray(psi, dtype=float)
+        t_new = np.asarray(stamp_ns, dtype=np.int64)
+        v_new = np.asarray(values, dtype=float)
+        if t_new.size == 0 and not (final and self._t.size):
+            return []
+        # an azimuth a rounding error short of 2 pi is the next revolution's 0 (a phase
+        # wrapped by ``mod`` lands there one sample in a few); it stays -tiny, on the grid
+        p_new = np.where(p_new > TWO_PI - self.WRAP_TOL_RAD, p_new - TWO_PI, p_new)
+        rev_new = np.rint((u_new - p_new) * (1.0 / TWO_PI)).astype(np.int64)
+        n_old = self._t.size
+        ordered = t_new.size == 0 or (
+            (np.diff(rev_new) >= 0).all() and (np.diff(u_new) >= 0).all()
+            and (n_old == 0 or (rev_new[0] >= self._rev_held and u_new[0] >= self._u[-1])))
+        if not ordered:                           # general: one table, sorted
+            t = np.concatenate((self._t, t_new))
+            u = np.concatenate((self._u, u_new))
+            p = np.concatenate((self._p, p_new))
+            v = np.concatenate((self._v, v_new))
+            rev = np.rint((u - p) * (1.0 / TWO_PI)).astype(np.int64)
+            o = np.lexsort((p, rev))              # keep azimuth increasing in a rev
+            t, u, p, v, rev = t[o], u[o], p[o], v[o], rev[o]
+            last = rev[-1] + (1 if final else 0)
+            k = int(np.searchsorted(rev, last))
+            self._hold(t[k:], u[k:], p[k:], v[k:], rev[k:])
+            return self._finish([(t[:k], p[:k], v[:k], rev[:k])])
+        last = (rev_new[-1] if t_new.size else self._rev_held) + (1 if final else 0)
+        k = int(np.searchsorted(rev_new, last))   # new rows of completed revolutions
+        parts = []
+        j = 0
+        if n_old:
+            j = int(np.searchsorted(rev_new, self._rev_held, "right"))   # its rest
+            if self._rev_held < last:             # the held revolution is complete
+                parts.append((np.concatenate((self._t, t_new[:j])),
+                              np.concatenate((self._p, p_new[:j])),
+                              np.concatenate((self._v, v_new[:j])),
+                              np.full(n_old + j, self._rev_held)))
+                held = None
+            else:
+                held = (np.concatenate((self._t, t_new[:j])),
+                        np.concatenate((self._u, u_new[:j])),
+                        np.concatenate((self._p, p_new[:j])),
+                        np.concatenate((self._v, v_new[:j])))
+        else:
+            held = None
+        if k > j:
+            parts.append((t_new[j:k], p_new[j:k], v_new[j:k], rev_new[j:k]))
+        if held is not None:
+            self._hold(*held, self._rev_held)
+        else:
+            m = max(j, k)
+            self._hold(t_new[m:].copy(), u_new[m:].copy(), p_new[m:].copy(),
+                       v_new[m:].copy(), rev_new[m:])
+        return self._finish(parts)
+
+    def _hold(self, t, u, p, v, rev):
+        """Keep the rows of the revolution in progress for the next call."""
+        self._t, self._u, self._p, self._v = t, u, p, v
+        if t.size:
+            self._rev_held = int(rev if np.isscalar(rev) else rev[0])
+
+    def _finish(self, parts) -> list:
+        """Leading partial revolution, missing revolutions, offsets of each part."""
+        parts = [q for q in parts if q[0].size]
+        if parts and self._first_rev is None:
+            t, p, v, rev = parts[0]
             self._first_rev = int(rev[0])
-            psi0 = u[0] - TWO_PI * rev[0]
-            if psi0 > self.max_gap_rad:          # joined mid-revolution: not a skip
-                keep = rev != rev[0]
+            if p[0] > self.max_gap_rad:          # joined mid-revolution: not a skip
                 self.leading_partial += 1
-                t, u, v, rev = t[keep], u[keep], v[keep], rev[keep]
-                if t.size == 0:
-                    return self._none()
-        psi = u - TWO_PI * rev
-        if np.any(np.diff(u) < 0):                   # keep azimuth increasing in a rev
-            o = np.lexsort((psi, rev))
-            psi, v, rev, t = psi[o], v[o], rev[o], t[o]
-        starts = np.flatnonzero(np.r_[True, rev[1:] != rev[:-1]])
-        offsets = np.r_[starts, rev.size]
-        return psi, v, offsets, rev[starts], t
-
-    def _none(self):
-        return (np.empty(0), np.empty((0, self.C)), np.zeros(1, np.intp),
-                np.empty(0, np.int64), np.empty(0, np.int64))
+                j = int(np.searchsorted(rev, rev[0], "right"))
+                parts[0] = (t[j:], p[j:], v[j:], rev[j:])
+                self._last_rev = self._first_rev
+                parts = [q for q in parts if q[0].size]
+        out = []
+        for t, p, v, rev in parts:
+            if rev[0] == rev[-1]:                 # one revolution (the straddling one)
+                starts = np.zeros(1, dtype=np.intp)
+            else:
+                starts = np.flatnonzero(np.r_[True, rev[1:] != rev[:-1]])
+            offsets = np.r_[starts, rev.size]
+            revs = rev[starts]
+            prev = self._last_rev
+            # numbers between consecutive revolutions (and after the previous one) are
+            # revolutions whose samples never arrived
+            self.missing += int(revs[-1] - revs[0] + 1 - revs.size)
+            if prev is not None and revs[0] > prev + 1:
+                self.missing += int(revs[0] - prev - 1)
+            self._last_rev = int(revs[-1])
+            out.append((p, v, offsets, revs, t))
+        return out

@@ -1,6 +1,7 @@
 """``hums_node``: the rotor HUMS as a ROS 2 node (a thin adapter over :mod:`rotor_hums.core`).
 
-Subscribes (sensor-data QoS, deeper queue) to ``/rotor/blade_tip_state`` and
+Subscribes (reliable, keep-last ``qos_depth``: a reliable reader lets DDS repair what its
+transport dropped, which a best-effort one loses) to ``/rotor/blade_tip_state`` and
 ``/rotor/blade_loads`` (sensor_msgs/JointState) and ``/rotor/hub_wrench``
 (geometry_msgs/WrenchStamped); publishes diagnostic_msgs/DiagnosticArray on
 ``/diagnostics`` (reliable) at ``publish_rate`` Hz of ROS time (``use_sim_time`` works).
@@ -10,10 +11,14 @@ Status names follow diagnostic_updater, ``"<node name>: <task>"`` with the tasks
 ``main_rotor`` (isolation, track and balance), ``main_rotor/blade_<k>``,
 ``main_rotor/sensors`` (data). Values are plain numbers with the unit in the key.
 
-Callbacks do minimal work: with ``raw_subscriptions`` (default) they append the serialised
-message to a list, and a steady-clock timer (``process_rate`` Hz) decodes the batch with
-numpy (:mod:`rotor_hums.cdr`), then joins, segments and fits; otherwise each message object
-is copied into preallocated buffers. The fault feature map is loaded from the cache or
+With ``raw_subscriptions`` (default) no callback runs per message: the data subscriptions
+belong to a companion node ``<node name>_intake`` that no executor spins, a 50 Hz
+steady-clock timer takes every queued serialised message in one loop, and the processing
+timer (``process_rate`` Hz) decodes the batch with numpy (:mod:`rotor_hums.cdr`), then
+joins, segments and fits. Otherwise each message object is copied into preallocated
+buffers by its callback. Revolutions that never arrive (lost in a full queue, or upstream)
+are counted from the gaps in the revolution sequence (``skipped_never_arrived`` on the
+``data`` status, part of ``revolutions_skipped``). The fault feature map is loaded from the cache or
 built in a child process at start.
 
 Bad input (undecodable messages, NaN/inf, unknown or missing joints, name/value length
@@ -35,12 +40,13 @@ from __future__ import annotations
 
 import time
 
+import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import WrenchStamped
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from rclpy.qos import HistoryPolicy, QoSProfile, qos_profile_sensor_data
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 
@@ -59,11 +65,20 @@ from ..reports import status_reports
 __all__ = ["PARAMETERS", "RUNTIME", "HumsNode", "main"]
 
 
+def _unused_callback(_msg) -> None:
+    """Callback of the intake subscriptions (never spun: their messages are taken)."""
+
+
 class HumsNode(Node):
     """Health and usage monitoring of the rotor streams (see the module docstring)."""
 
     #: period of the steady-clock watch of staleness, /clock and ROS-time stops (s)
     TICK_S = 0.1
+    #: period of the steady-clock timer that only takes queued raw messages (s): keeps the
+    #: subscription queues short between two processing runs
+    TAKE_S = 0.02
+    #: messages taken per topic and call at most
+    TAKE_LIMIT = 100_000
 
     def __init__(self, **kwargs):
         super().__init__(HUMS_NODE, **kwargs)
@@ -73,7 +88,7 @@ class HumsNode(Node):
         self.core = HumsCore(hums_config(p, node_name=self.get_name()))
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
-        qos = QoSProfile(reliability=qos_profile_sensor_data.reliability,
+        qos = QoSProfile(reliability=ReliabilityPolicy.RELIABLE,
                          durability=qos_profile_sensor_data.durability,
                          history=HistoryPolicy.KEEP_LAST, depth=p["qos_depth"])
         self._raw = ([], [], []) if p["raw_subscriptions"] else None
@@ -81,11 +96,23 @@ class HumsNode(Node):
         # typed subscription would raise inside the executor and end the process)
         types = ((JointState, wire.TIP_STATE), (JointState, wire.BLADE_LOADS),
                  (WrenchStamped, wire.HUB_WRENCH))
-        cbs = ((r.append for r in self._raw) if self._raw is not None
-               else (self._typed(cb, typ) for cb, (typ, _) in
-                     zip((self._on_tip, self._on_loads, self._on_hub), types)))
-        for (typ, topic), cb in zip(types, cbs):
-            self.create_subscription(typ, topic, cb, qos, raw=True)
+        self._intake = None
+        self._intake_subs: list = []
+        if self._raw is not None:
+            # raw: the data subscriptions live on a node no executor spins, and the timers
+            # take every queued message in one loop (_take_all). An executor would wake and
+            # dispatch once per message (~81 000/s at 100x real time), far more than the
+            # whole budget; topics are resolved here so this node's remappings apply
+            self._intake = rclpy.create_node(
+                f"{self.get_name()}_intake", namespace=self.get_namespace(),
+                context=self.context, start_parameter_services=False, enable_rosout=False)
+            for typ, topic in types:
+                self._intake_subs.append((self._intake.create_subscription(
+                    typ, self.resolve_topic_name(topic), _unused_callback, qos, raw=True),
+                    typ))
+        else:
+            for (typ, topic), cb in zip(types, (self._on_tip, self._on_loads, self._on_hub)):
+                self.create_subscription(typ, topic, self._typed(cb, typ), qos, raw=True)
         self.pub = self.create_publisher(DiagnosticArray, wire.DIAGNOSTICS,
                                            wire.STATUS_QOS_DEPTH)
 
@@ -114,6 +141,8 @@ class HumsNode(Node):
                 raise ValueError(f"feature_log: {exc}") from None
         self._start_feature_map(p)
         self.create_timer(1.0 / p["process_rate"], self._process, clock=self._steady)
+        if self._intake is not None:
+            self.create_timer(self.TAKE_S, self._take_all, clock=self._steady)
         self.create_timer(1.0 / p["publish_rate"], self._publish)
         self.create_timer(self.TICK_S, self._tick, clock=self._steady)
         self.get_logger().info(
@@ -205,9 +234,26 @@ class HumsNode(Node):
         self.core.add_hub(s.sec * 1_000_000_000 + s.nanosec, f.x, f.y, f.z, t.x, t.y, t.z)
 
     # -- timers -------------------------------------------------------------------------
+    def _take_all(self) -> int:
+        """Take every message queued on the raw subscriptions (bytes) into the batches;
+        returns how many. Bounded per call (``TAKE_LIMIT`` per topic) so a flood cannot
+        hold the executor."""
+        n = 0
+        for (sub, typ), lst in zip(self._intake_subs, self._raw):
+            take = sub.handle.take_message
+            with sub.handle:
+                for _ in range(self.TAKE_LIMIT):
+                    m = take(typ, True)
+                    if m is None:
+                        break
+                    lst.append(m[0])
+                    n += 1
+        return n
+
     def _decode_raw(self):
         if self._raw is None:
             return
+        self._take_all()
         batches = []
         for lst in self._raw:
             k = len(lst)
@@ -315,6 +361,10 @@ class HumsNode(Node):
         if self._map_build is not None:
             self._map_build.cancel()
         self._close_feature_log()
+        if self._intake is not None:
+            self._intake.destroy_node()
+            self._intake = None
+            self._intake_subs = []
         return super().destroy_node()
 
 

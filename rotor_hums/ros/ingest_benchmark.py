@@ -1,12 +1,31 @@
-"""HUMS ingest of rclpy-serialised messages, for :mod:`rotor_hums.benchmark`."""
+"""HUMS ingest figures: serialised messages in one process, and the sim and the HUMS as two.
+
+* :func:`serialized_ingest` -- revolutions/s of :meth:`HumsCore.add_serialized` on
+  rclpy-serialised messages (for :mod:`rotor_hums.benchmark`).
+* :func:`separate_process_run` -- the installed ``rotor_sim_node`` and ``hums_node`` as two
+  OS processes on a private ROS domain: does the HUMS keep up with the sim at a given
+  real-time factor? Reads both nodes' statuses on ``/diagnostics`` the way any third
+  process would and compares the revolutions the sim published with those the HUMS
+  processed and skipped (``skipped_never_arrived``: lost in a queue or by falling behind).
+* :func:`ceiling` -- the highest real-time factor of a list at which nothing is skipped.
+"""
 from __future__ import annotations
 
+import math
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import threading
 import time
+from pathlib import Path
 
 from geometry_msgs.msg import WrenchStamped
 from rclpy.serialization import serialize_message
 from sensor_msgs.msg import JointState
 
+from rotor_sim import wire
 from rotor_sim.wire import HUB_FRAME
 
 from ..core import HumsConfig, HumsCore
@@ -42,3 +61,230 @@ def serialized_ingest(s, tip_names, load_names, ti, li, hi, m, step):
         core.add_serialized(tip[i:i + step], loads[i:i + step], hub[i:i + step])
         core.process()
     return core.revolutions / (time.perf_counter() - t0)
+
+
+# ----------------------------------------------------------------------- two processes
+def _console_script(name: str) -> str:
+    p = Path(sys.prefix) / "bin" / name
+    return str(p) if p.is_file() else name
+
+
+def _env(domain_id: int) -> dict:
+    env = dict(os.environ)
+    env.pop("ROS_LOCALHOST_ONLY", None)
+    env.update(ROS_DOMAIN_ID=str(domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
+               PYTHONUNBUFFERED="1", OPENBLAS_NUM_THREADS="1")
+    return env
+
+
+def _cpu_s(pid: int) -> float:
+    """User + system CPU seconds of a running process (Linux /proc); NaN when gone."""
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+        return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+    except (OSError, IndexError, ValueError):
+        return float("nan")
+
+
+class _Statuses:
+    """The last values of each status task on ``/diagnostics`` (own rclpy Context)."""
+
+    def __init__(self, domain_id: int):
+        import rclpy
+        from diagnostic_msgs.msg import DiagnosticArray
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, domain_id=domain_id)
+        self.node = rclpy.create_node("hums_ingest_benchmark", context=self.context)
+        self.last: dict = {}                     # task -> (level, message, values)
+        self._lock = threading.Lock()
+        qos = QoSProfile(depth=200, reliability=ReliabilityPolicy.RELIABLE,
+                         history=HistoryPolicy.KEEP_LAST)
+        self.node.create_subscription(DiagnosticArray, wire.DIAGNOSTICS, self._on, qos)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._spin, daemon=True)
+        self._thread.start()
+
+    def _spin(self):
+        while not self._stop.is_set() and self.context.ok():
+            try:
+                self.executor.spin_once(timeout_sec=0.05)
+            except Exception:                    # noqa: BLE001 - context shut down under us
+                break
+
+    def _on(self, msg):
+        with self._lock:
+            for s in msg.status:
+                lv = s.level[0] if isinstance(s.level, (bytes, bytearray)) else int(s.level)
+                self.last[wire.task_of(s.name)] = (lv, s.message,
+                                                   {kv.key: kv.value for kv in s.values})
+
+    def values(self, task: str) -> dict:
+        with self._lock:
+            v = self.last.get(task)
+        return dict(v[2]) if v else {}
+
+    def close(self):
+        import rclpy
+        self._stop.set()
+        self._thread.join(timeout=5)
+        self.executor.shutdown(timeout_sec=2)
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
+
+
+def _num(values: dict, key: str, default=float("nan")) -> float:
+    try:
+        return float(values[key])
+    except (KeyError, TypeError, ValueError):
+        return default
+
+
+def _wait(pred, timeout_s: float, poll_s: float = 0.1) -> bool:
+    end = time.monotonic() + timeout_s
+    while time.monotonic() < end:
+        if pred():
+            return True
+        time.sleep(poll_s)
+    return bool(pred())
+
+
+def _start(exe: str, params: dict, env: dict, log_dir: Path, argv0=None) -> subprocess.Popen:
+    args = [*(argv0 or [_console_script(exe)]), "--ros-args"]
+    for k, v in params.items():
+        v = str(v).lower() if isinstance(v, bool) else v
+        args += ["-p", f"{k}:={v}"]
+    out = open(log_dir / f"{exe}.out", "wb")
+    err = open(log_dir / f"{exe}.err", "wb")
+    return subprocess.Popen(args, stdout=out, stderr=err, stdin=subprocess.DEVNULL, env=env,
+                            start_new_session=True)
+
+
+def _stop(proc: subprocess.Popen, timeout_s: float = 10.0) -> int | None:
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGINT)
+        try:
+            return proc.wait(timeout=timeout_s)
+        except subprocess.TimeoutExpired:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait(timeout=5)
+    return proc.returncode
+
+
+def separate_process_run(real_time_factor: float = 100.0, duration_s: float = 60.0, *,
+                         domain_id: int | None = None, hums_parameters: dict | None = None,
+                         sim_parameters: dict | None = None, log_dir=None,
+                         start_timeout_s: float = 60.0, warm_up_s: float = 5.0,
+                         drain_s: float = 5.0, sim_command=None,
+                         hums_command=None) -> dict:
+    """Run ``rotor_sim_node`` and ``hums_node`` as two processes for ``duration_s`` wall
+    seconds of streaming and report whether the HUMS kept up.
+
+    The HUMS starts first (so it sees the stream from its first sample; the sim's default
+    ``feature_map``-free HUMS settings here: ``feature_map:=none``, ``use_sim_time:=true``
+    as a deployment at this rate would run); the sim then streams at
+    ``real_time_factor``; after ``duration_s`` the sim is stopped and the HUMS given
+    ``drain_s`` to process what it holds. ``domain_id`` defaults to a private one
+    (:func:`rotor_sim.ros.runtime.private_domain_id`). ``sim_command`` / ``hums_command``:
+    a node's command line before ``--ros-args`` (default the installed console scripts;
+    e.g. an old checkout's, to compare).
+
+    Counts are differences between a snapshot ``warm_up_s`` after the first message (the
+    start, with discovery matching one topic before another, is not the steady state) and
+    the end, after the drain.
+
+    Returns
+    -------
+    dict
+        ``real_time_factor`` (target) and ``real_time_factor_achieved`` (the sim's),
+        ``sim_revolutions`` (revolutions published in the interval),
+        ``revolutions_processed``, ``revolutions_skipped`` (every reason),
+        ``skipped_never_arrived``, ``revolutions_excluded``, ``samples_published`` /
+        ``samples_received``, ``buffer_overflow``, ``kept_up`` (nothing skipped, and
+        processed within 1 % of what was published, or within the revolutions of two
+        seconds of stream time: each node's counts come once per second of stream time),
+        the CPU seconds of each process (``sim_cpu_s``, ``hums_cpu_s``) over the interval,
+        ``wall_s``, and the last data status of the HUMS and stream status of the sim.
+    """
+    from rotor_sim.ros import runtime
+
+    domain = runtime.private_domain_id() if domain_id is None else int(domain_id)
+    env = _env(domain)
+    log_dir = Path(log_dir or tempfile.mkdtemp(prefix="hums_ingest_"))
+    log_dir.mkdir(parents=True, exist_ok=True)
+    hp = {"use_sim_time": True, "feature_map": "none", **(hums_parameters or {})}
+    sp = {"real_time_factor": float(real_time_factor), **(sim_parameters or {})}
+    listener = _Statuses(domain)
+    hums = sim = None
+    try:
+        hums = _start("hums_node", hp, env, log_dir, hums_command)
+        if not _wait(lambda: bool(listener.values(wire.TASK_DATA)), start_timeout_s):
+            raise RuntimeError(f"hums_node published no data status in {start_timeout_s:g} s"
+                               f" (logs in {log_dir})")
+        sim = _start("rotor_sim_node", sp, env, log_dir, sim_command)
+        if not _wait(lambda: _num(listener.values(wire.TASK_STREAM),
+                                  "samples_published", 0) > 0, start_timeout_s):
+            raise RuntimeError(f"rotor_sim_node published nothing in {start_timeout_s:g} s "
+                               f"(logs in {log_dir})")
+        # the start (discovery matching one topic before another) is not the steady state
+        # measured: counts are taken from a snapshot after warm_up_s
+        time.sleep(warm_up_s)
+        data0, stream0 = listener.values(wire.TASK_DATA), listener.values(wire.TASK_STREAM)
+        c_sim, c_hums, t0 = _cpu_s(sim.pid), _cpu_s(hums.pid), time.monotonic()
+        time.sleep(duration_s)
+        c_sim, c_hums = _cpu_s(sim.pid) - c_sim, _cpu_s(hums.pid) - c_hums
+        wall = time.monotonic() - t0
+        _stop(sim)
+        stream = listener.values(wire.TASK_STREAM)
+        # the HUMS holds the last revolutions until it has processed them
+        time.sleep(drain_s)
+        data = listener.values(wire.TASK_DATA)
+    finally:
+        for p in (sim, hums):
+            if p is not None:
+                _stop(p)
+        listener.close()
+    def delta(key, now, then):
+        return int(_num(now, key, 0) - _num(then, key, 0))
+
+    spr = _num(stream, "samples_per_rev", 64) or 64
+    sim_revs = int(delta("samples_published", stream, stream0) // spr)
+    processed = delta("revolutions_processed", data, data0)
+    skipped = delta("revolutions_skipped", data, data0)
+    out = {"real_time_factor": float(real_time_factor),
+           "real_time_factor_achieved": _num(stream, "real_time_factor_achieved"),
+           "duration_s": duration_s, "wall_s": wall,
+           "sim_revolutions": sim_revs, "revolutions_processed": processed,
+           "revolutions_skipped": skipped,
+           "skipped_never_arrived": delta("skipped_never_arrived", data, data0),
+           "revolutions_excluded": delta("revolutions_excluded", data, data0),
+           "samples_published": delta("samples_published", stream, stream0),
+           "samples_received": delta("samples_received", data, data0),
+           "buffer_overflow": delta("buffer_overflow", data, data0),
+           "skipped_total_since_start": int(_num(data, "revolutions_skipped", 0)),
+           "sim_cpu_s": c_sim, "hums_cpu_s": c_hums, "log_dir": str(log_dir),
+           "hums_data_status": data, "sim_stream_status": stream}
+    # the two nodes publish their counts once per second of stream time each, so the
+    # snapshots of the two may be up to two such periods apart
+    tol = 2 + 2 * _num(data, "rotor_speed_rad_s", 27.0) / (2 * math.pi)
+    out["kept_up"] = skipped == 0 and abs(sim_revs - processed) <= max(tol, 0.01 * sim_revs)
+    return out
+
+
+def ceiling(factors=(25.0, 50.0, 100.0, 150.0, 200.0, 300.0), duration_s: float = 30.0,
+            **kwargs) -> dict:
+    """Run :func:`separate_process_run` at each real-time factor (ascending) until the
+    HUMS no longer keeps up; returns ``{"ceiling": highest factor kept up (0 if none),
+    "runs": [results]}``."""
+    runs, best = [], 0.0
+    for f in sorted(factors):
+        r = separate_process_run(f, duration_s, **kwargs)
+        runs.append(r)
+        if not r["kept_up"]:
+            break
+        best = f
+    return {"ceiling": best, "runs": runs}
