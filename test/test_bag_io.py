@@ -8,6 +8,7 @@ import pytest
 
 from rotor_sim import bag_io
 from rotor_sim.bag_io import BagError
+from rotor_sim.wire import DATA_QOS_DEPTH
 
 TS = bag_io.typestore()
 HF = "sh60_rotor/msg/HarmonicFeatures"
@@ -82,7 +83,7 @@ def test_write_read_record_types_and_data(tmp_path, storage):
     info = bag_io.bag_info(path)
     assert info.storage == storage
     assert info.counts == {bag_io.HUB_WRENCH: 5, "/hums/features": 5, "/hums/verdict": 1}
-    assert info.topics[bag_io.HUB_WRENCH].qos == "reliable/volatile/keep_last(100)"
+    assert info.topics[bag_io.HUB_WRENCH].qos == f"reliable/volatile/keep_last({DATA_QOS_DEPTH})"
     msgs = list(bag_io.read_bag(path))
     ts = [m.t_ns for m in msgs]
     assert ts == sorted(ts) and ts[0] == t0

@@ -438,7 +438,8 @@ def test_dataset_is_deterministic(tmp_path):
         for x, y in zip(a[topic], b[topic]):
             assert x[:-1] == y[:-1] if isinstance(x[-1], np.ndarray) else x == y, topic
             if isinstance(x[-1], np.ndarray):
-                np.testing.assert_allclose(x[-1], y[-1], rtol=0, atol=1e-6 * scale + 1e-12)
+                excess = np.abs(x[-1] - y[-1]) / (1e-6 * scale + 1e-12)
+                assert np.all(excess <= 1.0), (topic, x[0], float(np.max(excess)))
     ref_e = next(x for x in ENTRIES if x["bag"] == name)
     assert docs[0]["bags"][0] == docs[1]["bags"][0]
     drop = lambda e: {k: v for k, v in e.items() if k != "size_bytes"}  # noqa: E731

@@ -34,7 +34,7 @@ rosbag2_bagfile_information:
         deadline:
           nsec: 0
           sec: 0
-        depth: 100
+        depth: 3000
         durability: volatile
         history: keep_last
         lifespan:
@@ -57,7 +57,7 @@ rosbag2_bagfile_information:
         deadline:
           nsec: 0
           sec: 0
-        depth: 100
+        depth: 3000
         durability: volatile
         history: keep_last
         lifespan:
@@ -80,7 +80,7 @@ rosbag2_bagfile_information:
         deadline:
           nsec: 0
           sec: 0
-        depth: 100
+        depth: 3000
         durability: volatile
         history: keep_last
         lifespan:

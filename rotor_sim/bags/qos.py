@@ -25,8 +25,9 @@ def qos(reliability: str = "reliable", durability: str = "volatile",
 
 
 def sim_offered_qos() -> dict[str, list[Qos]]:
-    """The rotor_sim_node publishers' QoS per topic (data: reliable keep-last 100;
-    /diagnostics and /clock: reliable keep-last 10; all volatile)."""
+    """The rotor_sim_node publishers' QoS per topic (data: reliable keep-last
+    :data:`rotor_sim.wire.DATA_QOS_DEPTH`; /diagnostics and /clock: reliable keep-last
+    :data:`rotor_sim.wire.STATUS_QOS_DEPTH`; all volatile)."""
     data = [qos(depth=wire.DATA_QOS_DEPTH)]
     status = [qos(depth=wire.STATUS_QOS_DEPTH)]
     return {wire.HUB_WRENCH: data, wire.TIP_STATE: data, wire.BLADE_LOADS: data,
