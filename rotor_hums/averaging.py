@@ -68,10 +68,15 @@ class PhasorWindow:
             Z = Z[-self.length:]
             rev = None if rev is None else np.asarray(rev)[-self.length:]
         k = Z.shape[0]
-        idx = (self._next + np.arange(k)) % self.length
-        self._buf[idx] = Z
-        self._rev[idx] = -1 if rev is None else rev
-        self._next = int((self._next + k) % self.length)
+        if k == self.length:                 # a whole window: stored in order from slot 0
+            self._buf[:] = Z
+            self._rev[:] = -1 if rev is None else rev
+            self._next = 0
+        else:
+            idx = (self._next + np.arange(k)) % self.length
+            self._buf[idx] = Z
+            self._rev[idx] = -1 if rev is None else rev
+            self._next = int((self._next + k) % self.length)
         self.count = min(self.length, self.count + k)
         self.total += R
 
@@ -87,6 +92,8 @@ class PhasorWindow:
 
     def contents(self) -> np.ndarray:
         """Held revolutions, oldest first, ``(count, C, H)``."""
+        if self._next == 0 and self.count == self.length:
+            return self._buf.copy()          # already oldest first
         idx = (self._next - self.count + np.arange(self.count)) % self.length
         return self._buf[idx]
 

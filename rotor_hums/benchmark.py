@@ -9,7 +9,9 @@ processing timer does, and reports revolutions per second for
 * ``lsq_floor_revs_per_s`` — the least-squares floor: the bare fit of the same samples in
   the same chunks, one pseudo-inverse of the design matrix on the fixed azimuth grid applied
   by one batched matrix product per chunk (``pinv (P, n) @ X (R, n, C)``; nothing else), and
-  ``core_to_lsq_floor`` = ``core_revs_per_s / lsq_floor_revs_per_s``;
+  ``core_to_lsq_floor`` = ``core_revs_per_s / lsq_floor_revs_per_s``
+  (``core_fast_path_chunks``: the chunks :meth:`HumsCore.feed` took on its fast path, all
+  but the first of a clean stream);
 * ``ingest_revs_per_s`` — the per-message path the node's callbacks use
   (``add_tip_state``/``add_loads``/``add_hub`` for every sample, then ``process``), i.e.
   the Python cost per message on top of rclpy's own;
@@ -65,7 +67,8 @@ def benchmark_core(n_revs: int = 4000, samples_per_rev: int = 64, chunk_revs: in
            "core_revs_per_s": core.revolutions / best,
            "lsq_floor_revs_per_s": n_floor / floor,
            "core_to_lsq_floor": (core.revolutions / best) / (n_floor / floor),
-           "revolutions_fitted": core.revolutions}
+           "revolutions_fitted": core.revolutions,
+           "core_fast_path_chunks": core.fast_chunks}
     # evaluation (classification + isolation)
     t0 = time.perf_counter()
     k = 20

@@ -65,7 +65,14 @@ from .cdr import decode_joint_states, decode_wrench_stampeds
 from .channels import AZIMUTH_JOINT, LOAD_CHANNELS, TIP_CHANNELS, ChannelLayout
 from .harmonic_fit import FitResult, FitSettings, RevolutionFitter
 from .isolation import Isolation, IsolationSettings, Isolator, detect_changes
-from .stream import TWO_PI, RevolutionSegmenter, SampleBuffer, StreamJoiner, concatenate_parts
+from .stream import (
+    TWO_PI,
+    GridPattern,
+    RevolutionSegmenter,
+    SampleBuffer,
+    StreamJoiner,
+    concatenate_parts,
+)
 from .thresholds import SIGNIFICANT, ChangeClasses, classify_changes
 
 #: bad-input counters of the data status (key -> what its message calls them)
@@ -221,6 +228,10 @@ class HumsCore:
         self.reference_samples = 0.0          # reference sample count per revolution
         self._suspect: tuple | None = None    # (phasors (C, H), rev, n_samples) held back
         self._quality_snaps: deque = deque(maxlen=max(1, config.quality_hold_reports))
+        #: :meth:`feed` may take its fast path (:meth:`_feed_on_grid`); False: never
+        self.fast_path = True
+        self.fast_chunks = 0                  # feed calls the fast path took
+        self._grid_pattern: GridPattern | None = None
         mode = config.baseline
         if baseline is not None:
             self.baseline = baseline
@@ -505,10 +516,18 @@ class HumsCore:
         return self._consume(st, az, vals, final, psi)
 
     def feed(self, stamp_ns, azimuth, values, omega=None, final: bool = False):
-        """Joined samples (see the module docstring); returns the fitted revolutions."""
+        """Joined samples (see the module docstring); returns the fitted revolutions.
+
+        A chunk that continues a clean stream on its azimuth grid takes a fast path
+        (:meth:`_feed_on_grid`, counted in :attr:`fast_chunks`) with the same result; any
+        defect sends it through the general steps and their checks."""
         t = np.asarray(stamp_ns, dtype=np.int64)
-        psi = np.mod(np.asarray(azimuth, dtype=float), TWO_PI)
         v = np.asarray(values, dtype=float)
+        if self.fast_path and not final and t.size:
+            res = self._feed_on_grid(t, azimuth, v, omega)
+            if res is not False:
+                return res
+        psi = np.mod(np.asarray(azimuth, dtype=float), TWO_PI)
         front = self.joiner.front_ns
         if t.size == 0:                       # nothing new (final=True ends the stream)
             return self._consume(t, psi, v.reshape(0, self.layout.n_channels), final, psi)
@@ -539,6 +558,60 @@ class HumsCore:
             self.joiner.front_ns = int(t[-1])
         return self._consume(t, u, v, final, psi)
 
+    def _feed_on_grid(self, t, azimuth, values, omega):
+        """The fast path of :meth:`feed`: a chunk that simply goes on where the last one
+        stopped -- stamps increasing with no restart gap, one rotor speed, every azimuth on
+        the azimuth grid the fitter last used (so every revolution has that grid's sample
+        count and no sample is dropped, duplicated or uneven), no bad-input mark pending --
+        is unwrapped and cut into revolutions by a few whole-array tests instead of the
+        general per-sample steps, giving the same revolutions (same samples, same numbers)
+        and then the same fit and admission. Returns :meth:`_consume`'s result, or False
+        (nothing changed) for any other chunk, which the general path then takes."""
+        entry = self.fitter.last_grid
+        seg, jn = self.segmenter, self.joiner
+        if (entry is None or self._bad_pts or self._bad_iv or omega is None
+                or np.ndim(omega) != 0 or jn._last_t is None or not seg._t.size
+                or jn._last_t != seg._t[-1] or jn._last_u != seg._u[-1]
+                or (jn.front_ns is not None and int(t[0]) <= jn.front_ns)
+                or values.ndim != 2 or values.dtype != np.float64):
+            return False
+        psi = azimuth
+        if not (isinstance(psi, np.ndarray) and psi.dtype == np.float64 and psi.ndim == 1
+                and psi.size == t.size == values.shape[0]):
+            return False
+        gap = self.config.restart_gap_s
+        if self.last_stamp_ns and gap > 0 and int(t[0]) - self.last_stamp_ns > gap * 1e9:
+            return False
+        grid = self._grid_pattern
+        if grid is None or grid.grid is not entry[0]:
+            grid = self._grid_pattern = GridPattern(entry[0])
+        tol = self.fitter.GRID_TOL_RAD
+        w = float(omega)
+        if not jn.steps_on_grid(t, w, grid):
+            return False
+        # an azimuth a rounding error short of 2 pi (or past it) is the next revolution's
+        # 0, as the segmenter takes it (np.mod is exact there); one a rounding error below
+        # 0 is then within an ulp of 2 pi of what np.mod and that make of it. Whatever else
+        # is off the grid fails the grid test (anywhere but at the grid's 0, an azimuth
+        # near 2 pi is off it)
+        wrap = TWO_PI - seg.WRAP_TOL_RAD
+        h = seg._t.size
+        first = psi[(grid.n - h) % grid.n::grid.n]          # where the grid is at its 0
+        if grid.grid[0] < seg.WRAP_TOL_RAD and (first > wrap).any():
+            psi = psi.copy()                   # the caller's array stays as it was
+            first = psi[(grid.n - h) % grid.n::grid.n]
+            first[first > wrap] -= TWO_PI
+        head = seg.grid_split(psi, grid, tol)
+        if head is None:
+            return False
+        n, W = grid.n, entry[2]
+        parts = seg.push_on_grid(t, psi, values, head, n)
+        jn.advance_on_grid(int(t[-1]), float(seg._u[-1]), w)
+        self._tach_rows += t.size
+        self.fast_chunks += 1
+        plan = [(1, n, 0, n, W)] + [(q[2].size - 1, n, 0, q[0].size, W) for q in parts[1:]]
+        return self._consume(t, None, values, False, psi, parts, plan)
+
     def _bad_in(self, starts, ends):
         """Which revolutions ``(prev end, end]`` hold a bad mark; drops marks now behind."""
         R = ends.size
@@ -565,9 +638,12 @@ class HumsCore:
             self._bad_iv = keep
         return bad
 
-    def _consume(self, stamps, az, values, final, psi=None) -> FitResult | None:
+    def _consume(self, stamps, az, values, final, psi=None, parts=None,
+                 plan=None) -> FitResult | None:
         """Segment, fit, check and admit joined rows (``az`` unwrapped; ``psi`` the wrapped
-        tach azimuth of each row when known, see :meth:`RevolutionSegmenter.push`)."""
+        tach azimuth of each row when known, see :meth:`RevolutionSegmenter.push`).
+        ``parts``, ``plan``: the rows already segmented, and the fit's plan for them
+        (:meth:`_feed_on_grid`)."""
         if stamps.size:
             if (self.last_stamp_ns and self.config.restart_gap_s > 0
                     and int(stamps[0]) - self.last_stamp_ns > self.config.restart_gap_s * 1e9):
@@ -577,13 +653,15 @@ class HumsCore:
                 self.restart_averaging(f"a gap of {gap_s:.3g} s in the data")
             self.last_stamp_ns = int(stamps[-1])
             self._rate_hist.append((self.last_stamp_ns, self._tach_rows))
-        parts = self.segmenter.push_parts(stamps, az, values, final, psi)
+        if parts is None:
+            parts = self.segmenter.push_parts(stamps, az, values, final, psi)
         self.skipped["missing"] = self.segmenter.missing
         if not parts:
             return None
-        res = self.fitter.fit_parts(parts)
+        res = (self.fitter.fit_parts(parts) if plan is None
+               else self.fitter.fit_planned(parts, plan))
         if res is not None and res.complete:   # every revolution, every channel fitted
-            self._use(res, res.phasors, np.zeros(res.rev.size, dtype=bool))
+            self._use(res, res.phasors, None)
             return res
         psi, v, off, rev_all, t = concatenate_parts(parts, self.layout.n_channels)
         if res is None:
@@ -617,10 +695,23 @@ class HumsCore:
         return res
 
     def _use(self, res: FitResult, Z, incomplete) -> None:
-        """Fitted revolutions ``Z (R, C, H)`` of ``res``: the bad-input, incomplete and
-        few-samples exclusions, then :meth:`_admit` of the clean ones."""
+        """Fitted revolutions ``Z (R, C, H)`` of ``res``: the bad-input, incomplete
+        (``incomplete (R,)`` bool, None for none) and few-samples exclusions, then
+        :meth:`_admit` of the clean ones."""
         self.revolutions += Z.shape[0]
         ends = res.stamp_end_ns if res.stamp_end_ns is not None else res.stamp_ns
+        if (not self._bad_pts and not self._bad_iv
+                and (incomplete is None or not incomplete.any())
+                and int(res.n_samples.min()) >= (1.0 - self.config.max_sample_loss)
+                * self.reference_samples):
+            # the common case: nothing to exclude
+            self._prev_rev_end_ns = int(ends[-1])
+            self.excluded_since_used = 0
+            self._admit(Z, res.rev, res.n_samples)
+            self.last_batch = res
+            return
+        if incomplete is None:                 # (None: no revolution incomplete)
+            incomplete = np.zeros(Z.shape[0], dtype=bool)
         bad = self._bad_in(res.stamp_ns, ends)
         self._prev_rev_end_ns = int(ends[-1])
         few = (self.reference_samples > 0) & (
@@ -683,6 +774,10 @@ class HumsCore:
         (a change the isolation could not see is no reason to restart); ``(k,)`` bool."""
         R = ref.shape[0]
         k = Zb.shape[0]
+        if R > 1 and Zb.dtype == complex and ref.dtype == complex:
+            within = self._agree_finite(Zb, ref)
+            if within is not None:
+                return within
         stats = average_phasors(ref) if R > 1 else None
         m = ref[0] if stats is None else stats[0]
         var = self._scatter_var(ref, stats) * (1.0 + 1.0 / R)
@@ -709,6 +804,55 @@ class HumsCore:
         within = chi <= E + self.config.change_sigma * np.sqrt(2.0 * E)
         material = (ad > thr).any(axis=(1, 2))
         return within | ~material | (E == 0)
+
+    def _pool_weights(self, H: int) -> np.ndarray:
+        """``[1/4, 1, 1, ...] (H,)``: :func:`pooled_sigma`'s floor, squared (cached)."""
+        w = getattr(self, "_poolw", None)
+        if w is None or w.size != H:
+            w = self._poolw = np.ones(H)
+            w[0] = 0.25
+        return w
+
+    def _agree_finite(self, Zb, ref):
+        """:meth:`_agree` when the window ``ref (R >= 2, C, H)`` and the revolutions are all
+        finite (None otherwise): the same arithmetic as :func:`average_phasors`,
+        :func:`pooled_sigma` and :meth:`_scatter_var` in that case, fused on the (real,
+        imaginary) float pairs of the complex layout, without their general-case masks and
+        copies."""
+        R, C, H = ref.shape
+        k = Zb.shape[0]
+        f = np.ascontiguousarray(ref).view(np.float64)         # (R, C, 2H)
+        mean_f = f.sum(axis=0)
+        mean_f /= R
+        d = f - mean_f
+        d *= d
+        # revolution variance |z - mean|^2 / (R - 1) = se^2 R, floored by pooled_sigma
+        # (squared: the channel's mean over harmonics 1.., a quarter of it for the steady
+        # term), the learned baseline's and the noise floor; (1 + 1/R): of the difference
+        # of a revolution and the mean
+        var = (d[..., 0::2] + d[..., 1::2]).sum(axis=0)
+        var /= R - 1
+        if H > 1:
+            pooled = var[:, 1:].sum(axis=1)
+            pooled /= H - 1
+            var = np.maximum(var, np.multiply.outer(pooled, self._pool_weights(H)), out=var)
+        var = np.maximum(var, self._baseline_var(), out=var)
+        var += self._floor_var()
+        var *= 1.0 + 1.0 / R
+        d = np.ascontiguousarray(Zb).view(np.float64) - mean_f  # (k, C, 2H)
+        d *= d
+        w = np.empty((C, H, 2))                                 # 1/var, real and imaginary
+        np.divide(1.0, var[..., None], out=w)
+        chi = d.reshape(k, -1) @ w.ravel()
+        if not np.isfinite(chi.sum()):     # a non-finite phasor (of the window or tested)
+            return None
+        E = float(var.size)
+        within = chi <= E + self.config.change_sigma * np.sqrt(2.0 * E)
+        if within.all():
+            return within
+        thr = self.config.isolation.detection_threshold * self.layout.scale[:, None]
+        d2 = d[..., 0::2] + d[..., 1::2]                       # |d|^2 (k, C, H)
+        return within | ~(d2 > thr ** 2).any(axis=(1, 2))
 
     def _admit(self, Z, revs, ns) -> None:
         """Clean revolutions ``Z (R, C, H)`` in order: the change-point test (module
@@ -779,8 +923,12 @@ class HumsCore:
         if k == 0:
             return
         self.revolutions_used += k
-        self._counts.extend(ns[-COUNT_HISTORY:])
-        if len(self._counts) >= 4:
+        last = ns[-COUNT_HISTORY:].tolist() if isinstance(ns, np.ndarray) else ns[-COUNT_HISTORY:]
+        self._counts.extend(last)
+        if (len(last) == COUNT_HISTORY and last[0] == last[-1] == min(last) == max(last)
+                and self.reference_samples >= last[0]):
+            pass                               # the median is that count: nothing changes
+        elif len(self._counts) >= 4:
             self.reference_samples = max(self.reference_samples,
                                          float(statistics.median(self._counts)))
         if self.baseline is None and self.config.baseline == "learn":

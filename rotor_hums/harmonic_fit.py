@@ -203,6 +203,9 @@ class RevolutionFitter:
         self._rot = (None if azimuth_offset is None
                      else own_azimuth_factors(azimuth_offset, settings.n_harmonics))
         self._grids: dict[int, list] = {}        # n -> [(grid (n,), pinv (P, n))]
+        #: the cached ``[grid (n,), pinv (P, n), W (n, 2 H)]`` a batch last matched (None
+        #: before): the grid a fast path expects the next batch on
+        self.last_grid: list | None = None
 
     def _pinv(self, grid):
         return np.linalg.pinv(design_matrix(grid, self.settings.n_fit))
@@ -221,14 +224,24 @@ class RevolutionFitter:
     def _grid_operator(self, Psi):
         """The cached ``W`` of :meth:`_phasor_operator` whose grid every row of
         ``Psi (R, n)`` matches (within :attr:`GRID_TOL_RAD`); None when there is none."""
-        grids = self._grids.get(Psi.shape[1])
-        if not grids:
-            return None
+        grids = self._grids.setdefault(Psi.shape[1], [])
         for entry in grids:
             if np.abs(Psi - entry[0]).max() < self.GRID_TOL_RAD:
                 if len(entry) == 2:                        # W made on first use
                     entry.append(self._phasor_operator(entry[1]))
+                self.last_grid = entry
                 return entry[2]
+        first = Psi[0]
+        if (len(grids) < self.MAX_GRIDS_PER_COUNT and np.all(np.diff(first) > 0)
+                and max_azimuth_gap(first) <= self.settings.max_gap_rad
+                and np.abs(Psi - first).max() < self.GRID_TOL_RAD):
+            # every revolution on one new grid that :meth:`fit` would accept (a steady
+            # tach's first batch): keep it
+            first = first.copy()
+            pinv = self._pinv(first)
+            grids.append([first, pinv, self._phasor_operator(pinv)])
+            self.last_grid = grids[-1]
+            return grids[-1][2]
         return None
 
     def fit_parts(self, parts) -> FitResult | None:
@@ -240,7 +253,6 @@ class RevolutionFitter:
         channel fitted by :func:`fit_revolution`), or None when the parts are not like that
         (:meth:`fit` then fits them the general way)."""
         s = self.settings
-        H = s.n_harmonics + 1
         plan = []
         for psi, values, offsets, _, _ in parts:
             R = offsets.size - 1
@@ -258,6 +270,13 @@ class RevolutionFitter:
             plan.append((R, n, lo, hi, W))
         if not plan:
             return None
+        return self.fit_planned(parts, plan)
+
+    def fit_planned(self, parts, plan) -> FitResult:
+        """The products of :meth:`fit_parts`: ``plan`` holds per part ``(R, n, lo, hi, W)``
+        (revolutions, samples per revolution, row range, phasor operator of its grid)."""
+        s = self.settings
+        H = s.n_harmonics + 1
         C = parts[0][1].shape[1]
         total = sum(q[0] for q in plan)
         Z = np.empty((total, C, H), dtype=complex)
@@ -278,9 +297,12 @@ class RevolutionFitter:
         # the mean is nonzero). A channel with no finite sample in a revolution (a stream
         # that is absent) is correctly NaN; a revolution with a channel partly NaN is fitted
         # again by the NaN-aware least squares
-        ok = np.isfinite(Z[:, :, 0].real)
-        complete = bool(ok.all())
+        # (a finite sum of the steady terms: all finite, the common case, in one reduction)
+        complete = bool(np.isfinite(Z[:, :, 0].real.sum()))
         dropped = 0
+        if not complete:
+            ok = np.isfinite(Z[:, :, 0].real)
+            complete = bool(ok.all())
         if not complete:
             a = 0
             for (R, n, lo, hi, _), (psi, values, _, _, _) in zip(plan, parts):
@@ -306,22 +328,27 @@ class RevolutionFitter:
         P = self.settings.n_basis
         beta = np.empty((G, P, C))
         todo = np.ones(G, dtype=bool)
-        for entry in self._grids.get(n, []):
-            grid, pinv = entry[0], entry[1]
+        grids = self._grids.setdefault(n, [])
+        for g in range(len(grids) + 1):
+            if g == len(grids):
+                if not todo.any() or len(grids) >= self.MAX_GRIDS_PER_COUNT:
+                    break
+                # a new grid: the first revolution not fitted yet, and whichever share it
+                first = Psi[np.flatnonzero(todo)[0]].copy()
+                pinv = self._pinv(first)
+                grids.append([first, pinv, self._phasor_operator(pinv)])
+                self.last_grid = grids[-1]
+            grid, pinv = grids[g][0], grids[g][1]
             hit = todo & (np.max(np.abs(Psi - grid), axis=1) < self.GRID_TOL_RAD)
             if hit.any():
                 k = int(hit.sum())
                 Yt = np.moveaxis(Y[hit], 1, 0).reshape(n, k * C)
                 beta[hit] = np.moveaxis((pinv @ Yt).reshape(P, k, C), 0, 1)
                 todo &= ~hit
-        if todo.any():
+        if todo.any():                       # off every grid kept: normal equations
             A = design_matrix(Psi[todo], self.settings.n_fit)          # (g, n, P)
             At = np.swapaxes(A, 1, 2)
             beta[todo] = np.linalg.solve(At @ A, At @ Y[todo])
-            grids = self._grids.setdefault(n, [])
-            if len(grids) < self.MAX_GRIDS_PER_COUNT:
-                first = Psi[np.flatnonzero(todo)[0]].copy()
-                grids.append([first, self._pinv(first)])
         return beta
 
     def fit(self, psi, values, offsets, rev=None, stamp_ns=None) -> FitResult:

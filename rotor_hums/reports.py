@@ -11,6 +11,8 @@ into a DiagnosticArray with :func:`rotor_sim.ros.diagnostics.to_diagnostic_array
 """
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 
 from rotor_sim import units, wire
@@ -18,7 +20,7 @@ from rotor_sim.status import ERROR, OK, STALE, WARN, StatusReport, value_pairs
 
 from .channels import LOAD_CHANNELS, TIP_CHANNELS
 from .core import EXCLUDED, INPUT_PROBLEMS, HumsCore, Verdict
-from .thresholds import MODERATE, NEGLIGIBLE, SIGNIFICANT, classify_levels
+from .thresholds import MODERATE, NEGLIGIBLE, SIGNIFICANT, cell, classify_levels
 
 __all__ = ["status_reports", "status_name", "WARN_ONLY"]
 
@@ -66,7 +68,8 @@ def status_reports(core: HumsCore, stale: bool = False, stale_for_s: float = 0.0
     v = verdict or core.evaluate()
     data = _data_report(core, stale, stale_for_s, clock_warning)
     out = [_isolation_report(core, v, stale, data.level == ERROR), _track_report(core, v)]
-    out += [_blade_report(core, v, k) for k in range(1, core.layout.n_blades + 1)]
+    tables = _blade_tables(core, v)
+    out += [_blade_report(core, v, k, tables) for k in range(1, core.layout.n_blades + 1)]
     out.append(data)
     return out
 
@@ -146,31 +149,62 @@ def _track_report(core: HumsCore, v: Verdict) -> StatusReport:
     return StatusReport(name, _CLASS_LEVEL[worst_c], msg, value_pairs(vals), wire.HW_ROTOR)
 
 
-def _blade_report(core: HumsCore, v: Verdict, k: int) -> StatusReport:
-    """Table 2 change classes of blade ``k``'s channels; the level from its tip channels."""
+class _BladeTables(NamedTuple):
+    """Per channel ``(C,)`` lists of a verdict for the blade statuses: the largest
+    ``|delta|`` over the harmonics (SI), its harmonic, that over the Table 2 scale, and
+    the Table 2 cells of magnitude and phase changes (``'1-●+'`` or ``'~'``)."""
+
+    dmax: list
+    nmax: list
+    xmax: list
+    magnitude_cell: list
+    phase_cell: list
+
+
+def _blade_tables(core: HumsCore, v: Verdict) -> _BladeTables | None:
+    """:class:`_BladeTables` of ``v`` in one pass over plain lists for all blades (the
+    statuses go out once per second of stream time, 100 times a wall second at 100x real
+    time, and iterating numpy rows element by element costs more than the rest); None
+    without an averaged window."""
+    if v.delta is None or v.classes is None:
+        return None
+    d = np.abs(np.nan_to_num(v.delta))
+    n = np.argmax(d, axis=1)
+    dmax = d[np.arange(d.shape[0]), n]
+    cl = v.classes
+    mag = [cell(c, x) for c, x in zip(cl.magnitude_class.tolist(), cl.delta_mag.tolist())]
+    ph = [cell(c, x) for c, x in zip(cl.phase_class.tolist(), cl.delta_phase_deg.tolist())]
+    return _BladeTables(dmax.tolist(), n.tolist(), (dmax / core.layout.scale).tolist(),
+                        mag, ph)
+
+
+def _blade_report(core: HumsCore, v: Verdict, k: int,
+                  tables: _BladeTables | None = None) -> StatusReport:
+    """Table 2 change classes of blade ``k``'s channels; the level from its tip channels.
+    ``tables``: :func:`_blade_tables` of ``v`` (computed here when None)."""
     name = status_name(core, wire.task_blade(k))
     hw = wire.hw_blade(k)
     if v.classes is None:
         return StatusReport(name, OK, "no averaged data yet", [], hw)
     assert v.delta is not None
+    t = tables or _blade_tables(core, v)
+    assert t is not None
     L, cl = core.layout, v.classes
     vals, tip_cols = [], []
     for ch in TIP_CHANNELS + LOAD_CHANNELS:
         c = L.index[wire.blade_joint(k, ch)]
         if ch in TIP_CHANNELS:
             tip_cols.append(c)
-        d = np.abs(np.nan_to_num(v.delta[c]))
-        n = int(np.argmax(d))
         si = _unit_key(units.SI_UNIT[L.kind[c]])
-        vals += [(f"{ch}_change", cl.cell(c, "magnitude")),
-                 (f"{ch}_phase_change", cl.cell(c, "phase")),
-                 (f"{ch}_largest_delta_{si}", d[n]),
-                 (f"{ch}_largest_delta_harmonic", n),
-                 (f"{ch}_largest_delta_x_table2", d[n] / L.scale[c])]
+        vals += [(f"{ch}_change", t.magnitude_cell[c]),
+                 (f"{ch}_phase_change", t.phase_cell[c]),
+                 (f"{ch}_largest_delta_{si}", t.dmax[c]),
+                 (f"{ch}_largest_delta_harmonic", t.nmax[c]),
+                 (f"{ch}_largest_delta_x_table2", t.xmax[c])]
     w = cl.worst(tip_cols)
     cells = []
     for c in tip_cols:
-        mag, ph = cl.cell(c), cl.cell(c, "phase")
+        mag, ph = t.magnitude_cell[c], t.phase_cell[c]
         parts = ([mag] if mag != "~" else []) + ([f"phase {ph}"] if ph != "~" else [])
         if parts:
             cells.append(f"{L.quantity[c]} " + " ".join(parts))

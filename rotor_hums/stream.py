@@ -72,6 +72,25 @@ class SampleBuffer:
         return out
 
 
+class GridPattern:
+    """An azimuth grid ``grid (n,)`` (rad, increasing, in [0, 2 pi)) on which a steady tach
+    reports every revolution, with what the fast path of :meth:`HumsCore.feed` needs of it:
+    the smallest and largest azimuth step (wrap-around included) and the grid repeated."""
+
+    def __init__(self, grid):
+        self.grid = np.asarray(grid, dtype=float)
+        self.n = self.grid.size
+        steps = np.diff(self.grid, append=self.grid[0] + TWO_PI)
+        self.step_min, self.step_max = float(steps.min()), float(steps.max())
+        self._tiled = self.grid
+
+    def cyclic(self, start: int, m: int):
+        """``grid[(start + j) % n]`` for ``j < m`` (a view of a cached tiling)."""
+        if start + m > self._tiled.size:
+            self._tiled = np.tile(self.grid, (start + m) // self.n + 2)
+        return self._tiled[start:start + m]
+
+
 @dataclass
 class JoinStats:
     """Counters of what the joiner did with the rows it saw."""
@@ -111,6 +130,11 @@ class StreamJoiner:
     #: passes of the backwards-sample rejection per call (each drops the first sample of
     #: every backwards run); what is left after them is rejected at once
     MAX_UNWRAP_PASSES = 64
+    #: :meth:`steps_on_grid`: a grid step must exceed this (rad), so that no sample on the
+    #: grid can look backwards ...
+    GRID_STEP_MIN_RAD = 1e-6
+    #: ... and a predicted turn must be this far (rad) inside the rounding limit of pi
+    GRID_MARGIN_RAD = 1e-6
 
     def __init__(self, n_channels: int, columns, max_interp_gap_rad: float = 0.5):
         self.C = n_channels
@@ -203,6 +227,30 @@ class StreamJoiner:
             return np.empty(0), keep
         step = self._steps(t[idx], psi[idx], self.omega_rad_s)
         return self._accumulate(t, psi, idx, step), keep
+
+    def steps_on_grid(self, t, omega_rad_s: float, grid: GridPattern) -> bool:
+        """Would :meth:`_unwrap` of the time-sorted stamps ``t (M,)`` at the one speed
+        ``omega_rad_s`` give every sample the step of ``grid`` (samples on the grid, one
+        after the other)? True when the stamps increase and every predicted turn
+        ``omega dt`` is within pi (less a margin) of a grid step, so the rounding of
+        :meth:`_steps` leaves no doubt; nothing is changed (see :meth:`advance_on_grid`)."""
+        if self._last_t is None or not (omega_rad_s > 0.0 and np.isfinite(omega_rad_s)):
+            return False
+        dt = t[1:] - t[:-1]
+        dt0 = int(t[0]) - self._last_t
+        lo, hi = min(int(dt.min()), dt0), max(int(dt.max()), dt0)
+        if lo <= 0 or grid.step_min <= self.GRID_STEP_MIN_RAD:
+            return False
+        a = omega_rad_s * 1e-9
+        limit = np.pi - self.GRID_MARGIN_RAD
+        return a * hi - grid.step_min < limit and a * lo - grid.step_max > -limit
+
+    def advance_on_grid(self, t_last: int, u_last: float, omega_rad_s: float) -> None:
+        """The unwrapping state after rows that :meth:`steps_on_grid` accepted: the last
+        sample's stamp and unwrapped azimuth, the speed."""
+        self._last_t, self._last_u = t_last, u_last
+        self.omega_rad_s = omega_rad_s
+        self.front_ns = t_last if self.front_ns is None else max(self.front_ns, t_last)
 
     def _accumulate(self, t, psi, idx, step):
         """Unwrapped azimuth of the accepted samples ``idx`` from their steps."""
@@ -456,6 +504,58 @@ class RevolutionSegmenter:
             self._hold(t_new[m:].copy(), u_new[m:].copy(), p_new[m:].copy(),
                        v_new[m:].copy(), rev_new[m:])
         return self._finish(parts)
+
+    def grid_split(self, psi, grid: GridPattern, tol: float):
+        """The fast path's test of a chunk (:meth:`push_on_grid`): do the new rows' azimuths
+        ``psi (M,)`` (wrapped as :meth:`push_parts` takes them) continue the held revolution
+        on ``grid``, one revolution after the other, each of exactly ``grid.n`` samples
+        (every azimuth within ``tol`` rad of its grid point)? Returns ``head`` (new rows
+        that complete the held revolution) or None; the state is not touched."""
+        h = self._t.size
+        n = grid.n
+        if h == 0 or h > n or self._first_rev is None or psi.size < 2 * n:
+            return None
+        e = psi - grid.cyclic(h, psi.size)
+        if not (e.max() < tol and e.min() > -tol):
+            return None
+        e = self._p - grid.grid[:h]
+        if not (e.max() < tol and e.min() > -tol):
+            return None
+        return n - h
+
+    def push_on_grid(self, stamp_ns, psi, values, head: int, n: int) -> list:
+        """:meth:`push_parts` of rows that :meth:`grid_split` accepted (``head`` its result,
+        ``n`` samples per revolution): the held revolution completed by the first ``head``
+        rows, then whole revolutions as views of the rows, the last one seen held. Equal to
+        :meth:`push_parts` of the same rows unwrapped to ``u = psi + 2 pi rev`` (what
+        :meth:`StreamJoiner.advance_on_grid` makes of them)."""
+        t, p, v = stamp_ns, psi, values
+        M = t.size
+        K = (M - head) // n                   # whole revolutions after the head
+        tail = M - head - K * n
+        done = K if tail else K - 1           # the last one seen waits for the next call
+        k = head + done * n
+        r0 = self._rev_held
+        parts = []
+        if head:
+            parts.append((np.concatenate((self._p, p[:head])),
+                          np.concatenate((self._v, v[:head])),
+                          np.array([0, n], dtype=np.intp), np.array([r0], dtype=np.int64),
+                          np.concatenate((self._t, t[:head]))))
+        else:
+            parts.append((self._p, self._v, np.array([0, n], dtype=np.intp),
+                          np.array([r0], dtype=np.int64), self._t))
+        if done:
+            parts.append((p[head:k], v[head:k], np.arange(0, done * n + 1, n, dtype=np.intp),
+                          np.arange(r0 + 1, r0 + 1 + done, dtype=np.int64), t[head:k]))
+        if self._last_rev is not None and r0 > self._last_rev + 1:
+            self.missing += r0 - self._last_rev - 1
+        self._last_rev = r0 + done
+        held_p = p[k:].copy()
+        self._t, self._p, self._v = t[k:].copy(), held_p, v[k:].copy()
+        self._rev_held = r0 + done + 1
+        self._u = held_p + TWO_PI * self._rev_held
+        return parts
 
     def _hold(self, t, u, p, v, rev):
         """Keep the rows of the revolution in progress for the next call."""

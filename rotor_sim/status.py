@@ -7,6 +7,7 @@ the unit in the key (``tip_flap_1p_m``), non-finite numbers left out.
 """
 from __future__ import annotations
 
+import math
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 
@@ -45,7 +46,11 @@ class StatusReport:
     hardware_id: str = ""
 
 
-def number_text(x, digits: int = 6) -> str | None:
+#: significant digits of a number's text in a status value
+NUMBER_DIGITS = 6
+
+
+def number_text(x, digits: int = NUMBER_DIGITS) -> str | None:
     """A number as plain text (``%.6g``), or None when it is non-finite or not a number.
 
     Parameters
@@ -59,7 +64,7 @@ def number_text(x, digits: int = 6) -> str | None:
         x = float(x)
     except (TypeError, ValueError):
         return None
-    return f"{x:.{digits}g}" if np.isfinite(x) else None
+    return f"{x:.{digits}g}" if math.isfinite(x) else None
 
 
 def value_pairs(pairs: Iterable[tuple[str, object]]) -> list[tuple[str, str]]:
@@ -68,16 +73,25 @@ def value_pairs(pairs: Iterable[tuple[str, object]]) -> list[tuple[str, str]]:
     Strings are kept, booleans become ``true``/``false``, integers are written exactly,
     other numbers by :func:`number_text`; a None or non-finite value leaves its pair out.
     """
-    out = []
+    out: list[tuple[str, str]] = []
+    append = out.append
     for k, v in pairs:
+        t = type(v)
+        # exact types first: the common cases without the isinstance chain (the statuses
+        # go out once per second of stream time, 100 times a wall second at 100x)
         if isinstance(v, str):
-            out.append((k, v))
+            append((k, v))
+        elif isinstance(v, float) and t is float:
+            if math.isfinite(v):
+                append((k, f"{v:.{NUMBER_DIGITS}g}"))
+        elif t is int:
+            append((k, str(v)))
         elif isinstance(v, (bool, np.bool_)):
-            out.append((k, "true" if v else "false"))
+            append((k, "true" if v else "false"))
         elif isinstance(v, (int, np.integer)):
-            out.append((k, str(int(v))))
+            append((k, str(int(v))))
         elif v is not None:
             n = number_text(v)
             if n is not None:
-                out.append((k, n))
+                append((k, n))
     return out

@@ -218,3 +218,93 @@ def test_healthy_reports_are_ok():
     core, v = hs.run_core(hs.baseline())
     for r in status_reports(core, verdict=v):
         assert r.level == OK, (r.name, r.message)
+
+
+def _feed_both(chunks, omega):
+    """Feed the same chunks ``[(stamp_ns, azimuth, values)]`` to a core with the fast path
+    and one without; returns both and, per chunk, whether the fast path took it."""
+    fast, general = HumsCore(), HumsCore()
+    general.fast_path = False
+    took = []
+    for t, az, v in chunks:
+        n0 = fast.fast_chunks
+        ra = fast.feed(t, az, v, omega)
+        rb = general.feed(t, az, v, omega)
+        took.append(fast.fast_chunks > n0)
+        assert (ra is None) == (rb is None)
+        if ra is not None:
+            np.testing.assert_array_equal(ra.rev, rb.rev)
+            np.testing.assert_array_equal(ra.n_samples, rb.n_samples)
+            np.testing.assert_array_equal(ra.stamp_ns, rb.stamp_ns)
+            np.testing.assert_array_equal(ra.stamp_end_ns, rb.stamp_end_ns)
+            np.testing.assert_allclose(ra.phasors, rb.phasors, rtol=0, atol=1e-12 * L.scale.max())
+    assert general.fast_chunks == 0
+    for a, b in ((fast.window.contents(), general.window.contents()),
+                 (fast.baseline.phasors, general.baseline.phasors)):
+        np.testing.assert_allclose(a, b, rtol=0, atol=1e-12 * L.scale.max())
+    for attr in ("revolutions", "revolutions_used", "skipped", "quality", "averaging_restarts",
+                 "restart_reason", "reference_samples", "excluded_since_used", "last_stamp_ns"):
+        assert getattr(fast, attr) == getattr(general, attr), attr
+    assert fast.segmenter.missing == general.segmenter.missing
+    assert fast.joiner.front_ns == general.joiner.front_ns
+    va, vb = fast.evaluate(), general.evaluate()
+    assert (va.state, va.level, va.message) == (vb.state, vb.level, vb.message)
+    return fast, general, took
+
+
+def _chunks(s, sizes):
+    edges = np.cumsum([0] + list(sizes))
+    return [(s.stamp_ns[a:b], s.azimuth[a:b], s.values[a:b]) for a, b in zip(edges, edges[1:])
+            if a < len(s)]
+
+
+def test_fast_path_of_a_clean_stream_gives_the_same_features_as_the_general_path():
+    s = synthetic_stream(hs.baseline(), 90, psi0=1.0, noise=TEST_NOISE, rng=3)
+    sizes = [300, 1000, 320, 777, 64 * 10, 129, 2000] * 3
+    fast, general, took = _feed_both(_chunks(s, sizes), s.omega)
+    assert sum(took) >= len(took) - 3            # all but the first chunks: grid unknown yet
+    assert fast.revolutions_used == general.revolutions_used > 80
+
+
+def test_a_chunk_with_a_defect_takes_the_general_path():
+    s = synthetic_stream(hs.baseline(), 100, noise=TEST_NOISE, rng=4)
+    chunks = _chunks(s, [640] * 10)
+    defects = {}
+
+    def edit(i, why, t=None, az=None, v=None):
+        t0, a0, v0 = chunks[i]
+        chunks[i] = (t0 if t is None else t, a0 if az is None else az, v0 if v is None else v)
+        defects[i] = why
+
+    t, az, v = chunks[2]
+    edit(2, "dropped sample", np.delete(t, 100), np.delete(az, 100), np.delete(v, 100, axis=0))
+    t, az, v = chunks[3]
+    edit(3, "duplicated sample", np.insert(t, 50, t[50]), np.insert(az, 50, az[50]),
+         np.insert(v, 50, v[50], axis=0))
+    t, az, v = chunks[4]
+    az = az.copy()
+    az[200] += 1e-4                               # uneven sampling
+    edit(4, "sample off the azimuth grid", az=az)
+    t, az, v = chunks[5]
+    v = v.copy()
+    v[10, 3] = np.nan
+    edit(5, "non-finite value", v=v)
+    for i in range(6, len(chunks)):               # a gap before chunk 6: restarts the
+        t, az, v = chunks[i]                      # averaging
+        chunks[i] = (t + 2 * 10**9, az, v)
+    defects[6] = "gap"
+    late = np.zeros(640, dtype=np.int64)
+    late[300:] = 150 * 10**6                      # a stall of 150 ms: 4 rad of azimuth
+    for i in range(8, len(chunks)):
+        t, az, v = chunks[i]
+        chunks[i] = (t + (late if i == 8 else late[-1]), az, v)
+    defects[8] = "stamps off the rotor speed"
+    fast, general, took = _feed_both(chunks, s.omega)
+    for i, why in defects.items():
+        if why == "non-finite value":
+            continue                              # cut by the fast path, fitted generally
+        assert not took[i], why
+    assert took[7] and took[9]                    # clean again: fast again
+    # the checks still worked (and counted the same as the general path, above)
+    assert fast.averaging_restarts == 1 and "gap of 2 s" in fast.restart_reason
+    assert fast.skipped["missing"] > 0 and fast.skipped["gap"] + fast.skipped["samples"] > 0

@@ -144,3 +144,22 @@ def test_separate_process_hums_keeps_up_at_a_modest_real_time_factor(tmp_path):
     assert r["sim_revolutions"] > 100, r
     assert r["revolutions_skipped"] == 0 and r["skipped_never_arrived"] == 0, r
     assert r["kept_up"], r
+
+
+@pytest.mark.node
+@pytest.mark.slow
+def test_bare_pair_floor_delivers_every_message_at_a_modest_real_time_factor(tmp_path):
+    """The platform floor of the separate-process figure: a bare pre-serialised publisher
+    and a counting subscriber in two processes, the sim's topics, QoS and pacing; every
+    message published arrives on all three topics (no wall-clock bound is asserted)."""
+    from rotor_hums.ros.ingest_benchmark import bare_pair_run
+
+    r = bare_pair_run(5.0, 5.0, domain_id=graph_support.reserve_domain("test_bare_pair"),
+                      log_dir=tmp_path)
+    graph_support.record("bare_pair_rtf5", {k: r[k] for k in (
+        "messages_published", "messages_received", "publisher_cpu_s", "subscriber_cpu_s")})
+    assert r["messages_published"] > 10_000, r
+    assert r["messages_lost"] == 0 and r["kept_up"], r
+    per_topic = r["received_per_topic"]
+    assert per_topic == [r["messages_published"] // 3] * 3, r
+    assert r["publisher_cpu_s"] > 0 and r["subscriber_cpu_s"] > 0, r

@@ -27,7 +27,7 @@ from rotor_hums.channels import DEFAULT_LAYOUT as L
 from rotor_hums.ros.hums_node import HumsNode
 from rotor_hums.synthetic import synthetic_stream
 from rotor_sim import wire
-from rotor_sim.ros.diagnostics import to_diagnostic_array
+from rotor_sim.ros.diagnostics import serialize_diagnostic_array, to_diagnostic_array
 from rotor_sim.status import STALE, WARN, StatusReport, value_pairs
 from rotor_sim.wire import (
     HW_ROTOR,
@@ -268,6 +268,48 @@ def test_typed_subscriptions_count_undecodable_messages(ctx):
         ex.shutdown()
         hums.destroy_node()
         src.destroy_node()
+
+
+def test_diagnostic_array_bytes_are_the_typed_message():
+    """The CDR bytes both nodes publish decode (rclpy) to exactly the typed array: strings
+    of every length mod 4 (padding), non-ASCII text, statuses without values, an empty
+    array, stamps past 2**31 ns, and a real HUMS publication (fault isolation, track and
+    balance, four blades, data)."""
+    from rclpy.serialization import deserialize_message
+
+    from rotor_hums.core import HumsConfig, HumsCore
+    from rotor_hums.reports import status_reports
+
+    odd = [StatusReport("n" * k, k % 4, "m" * (2 * k + 1), [("k" * j, "v" * (k + j))
+                                                           for j in range(k % 5)], "h" * k)
+           for k in range(9)]
+    core = HumsCore(HumsConfig())
+    s = synthetic_stream(hs.baseline(), 60, 64, rng=0)
+    s.values[30 * 64:, 5] *= 1.3                  # a change: moderate/significant cells
+    core.feed(s.stamp_ns, s.azimuth, s.values, s.omega, final=True)
+    hums = status_reports(core)
+    assert any(r.values for r in hums[2:-1]), "blade statuses without values"
+    for reps, stamp in (([], 0), (odd, 12_000_000_345), ([StatusReport("é: ß", WARN, "µ ● −",
+                        [("ü", "—")], "hw")], 2_000_000_000_999_999_999), (hums, 5)):
+        typed = to_diagnostic_array(reps, stamp)
+        assert deserialize_message(serialize_diagnostic_array(reps, stamp),
+                                   DiagnosticArray) == typed
+
+
+def test_value_pairs_fast_paths_match_the_general_rules():
+    """Exact-type shortcuts (str, float, int) give what the general rules give."""
+    import numpy as np
+
+    from rotor_sim.status import number_text
+
+    vals = [("f", 1.5), ("nan", math.nan), ("inf", -math.inf), ("np", np.float64(2.25)),
+            ("npnan", np.float64("nan")), ("t", True), ("npb", np.bool_(False)), ("i", 3),
+            ("npi", np.int64(-7)), ("none", None), ("s", "x"), ("tiny", 1e-300),
+            ("f32", np.float32(0.1)), ("big", 123456789.0)]
+    assert value_pairs(vals) == [
+        ("f", "1.5"), ("np", "2.25"), ("t", "true"), ("npb", "false"), ("i", "3"),
+        ("npi", "-7"), ("s", "x"), ("tiny", "1e-300"), ("f32", number_text(np.float32(0.1))),
+        ("big", "1.23457e+08")]
 
 
 def test_status_reports_become_one_diagnostic_array():

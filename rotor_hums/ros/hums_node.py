@@ -52,7 +52,7 @@ from sensor_msgs.msg import JointState
 
 from rotor_sim import wire
 from rotor_sim.ros import runtime
-from rotor_sim.ros.diagnostics import to_diagnostic_array
+from rotor_sim.ros.diagnostics import serialize_diagnostic_array, to_diagnostic_array
 from rotor_sim.ros.params import declare_schema
 from rotor_sim.wire import HUMS_NODE
 
@@ -128,7 +128,7 @@ class HumsNode(Node):
         self._start_mono = time.monotonic()
         self._clock_warning = ""
         self._map_build = None
-        self.last_published: DiagnosticArray | None = None
+        self._last_reports: tuple | None = None       # (status reports, stamp ns)
         self.feature_log = None
         if p["feature_log"]:
             # deferred: the bag writer (rosbags, ~0.13 s of imports) only with a feature_log
@@ -307,12 +307,21 @@ class HumsNode(Node):
         if self.feature_log is not None:
             self._log(self.feature_log.add_verdict, verdict, now_ns, stale)
         self._published_stale = stale
-        arr = to_diagnostic_array(
-            status_reports(self.core, stale=stale, stale_for_s=age, verdict=verdict,
-                           clock_warning=self._clock_warning), now_ns)
-        self.pub.publish(arr)
+        reports = status_reports(self.core, stale=stale, stale_for_s=age, verdict=verdict,
+                                 clock_warning=self._clock_warning)
+        # CDR bytes, not a typed array: once per second of ROS time is 100 times a wall
+        # second at 100x real time, and rclpy's conversion of ~200 KeyValue objects costs
+        # more than the statuses themselves
+        self.pub.publish(serialize_diagnostic_array(reports, now_ns))
         self._last_publish_mono = time.monotonic()
-        self.last_published = arr
+        self._last_reports = (reports, now_ns)
+
+    @property
+    def last_published(self) -> DiagnosticArray | None:
+        """The last ``/diagnostics`` publication as a message (None before the first)."""
+        if self._last_reports is None:
+            return None
+        return to_diagnostic_array(*self._last_reports)
 
     def _check_clock(self):
         """With use_sim_time: warn once when no /clock arrived within clock_timeout."""

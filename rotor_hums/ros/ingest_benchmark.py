@@ -8,6 +8,11 @@
   process would and compares the revolutions the sim published with those the HUMS
   processed and skipped (``skipped_never_arrived``: lost in a queue or by falling behind).
 * :func:`ceiling` -- the highest real-time factor of a list at which nothing is skipped.
+* :func:`bare_pair_run` / :func:`bare_pair_ceiling` -- the platform floor of that figure:
+  a bare publisher of the sim's pre-serialised messages, paced like the sim, and a bare
+  subscriber that only takes and counts them, as two processes with the same topics and
+  QoS; its ceiling (no message lost) bounds what any sim + HUMS pair can reach here, so the
+  benchmark prints ``ceiling / bare_pair_ceiling``.
 """
 from __future__ import annotations
 
@@ -283,6 +288,210 @@ def ceiling(factors=(25.0, 50.0, 100.0, 150.0, 200.0, 300.0), duration_s: float 
     runs, best = [], 0.0
     for f in sorted(factors):
         r = separate_process_run(f, duration_s, **kwargs)
+        runs.append(r)
+        if not r["kept_up"]:
+            break
+        best = f
+    return {"ceiling": best, "runs": runs}
+
+
+# ------------------------------------------------------------------- the platform floor
+#: wall seconds the bare publisher waits after its subscriber matched (the reliable reader
+#: side of the handshake may lag the writer's match; nothing is lost to discovery)
+_BARE_SETTLE_S = 1.0
+#: samples per revolution of the bare pair (the sim's default)
+_BARE_SAMPLES_PER_REV = 64
+
+
+def _bare_publisher_child(domain_id: int, real_time_factor: float, duration_s: float,
+                          match_timeout_s: float = 30.0) -> dict:
+    """The publishing half of :func:`bare_pair_run` (run in its own process): the sim's
+    three data messages and ``/clock`` as pre-serialised CDR bytes (a cycle of 16
+    revolutions serialised beforehand, republished), paced like the sim's publishing
+    thread: blocks of a quarter revolution, each due when its first sample is."""
+    import rclpy
+    from rosgraph_msgs.msg import Clock
+
+    from rotor_sim.ros.encoder import MessageEncoder, SimPublishers
+    from rotor_sim.ros.rotor_sim_node import DATA_QOS, stream_baseline
+    from rotor_sim.stream import PeriodicStream
+
+    st = PeriodicStream(stream_baseline(), _BARE_SAMPLES_PER_REV)
+    enc = MessageEncoder(st.n_blades, st.sample_period_s, st.samples_per_rev, 0, clock=True)
+    tick, dt = enc.tick, st.sample_period_s
+    cycle = []
+    for _ in range(16 * st.samples_per_rev // tick):
+        k0 = st.next_index
+        cycle.append(enc.serialize(enc.encode(st.next_block(tick), k0, tick)))
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, args=[], domain_id=domain_id)
+    node = rclpy.create_node("bare_pair_publisher", context=ctx, enable_rosout=False,
+                             start_parameter_services=False)
+    try:
+        data = [node.create_publisher(JointState if t != wire.HUB_WRENCH else WrenchStamped,
+                                      t, DATA_QOS)
+                for t in (wire.HUB_WRENCH, wire.TIP_STATE, wire.BLADE_LOADS)]
+        clock = node.create_publisher(Clock, wire.CLOCK, wire.STATUS_QOS_DEPTH)
+        pubs = SimPublishers(wrench=data[0].publish, tip=data[1].publish,
+                             loads=data[2].publish, diagnostics=lambda msg: None,
+                             clock=clock.publish, serialized=True)
+        if not _wait(lambda: all(p.get_subscription_count() > 0 for p in data),
+                     match_timeout_s, 0.05):
+            raise RuntimeError(f"no subscriber matched in {match_timeout_s:g} s")
+        time.sleep(_BARE_SETTLE_S)
+        period = tick * dt / real_time_factor          # wall s per block
+        n_blocks = max(1, int(duration_s / period))
+        w0, c0 = time.monotonic(), time.process_time()
+        late = 0
+        for i in range(n_blocks):
+            delay = w0 + i * period - time.monotonic()
+            if delay > 0:
+                time.sleep(delay)
+            else:
+                late += 1
+            MessageEncoder.publish_serialized(cycle[i % len(cycle)], pubs)
+        wall, cpu = time.monotonic() - w0, time.process_time() - c0
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown(context=ctx)
+    instants = n_blocks * tick
+    return {"instants_published": instants, "messages_published": 3 * instants,
+            "wall_s": wall, "cpu_s": cpu,
+            "real_time_factor_achieved": instants * dt / wall, "blocks_late": late}
+
+
+def _bare_subscriber_child(domain_id: int, idle_s: float = 3.0,
+                           timeout_s: float = 600.0, take_s: float = 0.02) -> dict:
+    """The receiving half of :func:`bare_pair_run` (its own process): raw subscriptions of
+    the three data topics on a node no executor spins, every queued message taken in one
+    loop each ``take_s`` (the HUMS intake, :meth:`HumsNode._take_all`), only counted. Ends
+    ``idle_s`` after the last message; CPU from its first to its last message."""
+    import rclpy
+
+    from rotor_sim.ros.rotor_sim_node import DATA_QOS
+
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, args=[], domain_id=domain_id)
+    node = rclpy.create_node("bare_pair_subscriber", context=ctx, enable_rosout=False,
+                             start_parameter_services=False)
+    counts = [0, 0, 0]
+    try:
+        subs = [(node.create_subscription(typ, t, _unused, DATA_QOS, raw=True), typ)
+                for typ, t in ((WrenchStamped, wire.HUB_WRENCH), (JointState, wire.TIP_STATE),
+                               (JointState, wire.BLADE_LOADS))]
+        print("READY", flush=True)
+        t_end = time.monotonic() + timeout_s
+        first = last = None
+        c_first = c_last = 0.0
+        while time.monotonic() < t_end:
+            n = 0
+            for i, (sub, typ) in enumerate(subs):
+                take = sub.handle.take_message
+                with sub.handle:
+                    while take(typ, True) is not None:
+                        counts[i] += 1
+                        n += 1
+            now = time.monotonic()
+            if n:
+                if first is None:
+                    first, c_first = now, time.process_time()
+                last, c_last = now, time.process_time()
+            elif last is not None and now - last > idle_s:
+                break
+            time.sleep(take_s)
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown(context=ctx)
+    wall = (last - first) if first is not None else 0.0
+    return {"messages_received": sum(counts), "received_per_topic": counts,
+            "wall_s": wall, "cpu_s": c_last - c_first}
+
+
+def _unused(_msg) -> None:
+    """Callback of the bare subscriber's subscriptions (never spun: messages are taken)."""
+
+
+def _child(code: str, env: dict, log_dir: Path, name: str) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE,
+                            stderr=open(log_dir / f"{name}.err", "wb"),
+                            stdin=subprocess.DEVNULL, env=env, text=True,
+                            start_new_session=True)
+
+
+def _result(proc: subprocess.Popen, timeout_s: float) -> dict:
+    import json
+    out, _ = proc.communicate(timeout=timeout_s)
+    lines = [ln for ln in out.splitlines() if ln.startswith("{")]
+    if proc.returncode != 0 or not lines:
+        raise RuntimeError(f"bare pair child failed (exit {proc.returncode}): {out[-500:]}")
+    return json.loads(lines[-1])
+
+
+def bare_pair_run(real_time_factor: float = 100.0, duration_s: float = 20.0, *,
+                  domain_id: int | None = None, log_dir=None, start_timeout_s: float = 60.0,
+                  idle_s: float = 3.0) -> dict:
+    """The platform floor of :func:`separate_process_run`: a bare publisher and a bare
+    subscriber as two OS processes on a private ROS domain, same topics and QoS (reliable,
+    keep-last ``wire.DATA_QOS_DEPTH``), same pre-serialised messages and pacing as the sim
+    at ``real_time_factor`` for ``duration_s`` wall seconds; the subscriber only takes
+    and counts (the HUMS intake without any decoding or processing).
+
+    Returns
+    -------
+    dict
+        ``real_time_factor`` (target), ``real_time_factor_achieved`` (the publisher's),
+        ``messages_published``, ``messages_received``, ``messages_lost``, ``kept_up``
+        (nothing lost and the pace held within 2 %), ``publisher_cpu_s`` /
+        ``subscriber_cpu_s`` and ``publisher_cores`` / ``subscriber_cores`` (CPU s per
+        wall s of each process while the stream ran), ``wall_s``.
+    """
+    from rotor_sim.ros import runtime
+
+    domain = runtime.private_domain_id() if domain_id is None else int(domain_id)
+    env = _env(domain)
+    log_dir = Path(log_dir or tempfile.mkdtemp(prefix="bare_pair_"))
+    log_dir.mkdir(parents=True, exist_ok=True)
+    mod = __name__
+    sub = _child(f"import json; from {mod} import _bare_subscriber_child as f; "
+                 f"print(json.dumps(f({domain}, {float(idle_s)!r})), flush=True)",
+                 env, log_dir, "bare_subscriber")
+    pub = None
+    try:
+        assert sub.stdout is not None
+        if sub.stdout.readline().strip() != "READY":
+            raise RuntimeError(f"bare subscriber did not start (logs in {log_dir})")
+        pub = _child(f"import json; from {mod} import _bare_publisher_child as f; "
+                     f"print(json.dumps(f({domain}, {float(real_time_factor)!r}, "
+                     f"{float(duration_s)!r})), flush=True)", env, log_dir, "bare_publisher")
+        p = _result(pub, start_timeout_s + duration_s + 30)
+        s = _result(sub, idle_s + 30)
+    finally:
+        for proc in (pub, sub):
+            if proc is not None and proc.poll() is None:
+                os.killpg(proc.pid, signal.SIGKILL)
+                proc.wait(timeout=5)
+    lost = p["messages_published"] - s["messages_received"]
+    return {"real_time_factor": float(real_time_factor),
+            "real_time_factor_achieved": p["real_time_factor_achieved"],
+            "duration_s": duration_s, "wall_s": p["wall_s"],
+            "messages_published": p["messages_published"],
+            "messages_received": s["messages_received"], "messages_lost": lost,
+            "received_per_topic": s["received_per_topic"],
+            "kept_up": lost == 0 and p["real_time_factor_achieved"]
+            >= 0.98 * real_time_factor,
+            "publisher_cpu_s": p["cpu_s"], "subscriber_cpu_s": s["cpu_s"],
+            "publisher_cores": p["cpu_s"] / max(p["wall_s"], 1e-9),
+            "subscriber_cores": s["cpu_s"] / max(s["wall_s"], 1e-9),
+            "publisher_blocks_late": p["blocks_late"], "log_dir": str(log_dir)}
+
+
+def bare_pair_ceiling(factors=(50.0, 100.0, 200.0, 300.0, 500.0), duration_s: float = 20.0,
+                      **kwargs) -> dict:
+    """:func:`bare_pair_run` at each real-time factor (ascending) until the pair no longer
+    keeps up; ``{"ceiling": highest factor kept up (0 if none), "runs": [results]}``."""
+    runs, best = [], 0.0
+    for f in sorted(factors):
+        r = bare_pair_run(f, duration_s, **kwargs)
         runs.append(r)
         if not r["kept_up"]:
             break
