@@ -105,7 +105,7 @@ PROBES: dict[str, Probe] = {p.name: p for p in (
     Probe("stream", "ros", {"duration_s": 3.0, "n_instants": 40_000}),
     Probe("startup", "ros", {}),
     Probe("feature_map", "build", {}, rounds=1),
-    Probe("hums_ceiling", "long", {"real_time_factor": 100.0, "duration_s": 60.0}, rounds=1),
+    Probe("hums_ceiling", "long", {"real_time_factor": 100.0, "duration_s": 30.0}, rounds=1),
 )}
 
 FIGURES: tuple[Figure, ...] = (

@@ -24,7 +24,7 @@ from rotor_sim.blas import limit_blas_threads
 from rotor_sim.report import fig5_summary
 from rotor_sim.response import HarmonicBalance
 from rotor_sim.rotor_model import ModelOptions, RotorModel
-from rotor_sim.time_march import time_march_periodic
+from rotor_sim.time_march import initial_state, time_march_periodic
 from rotor_sim.trim import (
     DEFAULT_ADVANCE_RATIO,
     DEFAULT_CT_SIGMA,
@@ -102,8 +102,11 @@ def main(argv=None):
     print(f"  rotor solves per trim                     {tr.rotor_solves:8d}")
     print(f"  solve_rotor() end to end (model + trim)   {t_api * 1e3:8.1f} ms")
     if not a.skip_time_marching:
-        t_tm, _, tm = _best(lambda: time_march_periodic(model, op), 1)
-        print(f"  time-marching periodic solve (RK4 shooting, {tm.iterations} it.) {t_tm:6.2f} s")
+        y0 = initial_state(sol.trim.response)      # as solve_rotor(method='time_marching')
+        t_tm, _, tm = _best(lambda: time_march_periodic(model, op, y0=y0), 1)
+        t_tc, _, tc = _best(lambda: time_march_periodic(model, op), 1)
+        print(f"  time-marching periodic solve (RK4 shooting) from the HB orbit / from rest "
+              f"{t_tm:6.2f} / {t_tc:.2f} s ({tm.iterations} / {tc.iterations} it.)")
     if not a.skip_tables:
         import tempfile
 

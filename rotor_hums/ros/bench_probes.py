@@ -40,6 +40,11 @@ HOOKS = {
     # (real_time_factor, duration_s) -> {"sim_revolutions", "revolutions_processed",
     # "revolutions_skipped", "hums_cpu_s", "wall_s", "kept_up", ...}
     "hums.ceiling": ("rotor_hums.ros.ingest_benchmark", "separate_process_run"),
+    # the sweeps: (factors, duration_s) -> {"ceiling": highest factor kept up, "runs": [...]};
+    # the bare pair (pre-serialised publisher -> counting raw subscriber, two processes) is
+    # the platform's floor of the separate-process figure
+    "hums.ceiling_sweep": ("rotor_hums.ros.ingest_benchmark", "ceiling"),
+    "hums.bare_pair_sweep": ("rotor_hums.ros.ingest_benchmark", "bare_pair_ceiling"),
     # the shooting initial state from the trim's harmonic-balance response
     # (PeriodicResponse -> y0), as rotor_sim.api.solve_rotor(method="time_marching") uses
     # it; absent (old tree): the call is cold, as the old API made it
@@ -384,11 +389,14 @@ def probe_feature_map() -> dict:
     return out
 
 
-def probe_hums_ceiling(real_time_factor: float = 100.0, duration_s: float = 60.0) -> dict:
+def probe_hums_ceiling(real_time_factor: float = 100.0, duration_s: float = 60.0,
+                       sweep_factors=(25.0, 50.0, 70.0, 100.0),
+                       sweep_duration_s: float = 20.0) -> dict:
     """``hums.ceiling``: the ``hums.ceiling`` hook (``hums_node`` in its own process
     following ``rotor_sim_node`` at ``real_time_factor`` for ``duration_s``): HUMS process
     CPU per 1000 revolutions processed, wall per 1000 revolutions streamed; whether it kept
-    up and the skipped revolutions as extras."""
+    up and the skipped revolutions as extras, and the ceilings of the HUMS and of the bare
+    pair swept over ``sweep_factors``."""
     try:
         r = _hook("hums.ceiling")(real_time_factor, duration_s)
     except Missing as exc:
@@ -400,7 +408,23 @@ def probe_hums_ceiling(real_time_factor: float = 100.0, duration_s: float = 60.0
         "kept_up": bool(r["kept_up"]), "revolutions_skipped": r["revolutions_skipped"],
         "sim_revolutions": sent, "revolutions_processed": done,
         "real_time_factor": real_time_factor,
-        "real_time_factor_achieved": r.get("real_time_factor_achieved")}}
+        "real_time_factor_achieved": r.get("real_time_factor_achieved"),
+        **_ceilings(sweep_factors, sweep_duration_s)}}
+
+
+def _ceilings(factors, duration_s: float) -> dict:
+    """Highest real-time factor with zero skipped revolutions (HUMS) and zero lost
+    messages (bare pair), swept over ``factors`` (empty: not swept)."""
+    if not factors:
+        return {}
+    out = {}
+    for key, hook in (("ceiling_rtf", "hums.ceiling_sweep"),
+                      ("bare_pair_ceiling_rtf", "hums.bare_pair_sweep")):
+        try:
+            out[key] = float(_hook(hook)(list(factors), duration_s)["ceiling"])
+        except Missing as exc:
+            out[key] = f"missing: {exc}"
+    return out
 
 
 PROBES = {"trim": probe_trim, "fault_retrims": probe_fault_retrims,
