@@ -22,6 +22,7 @@ from rotor_sim.param_schema import (
     check_value,
     markdown_table,
 )
+from rotor_sim.wire import DATA_QOS_DEPTH
 
 from .core import HumsConfig
 from .harmonic_fit import FitSettings
@@ -99,12 +100,13 @@ HUMS_PARAMETERS = [
     ParamSpec("stream_timeout", "double", 0.5,
               "wall seconds after which a silent stream no longer holds back the others",
               unit="s", range=(0.01, 60.0), read_only=True),
-    ParamSpec("qos_depth", "integer", 2000,
-              "subscription queue depth (sensor-data QoS otherwise)", range=(1, 1000000),
-              read_only=True),
+    ParamSpec("qos_depth", "integer", DATA_QOS_DEPTH,
+              "keep-last depth of the reliable data subscriptions (default: the depth the "
+              "sim offers)", range=(1, 1000000), read_only=True),
     ParamSpec("raw_subscriptions", "bool", True,
-              "take serialised messages and decode them in batches with numpy (keeps up with "
-              "a 100x stream); false: one rclpy message object per sample", read_only=True),
+              "take the serialised messages off the queues on a timer and decode them in "
+              "batches with numpy; false: one rclpy message object per sample (slower: the "
+              "Python cost per message)", read_only=True),
     ParamSpec("feature_log", "string", "",
               "write per-revolution harmonic features (sh60_rotor/msg/HarmonicFeatures on "
               "/hums/features) and the published verdicts (sh60_rotor/msg/HumsVerdict on "
