@@ -182,15 +182,23 @@ def test_old_tree_is_a_reused_detached_worktree(tmp_path):
 
 
 @pytest.mark.slow
-def test_a_real_probe_against_the_old_tree():
+def test_a_real_probe_against_the_old_tree(tmp_path):
     """The trim probe in both trees, one round each: each side imported its own tree (the
     runner checks), the old trim does its 13 rotor solves."""
-    sha = _git(bc.NEW_TREE, "rev-parse", bc.OLD_COMMIT)
+    try:
+        sha = _git(bc.NEW_TREE, "rev-parse", bc.OLD_COMMIT)
+    except subprocess.CalledProcessError:
+        pytest.skip(f"{bc.OLD_COMMIT} is not in this clone (shallow?)")
     old = bc.find_worktree(sha)
-    if old is None:
-        pytest.skip(f"no clean worktree at {bc.OLD_COMMIT}")
-    probe = bc.Probe("trim", "physics", {"repeat": 1})
-    samples = bc.measure([probe], [bc.Side("old", old), bc.Side("new", bc.NEW_TREE)], 1)
+    added = old is None                       # a clean clone (CI): add one, remove it after
+    if added:
+        old = bc.old_tree(bc.OLD_COMMIT, bc.NEW_TREE, tmp_path / "cache")
+    try:
+        probe = bc.Probe("trim", "physics", {"repeat": 1})
+        samples = bc.measure([probe], [bc.Side("old", old), bc.Side("new", bc.NEW_TREE)], 1)
+    finally:
+        if added:
+            _git(bc.NEW_TREE, "worktree", "remove", "--force", str(old))
     figs = {f["name"]: f for f in bc.compare(samples)}
     t = figs["trim.baseline"]
     assert not t["missing"], t["missing"]
