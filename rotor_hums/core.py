@@ -59,9 +59,10 @@ from rotor_sim import wire
 from rotor_sim.flight import DEFAULT_ADVANCE_RATIO, DEFAULT_CT_SIGMA
 from rotor_sim.status import ERROR, OK, WARN
 
-from .averaging import PhasorWindow, average_phasors
+from .averaging import PhasorWindow
 from .baseline import Baseline
 from .cdr import decode_joint_states, decode_wrench_stampeds
+from .change_point import ChangePointTest, pooled_sigma
 from .channels import AZIMUTH_JOINT, LOAD_CHANNELS, TIP_CHANNELS, ChannelLayout
 from .harmonic_fit import FitResult, FitSettings, RevolutionFitter
 from .isolation import Isolation, IsolationSettings, Isolator, detect_changes
@@ -149,21 +150,6 @@ class _JointMap:
     unknown: int              # joints that are not HUMS channels
 
 
-def pooled_sigma(se) -> np.ndarray:
-    """Noise of phasor means ``(C, H)``: per entry, but never below the channel's pooled
-    value (white noise gives harmonics 1..N equal complex variance and the steady term a
-    quarter of it), which steadies a scatter estimated from a few revolutions."""
-    se = np.asarray(se, dtype=float)
-    if not np.isfinite(se).all():
-        se = np.nan_to_num(se, nan=0.0)
-    if se.shape[1] < 2:
-        return se
-    pooled = np.sqrt(np.mean(se[:, 1:] ** 2, axis=1))
-    floor = np.repeat(pooled[:, None], se.shape[1], axis=1)
-    floor[:, 0] *= 0.5
-    return np.maximum(se, floor)
-
-
 class HumsCore:
     """The HUMS pipeline for one rotor (see the module docstring)."""
 
@@ -175,6 +161,7 @@ class HumsCore:
         config = config if config is not None else HumsConfig()
         self.config = config
         self.layout = ChannelLayout(config.n_blades)
+        self._change_test = ChangePointTest(self.layout.scale)
         L = self.layout
         self.tip_cols = np.concatenate([L.columns(c) for c in TIP_CHANNELS])
         self.load_cols = np.concatenate([L.columns(c) for c in LOAD_CHANNELS])
@@ -736,123 +723,11 @@ class HumsCore:
         self.last_batch = res
 
     # -- using clean revolutions ----------------------------------------------------------
-    def _scatter_var(self, ref, stats=None) -> np.ndarray:
-        """Revolution-to-revolution variance ``(C, H)`` (complex, E|z - mean|^2): from
-        ``ref (R, C, H)`` pooled per channel, never below the learned baseline's, plus the
-        isolation's noise floor squared. ``stats``: ``average_phasors(ref)`` if known."""
-        var = np.zeros(ref.shape[1:])
-        if ref.shape[0] >= 2:
-            _, se, n = average_phasors(ref) if stats is None else stats
-            var = pooled_sigma(se) ** 2 * np.maximum(n, 1)
-        return np.maximum(var, self._baseline_var()) + self._floor_var()
-
-    def _baseline_var(self):
-        """The learned baseline's revolution variance ``(C, H)`` (0 without one); cached
-        per baseline object."""
-        b = self.baseline
-        if b is None or b.n_revolutions <= 1:
-            return 0.0
-        cached = getattr(self, "_bvar", None)
-        if cached is None or cached[0] is not b:
-            cached = (b, pooled_sigma(b.std_error) ** 2 * b.n_revolutions)
-            self._bvar = cached
-        return cached[1]
-
-    def _floor_var(self):
-        """The isolation's noise floor squared per channel ``(C, 1)``; cached per value."""
-        nf = self.config.isolation.noise_floor
-        cached = getattr(self, "_fvar", None)
-        if cached is None or cached[0] != nf:
-            cached = (nf, (nf * self.layout.scale[:, None]) ** 2)
-            self._fvar = cached
-        return cached[1]
-
     def _agree(self, Zb, ref) -> np.ndarray:
-        """Which revolutions ``Zb (k, C, H)`` fit the mean of ``ref (R, C, H)``: their
-        whitened chi-square is within ``change_sigma`` standard deviations of its
-        expectation, or no entry moved by more than the isolation's ``detection_threshold``
-        (a change the isolation could not see is no reason to restart); ``(k,)`` bool."""
-        R = ref.shape[0]
-        k = Zb.shape[0]
-        if R > 1 and Zb.dtype == complex and ref.dtype == complex:
-            within = self._agree_finite(Zb, ref)
-            if within is not None:
-                return within
-        stats = average_phasors(ref) if R > 1 else None
-        m = ref[0] if stats is None else stats[0]
-        var = self._scatter_var(ref, stats) * (1.0 + 1.0 / R)
-        thr = self.config.isolation.detection_threshold * self.layout.scale[:, None]
-        if np.isfinite(m).all() and Zb.dtype == complex:
-            # |d|^2 from the (real, imaginary) pairs of the complex memory layout, and the
-            # chi-square as one matrix-vector product: no complex abs, no masks
-            d = np.ascontiguousarray(Zb).view(np.float64) - m.view(np.float64)
-            d *= d                                                 # (k, C, 2H)
-            w = np.repeat(1.0 / var, 2, axis=1).ravel()            # real and imaginary
-            chi = d.reshape(k, -1) @ w
-            if np.isfinite(chi).all():                             # no NaN phasor
-                E = float(var.size)
-                within = chi <= E + self.config.change_sigma * np.sqrt(2.0 * E)
-                if within.all():
-                    return within
-                d2 = d[..., 0::2] + d[..., 1::2]                   # |d|^2 (k, C, H)
-                return within | ~(d2 > thr ** 2).any(axis=(1, 2))
-        d = Zb - m
-        ok = np.isfinite(d)
-        ad = np.where(ok, np.abs(np.where(ok, d, 0)), 0.0)
-        E = ok.sum(axis=(1, 2))
-        chi = (ad ** 2 / var).sum(axis=(1, 2))
-        within = chi <= E + self.config.change_sigma * np.sqrt(2.0 * E)
-        material = (ad > thr).any(axis=(1, 2))
-        return within | ~material | (E == 0)
-
-    def _pool_weights(self, H: int) -> np.ndarray:
-        """``[1/4, 1, 1, ...] (H,)``: :func:`pooled_sigma`'s floor, squared (cached)."""
-        w = getattr(self, "_poolw", None)
-        if w is None or w.size != H:
-            w = self._poolw = np.ones(H)
-            w[0] = 0.25
-        return w
-
-    def _agree_finite(self, Zb, ref):
-        """:meth:`_agree` when the window ``ref (R >= 2, C, H)`` and the revolutions are all
-        finite (None otherwise): the same arithmetic as :func:`average_phasors`,
-        :func:`pooled_sigma` and :meth:`_scatter_var` in that case, fused on the (real,
-        imaginary) float pairs of the complex layout, without their general-case masks and
-        copies."""
-        R, C, H = ref.shape
-        k = Zb.shape[0]
-        f = np.ascontiguousarray(ref).view(np.float64)         # (R, C, 2H)
-        mean_f = f.sum(axis=0)
-        mean_f /= R
-        d = f - mean_f
-        d *= d
-        # revolution variance |z - mean|^2 / (R - 1) = se^2 R, floored by pooled_sigma
-        # (squared: the channel's mean over harmonics 1.., a quarter of it for the steady
-        # term), the learned baseline's and the noise floor; (1 + 1/R): of the difference
-        # of a revolution and the mean
-        var = (d[..., 0::2] + d[..., 1::2]).sum(axis=0)
-        var /= R - 1
-        if H > 1:
-            pooled = var[:, 1:].sum(axis=1)
-            pooled /= H - 1
-            var = np.maximum(var, np.multiply.outer(pooled, self._pool_weights(H)), out=var)
-        var = np.maximum(var, self._baseline_var(), out=var)
-        var += self._floor_var()
-        var *= 1.0 + 1.0 / R
-        d = np.ascontiguousarray(Zb).view(np.float64) - mean_f  # (k, C, 2H)
-        d *= d
-        w = np.empty((C, H, 2))                                 # 1/var, real and imaginary
-        np.divide(1.0, var[..., None], out=w)
-        chi = d.reshape(k, -1) @ w.ravel()
-        if not np.isfinite(chi.sum()):     # a non-finite phasor (of the window or tested)
-            return None
-        E = float(var.size)
-        within = chi <= E + self.config.change_sigma * np.sqrt(2.0 * E)
-        if within.all():
-            return within
-        thr = self.config.isolation.detection_threshold * self.layout.scale[:, None]
-        d2 = d[..., 0::2] + d[..., 1::2]                       # |d|^2 (k, C, H)
-        return within | ~(d2 > thr ** 2).any(axis=(1, 2))
+        """Which revolutions ``Zb (k, C, H)`` fit the window ``ref (R, C, H)``
+        (:meth:`rotor_hums.change_point.ChangePointTest.agree`); ``(k,)`` bool."""
+        return self._change_test.agree(Zb, ref, self.baseline, self.config.isolation,
+                                       self.config.change_sigma)
 
     def _admit(self, Z, revs, ns) -> None:
         """Clean revolutions ``Z (R, C, H)`` in order: the change-point test (module
