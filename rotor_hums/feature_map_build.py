@@ -53,7 +53,7 @@ import numpy as np
 import rotor_hums
 import rotor_sim
 from rotor_sim.api import RotorSolution, solve_rotor, solve_with_faults
-from rotor_sim.baseline import config_dir
+from rotor_sim.baseline import rotor_config_files
 from rotor_sim.baseline_cache import default_cache_dir  # one cache directory for both caches
 from rotor_sim.blas import limit_blas_threads
 from rotor_sim.fault_study import NONLINEAR_KINDS
@@ -433,15 +433,6 @@ def map_source_files(roots=MAP_SOURCE_ROOTS) -> list[Path]:
     return sorted(seen.values())
 
 
-def _config_files() -> list[Path]:
-    """The rotor configuration (blade, structure, ...; not fault or parameter files)."""
-    try:
-        return sorted(p for p in config_dir().iterdir() if p.suffix in (".yaml", ".csv")
-                      and not p.name.startswith(("fault_", "params_")))
-    except FileNotFoundError:
-        return []
-
-
 def cache_key(advance_ratio: float = DEFAULT_ADVANCE_RATIO,
               thrust_coefficient_over_solidity: float = DEFAULT_CT_SIGMA,
               factors=MAGNITUDE_FACTORS, n_harmonics: int = N_HARMONICS) -> str:
@@ -451,7 +442,7 @@ def cache_key(advance_ratio: float = DEFAULT_ADVANCE_RATIO,
     h.update(json.dumps({"v": MAP_VERSION, "mu": round(float(advance_ratio), 6),
                          "ct": round(float(thrust_coefficient_over_solidity), 6),
                          "f": [float(f) for f in factors], "n": n_harmonics}).encode())
-    for f in map_source_files() + _config_files():
+    for f in map_source_files() + rotor_config_files():
         h.update(f.name.encode())
         h.update(f.read_bytes())
     return h.hexdigest()

@@ -47,6 +47,16 @@ def config_dir() -> Path:
         + " (set SH60_ROTOR_CONFIG to the folder holding sh60_rotor.yaml)")
 
 
+def rotor_config_files() -> list[Path]:
+    """The rotor configuration files of :func:`config_dir` (blade data, structure, ...;
+    not the fault or parameter files): what a cache of a solved rotor is keyed on."""
+    try:
+        return sorted(p for p in config_dir().iterdir() if p.suffix in (".yaml", ".csv")
+                      and not p.name.startswith(("fault_", "params_")))
+    except FileNotFoundError:
+        return []
+
+
 @functools.cache
 def load_config(path: str | None = None) -> dict:
     p = Path(path) if path else config_dir() / "sh60_rotor.yaml"

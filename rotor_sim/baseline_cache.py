@@ -157,16 +157,6 @@ def _checksum(arrays: dict, meta: dict) -> str:
 
 
 # -- key and location ------------------------------------------------------------------------
-def _config_files() -> list[Path]:
-    """The rotor configuration (not fault or parameter files)."""
-    from .baseline import config_dir  # yaml: only when a key is computed
-    try:
-        return sorted(p for p in config_dir().iterdir() if p.suffix in (".yaml", ".csv")
-                      and not p.name.startswith(("fault_", "params_")))
-    except FileNotFoundError:
-        return []
-
-
 def _version_file(package: str) -> bytes:
     """The bytes of ``<package>/version.py`` (found without importing the package)."""
     spec = importlib.util.find_spec(package)
@@ -184,7 +174,8 @@ def cache_key(flight: FlightCondition = FlightCondition()) -> str:
     h = hashlib.sha256(json.dumps({"v": CACHE_VERSION, "mu": float(flight.advance_ratio),
                                    "ct": float(flight.thrust_coefficient_over_solidity)}
                                   ).encode())
-    for f in sorted(_PKG_DIR.glob("*.py")) + _config_files():
+    from .baseline import rotor_config_files  # yaml: only when a key is computed
+    for f in sorted(_PKG_DIR.glob("*.py")) + rotor_config_files():
         h.update(f.name.encode())
         h.update(f.read_bytes())
     for pkg in ("numpy", "scipy"):

@@ -373,27 +373,37 @@ class RotorModel:
             return self._section_quantities(q, qd, op, psi, alpha_lag)
         return self._evaluate(q, qd, op, psi, jacobian, alpha_lag, full=True)
 
-    def _section_quantities(self, q, qd, op, psi, alpha_lag):
-        """The section part of :meth:`_evaluate` (kinematics and airloads, no projection)."""
+    def _section_inputs(self, q, qd, op, psi):
+        """The operating-point terms and the section kinematics of the state: the
+        displacement fields by one batched product per state vector, ``(Nb, N, S)`` each."""
         S = self.r.shape[1]
         c = self._op_terms(op, psi)
         fq = q @ self._shapes_q
         fqd = qd @ self._shapes_qd
-        w, w1, phi = fq[..., :S], fq[..., S:2 * S], fq[..., 2 * S:]
+        w1, phi = fq[..., S:2 * S], fq[..., 2 * S:]
         wd, vd, phid = fqd[..., :S], fqd[..., S:2 * S], fqd[..., 2 * S:]
         u_r = c["u_r"]
-        u_t = c["u_t0"] + vd
-        u_p = c["u_p0"] + u_r * w1 + wd
-        theta = c["theta_geo"] + phi
-        theta_dot = c["theta_dot0"] + phid
-        F, _ = aerodynamics.section_load_parts(
-            u_t, u_p, theta, theta_dot, self.airfoil, self.chord[:, None, None], c["rho_w"],
-            self.rotor.speed_of_sound_m_s, alpha_lag=alpha_lag)
-        rows = np.stack([F[0], F[1] - c["am_z"], F[2] - c["am_m"]], axis=2)
-        return dict(psi_blade=c["psi_blade"], theta=theta, theta_geo=c["theta_geo"],
+        kin = dict(w=fq[..., :S], w1=w1, phi=phi, u_r=u_r, u_t=c["u_t0"] + vd,
+                   u_p=c["u_p0"] + u_r * w1 + wd, theta=c["theta_geo"] + phi,
+                   theta_dot=c["theta_dot0"] + phid)
+        return c, kin
+
+    @staticmethod
+    def _section_output(c, kin, airload):
+        """The section quantities of :meth:`kinematics_and_loads` (``airload (Nb, N, S, 3)``)."""
+        return dict(psi_blade=c["psi_blade"], theta_geo=c["theta_geo"],
                     cos_theta_geo=c["cos_theta_geo"], sin_theta_geo=c["sin_theta_geo"],
-                    theta_dot=theta_dot, thdd_c=c["thdd_c"], u_t=u_t, u_p=u_p, u_r=u_r,
-                    w=w, w1=w1, phi=phi, airload=rows.transpose(0, 1, 3, 2), lam=c["lam"])
+                    thdd_c=c["thdd_c"], airload=airload, lam=c["lam"], **kin)
+
+    def _section_quantities(self, q, qd, op, psi, alpha_lag):
+        """The section part of :meth:`_evaluate` (kinematics and airloads, no projection)."""
+        c, kin = self._section_inputs(q, qd, op, psi)
+        F, _ = aerodynamics.section_load_parts(
+            kin["u_t"], kin["u_p"], kin["theta"], kin["theta_dot"], self.airfoil,
+            self.chord[:, None, None], c["rho_w"], self.rotor.speed_of_sound_m_s,
+            alpha_lag=alpha_lag)
+        rows = np.stack([F[0], F[1] - c["am_z"], F[2] - c["am_m"]], axis=2)
+        return self._section_output(c, kin, rows.transpose(0, 1, 3, 2))
 
     def generalised_forces(self, q, qd, op: OperatingPoint, psi, jacobian=False,
                            alpha_lag=None):
@@ -406,23 +416,14 @@ class RotorModel:
     def _evaluate(self, q, qd, op, psi, jacobian, alpha_lag, full):
         nb, n, nm = q.shape
         S = self.r.shape[1]
-        c = self._op_terms(op, psi)
-        # displacement fields: one batched product per state vector (Nb, N, 3 S)
-        fq = q @ self._shapes_q
-        fqd = qd @ self._shapes_qd
-        w, w1, phi = fq[..., :S], fq[..., S:2 * S], fq[..., 2 * S:]
-        wd, vd, phid = fqd[..., :S], fqd[..., S:2 * S], fqd[..., 2 * S:]
-        u_r = c["u_r"]
-        u_t = c["u_t0"] + vd
-        u_p = c["u_p0"] + u_r * w1 + wd
-        theta = c["theta_geo"] + phi
-        theta_dot = c["theta_dot0"] + phid
+        c, kin = self._section_inputs(q, qd, op, psi)
+        u_r, phi, theta = kin["u_r"], kin["phi"], kin["theta"]
         chord = self.chord[:, None, None]
         # the section loads are linear in the density: with the density times the
         # aerodynamic weight of each station they come out already weighted (and their
         # derivatives too)
         F, dF = aerodynamics.section_load_parts(
-            u_t, u_p, theta, theta_dot, self.airfoil, chord, c["rho_w"],
+            kin["u_t"], kin["u_p"], theta, kin["theta_dot"], self.airfoil, chord, c["rho_w"],
             self.rotor.speed_of_sound_m_s, alpha_lag=alpha_lag, jacobian=jacobian)
         # station loads (lead force, up force, moment), with the state-dependent part of the
         # propeller moment on the moment row
@@ -441,11 +442,7 @@ class RotorModel:
             # (Nb, N, S, 3) view of contiguous rows (lead force, up force, moment)
             rows = np.stack([loads[:, :, 0], loads[:, :, 1] - c["am_z"], Fa_m - c["am_m"]],
                             axis=2)
-            Fa = rows.transpose(0, 1, 3, 2)
-            out = dict(psi_blade=c["psi_blade"], theta=theta, theta_geo=c["theta_geo"],
-                       cos_theta_geo=c["cos_theta_geo"], sin_theta_geo=c["sin_theta_geo"],
-                       theta_dot=theta_dot, thdd_c=c["thdd_c"], u_t=u_t, u_p=u_p, u_r=u_r,
-                       w=w, w1=w1, phi=phi, airload=Fa, lam=c["lam"])
+            out = self._section_output(c, kin, rows.transpose(0, 1, 3, 2))
         linear_root = self.root.is_linear
         if not jacobian:
             out["Q"] = Q if linear_root else Q + self.root.forces(q, qd)

@@ -285,9 +285,16 @@ def ceiling(factors=(25.0, 50.0, 100.0, 150.0, 200.0, 300.0), duration_s: float 
     """Run :func:`separate_process_run` at each real-time factor (ascending) until the
     HUMS no longer keeps up; returns ``{"ceiling": highest factor kept up (0 if none),
     "runs": [results]}``."""
+    return sweep_ceiling(separate_process_run, factors, duration_s, **kwargs)
+
+
+def sweep_ceiling(run, factors, duration_s: float, **kwargs) -> dict:
+    """``run(factor, duration_s, **kwargs)`` at each real-time factor (ascending) until its
+    result is not ``kept_up``; ``{"ceiling": highest factor kept up (0 if none), "runs":
+    [results]}``."""
     runs, best = [], 0.0
     for f in sorted(factors):
-        r = separate_process_run(f, duration_s, **kwargs)
+        r = run(f, duration_s, **kwargs)
         runs.append(r)
         if not r["kept_up"]:
             break
@@ -489,11 +496,4 @@ def bare_pair_ceiling(factors=(50.0, 100.0, 200.0, 300.0, 500.0), duration_s: fl
                       **kwargs) -> dict:
     """:func:`bare_pair_run` at each real-time factor (ascending) until the pair no longer
     keeps up; ``{"ceiling": highest factor kept up (0 if none), "runs": [results]}``."""
-    runs, best = [], 0.0
-    for f in sorted(factors):
-        r = bare_pair_run(f, duration_s, **kwargs)
-        runs.append(r)
-        if not r["kept_up"]:
-            break
-        best = f
-    return {"ceiling": best, "runs": runs}
+    return sweep_ceiling(bare_pair_run, factors, duration_s, **kwargs)
