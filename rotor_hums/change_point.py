@@ -35,8 +35,11 @@ class ChangePointTest:
     """The test for one channel layout: ``scale (C,)`` is the layout's per-channel scale
     (:attr:`rotor_hums.channels.ChannelLayout.scale`, the Table 2 bounds in SI)."""
 
-    def __init__(self, scale):
+    def __init__(self, scale, mask=None):
         self.scale = np.asarray(scale, dtype=float)
+        #: ``(C, H)`` bool: the entries tested (the invariant features of
+        #: :mod:`rotor_hums.features`); the others must be passed as 0 (None: all)
+        self.mask = None if mask is None else np.asarray(mask, dtype=bool)
         self._bvar = None
         self._fvar = None
         self._poolw = None
@@ -96,7 +99,7 @@ class ChangePointTest:
             w = np.repeat(1.0 / var, 2, axis=1).ravel()            # real and imaginary
             chi = d.reshape(k, -1) @ w
             if np.isfinite(chi).all():                             # no NaN phasor
-                E = float(var.size)
+                E = self._entries(var)
                 within = chi <= E + change_sigma * np.sqrt(2.0 * E)
                 if within.all():
                     return within
@@ -104,12 +107,18 @@ class ChangePointTest:
                 return within | ~(d2 > thr ** 2).any(axis=(1, 2))
         d = Zb - m
         ok = np.isfinite(d)
+        if self.mask is not None:
+            ok &= self.mask
         ad = np.where(ok, np.abs(np.where(ok, d, 0)), 0.0)
         E = ok.sum(axis=(1, 2))
         chi = (ad ** 2 / var).sum(axis=(1, 2))
         within = chi <= E + change_sigma * np.sqrt(2.0 * E)
         material = (ad > thr).any(axis=(1, 2))
         return within | ~material | (E == 0)
+
+    def _entries(self, var) -> float:
+        """Complex entries the chi-square sums (its expectation)."""
+        return float(var.size if self.mask is None else self.mask.sum())
 
     def _pool_weights(self, H: int) -> np.ndarray:
         """``[1/4, 1, 1, ...] (H,)``: :func:`pooled_sigma`'s floor, squared (cached)."""
@@ -152,7 +161,7 @@ class ChangePointTest:
         chi = d.reshape(k, -1) @ w.ravel()
         if not np.isfinite(chi.sum()):     # a non-finite phasor (of the window or tested)
             return None
-        E = float(var.size)
+        E = self._entries(var)
         within = chi <= E + change_sigma * np.sqrt(2.0 * E)
         if within.all():
             return within

@@ -56,7 +56,12 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from rotor_sim import wire
-from rotor_sim.flight import DEFAULT_ADVANCE_RATIO, DEFAULT_CT_SIGMA
+from rotor_sim.flight import (
+    ADVANCE_RATIO_RANGE,
+    CT_SIGMA_RANGE,
+    DEFAULT_ADVANCE_RATIO,
+    DEFAULT_CT_SIGMA,
+)
 from rotor_sim.status import ERROR, OK, WARN
 
 from .averaging import PhasorWindow
@@ -64,8 +69,9 @@ from .baseline import Baseline
 from .cdr import decode_joint_states, decode_wrench_stampeds
 from .change_point import ChangePointTest, pooled_sigma
 from .channels import AZIMUTH_JOINT, LOAD_CHANNELS, TIP_CHANNELS, ChannelLayout
+from .features import features_of
 from .harmonic_fit import FitResult, FitSettings, RevolutionFitter
-from .isolation import Isolation, IsolationSettings, Isolator, detect_changes
+from .isolation import Finding, Isolation, IsolationSettings, Isolator, detect_changes
 from .stream import (
     TWO_PI,
     GridPattern,
@@ -86,6 +92,7 @@ INPUT_PROBLEMS = {
     "nonfinite_values": "non-finite values",
     "tach_invalid_samples": "tach azimuths outside [0, 2 pi)",
     "tach_backwards_samples": "tach samples running backwards",
+    "flight_condition_invalid": "flight conditions outside the envelope or not finite",
 }
 #: sample counts of the last used revolutions the reference count is the median of
 COUNT_HISTORY = 8
@@ -98,12 +105,26 @@ EXCLUDED = {
 }
 
 
+#: the baseline choices besides a file path (docs/hums.md "Baselines" says what each sees)
+BASELINE_MODES = {
+    "model+learn": "the physics' identical-blade prior refined by learning: the rotor's own "
+                   "dissimilarity is learned from the first learn_revs revolutions and "
+                   "accepted only if the isolation finds no fault in it against the model; "
+                   "a rotor that starts faulty is reported, not learned as normal",
+    "learn": "learned from the first learn_revs revolutions as they are (a rotor that "
+             "starts faulty is learned as normal)",
+    "model": "the physics' undamaged rotor at the current flight condition (zero "
+             "dissimilarity for identical blades)",
+}
+
+
 @dataclass
 class HumsConfig:
     """Settings of the monitor (the node's parameters of the same names)."""
 
     average_revs: int = 8
-    baseline: str = "learn"              # 'learn' | 'model' | path to a baseline file
+    #: 'model+learn' | 'learn' | 'model' | path to a baseline file (:data:`BASELINE_MODES`)
+    baseline: str = "model+learn"
     learn_revs: int = 16
     advance_ratio: float = DEFAULT_ADVANCE_RATIO
     thrust_coefficient_over_solidity: float = DEFAULT_CT_SIGMA
@@ -138,6 +159,10 @@ class Verdict:
     sigma: np.ndarray | None = None       # (C, H)
     mean: np.ndarray | None = None        # (C, H) complex, averaged window
     stamp_ns: int = 0
+    #: the explanation: up to ``max_faults`` findings (kind or ambiguity group, blades)
+    findings: list = field(default_factory=list)
+    #: (advance ratio, C_T/sigma) the verdict was made at, and where the HUMS had it from
+    flight: tuple | None = None
 
 
 @dataclass
@@ -161,7 +186,8 @@ class HumsCore:
         config = config if config is not None else HumsConfig()
         self.config = config
         self.layout = ChannelLayout(config.n_blades)
-        self._change_test = ChangePointTest(self.layout.scale)
+        self.features = features_of(self.layout, config.fit.n_harmonics + 1)
+        self._change_test = ChangePointTest(self.layout.scale, self.features.mask)
         L = self.layout
         self.tip_cols = np.concatenate([L.columns(c) for c in TIP_CHANNELS])
         self.load_cols = np.concatenate([L.columns(c) for c in LOAD_CHANNELS])
@@ -182,7 +208,20 @@ class HumsCore:
         self._learn_n = 0
         self.baseline: Baseline | None = None
         self.feature_map = None
+        self.atlas = None                     # FeatureAtlas when the map covers the envelope
+        self._iso_key = None                  # atlas cell the isolator was built for
         self.isolator: Isolator | None = None
+        #: the flight condition the HUMS believes (advance ratio, C_T/sigma): from the
+        #: flight-condition topic once it arrives, else the node's parameters
+        self.flight = (float(config.advance_ratio),
+                       float(config.thrust_coefficient_over_solidity))
+        self.flight_source = "parameters"
+        self.flight_stamp_ns = 0
+        #: ambiguity groups kept for the current rotor state: blades -> kinds
+        self._groups: dict = {}
+        #: model+learn: the learned baseline waiting for the model check, and the outcome
+        self._learned_pending: Baseline | None = None
+        self.baseline_note = ""
         self.map_state = "none"               # none | building | ready | failed
         self.map_error = ""
         self._maps: dict = {}                 # stream -> (names, _JointMap)
@@ -222,20 +261,67 @@ class HumsCore:
         mode = config.baseline
         if baseline is not None:
             self.baseline = baseline
-        elif mode not in ("learn", "model"):
+        elif mode not in BASELINE_MODES:
             self.baseline = Baseline.load(mode, self.layout)
         if feature_map is not None:
             self.set_feature_map(feature_map)
 
     # -- configuration ------------------------------------------------------------------
     def set_feature_map(self, fm) -> None:
-        """Install a feature map (and the model baseline if ``baseline='model'``)."""
-        self.feature_map = fm
-        self.isolator = Isolator(fm, self.config.isolation, self.layout)
+        """Install a feature map or a :class:`~rotor_hums.feature_map.FeatureAtlas` (maps
+        over the envelope: the isolator follows the flight condition), and the model
+        baseline if ``baseline='model'``."""
+        if hasattr(fm, "at"):
+            self.atlas = fm
+            self._iso_key = None
+            self._sync_isolator()
+        else:
+            self.atlas = None
+            self._install_map(fm)
         self.map_state = "ready"
         if self.config.baseline == "model" and self.baseline is None:
+            fm = self.feature_map
             self.baseline = Baseline(fm.baseline.copy(), np.zeros(fm.baseline.shape), 0,
                                      "model", self.layout.names, dict(fm.flight))
+
+    def _install_map(self, fm) -> None:
+        self.feature_map = fm
+        self.isolator = Isolator(fm, self.config.isolation, self.layout)
+
+    def _sync_isolator(self) -> None:
+        """With an atlas: the isolator of the atlas cell of the current flight condition
+        (rebuilt only when the cell or its rounded weights change)."""
+        if self.atlas is None:
+            return
+        key = self.atlas.cell_key(*self.flight)
+        if key != self._iso_key or self.isolator is None:
+            self._install_map(self.atlas.at(*self.flight))
+            self._iso_key = key
+
+    # -- flight condition ---------------------------------------------------------------
+    def add_flight_condition(self, stamp_ns: int, advance_ratio: float, ct_sigma: float) -> None:
+        """One flight-condition message (``/rotor/flight_condition``)."""
+        self.add_flight_conditions([stamp_ns], [advance_ratio], [ct_sigma])
+
+    def add_flight_conditions(self, stamps_ns, advance_ratio, ct_sigma) -> None:
+        """Flight-condition messages: ``stamps_ns (M,)``, ``advance_ratio (M,)``,
+        ``ct_sigma (M,)``. Values outside the envelope (:mod:`rotor_sim.flight`) or not
+        finite are counted as a data problem and ignored; the newest valid one is used."""
+        mu = np.asarray(advance_ratio, dtype=float).ravel()
+        ct = np.asarray(ct_sigma, dtype=float).ravel()
+        st = np.asarray(stamps_ns, dtype=np.int64).ravel()
+        if not mu.size:
+            return
+        ok = (np.isfinite(mu) & np.isfinite(ct)
+              & (mu >= ADVANCE_RATIO_RANGE[0]) & (mu <= ADVANCE_RATIO_RANGE[1])
+              & (ct >= CT_SIGMA_RANGE[0]) & (ct <= CT_SIGMA_RANGE[1]))
+        if not ok.all():
+            self._count("flight_condition_invalid", int((~ok).sum()))
+        if ok.any():
+            i = int(np.flatnonzero(ok)[-1])
+            self.flight = (float(mu[i]), float(ct[i]))
+            self.flight_source = "topic"
+            self.flight_stamp_ns = int(st[i]) if st.size > i else 0
 
     def map_failed(self, reason: str) -> None:
         self.map_state, self.map_error = "failed", reason
@@ -243,7 +329,8 @@ class HumsCore:
     def reset_baseline(self) -> None:
         """Forget the baseline (and learn it again if the mode is 'learn')."""
         self._learn, self._learn_n = [], 0
-        if self.config.baseline == "learn":
+        self._learned_pending = None
+        if self._learns:
             self.baseline = None
 
     def reconfigure(self, **isolation_settings) -> None:
@@ -260,7 +347,8 @@ class HumsCore:
         """Empty the averaging window (and a baseline being learned); counted, reason kept."""
         self.window.reset()
         self._suspect = None
-        if self.baseline is None and self.config.baseline == "learn":
+        self._groups = {}
+        if self.baseline is None and self._learns and self._learned_pending is None:
             self._learn, self._learn_n = [], 0
         self.averaging_restarts += 1
         self.restart_reason = reason
@@ -448,9 +536,10 @@ class HumsCore:
         self._ingest_hub(stamp_ns, values)
         self._close_bad_now()
 
-    def add_serialized(self, tip=(), loads=(), hub=()) -> None:
-        """Serialised (CDR) messages of the three topics, as raw subscriptions deliver.
-        Never raises on bad bytes: undecodable messages are counted and marked."""
+    def add_serialized(self, tip=(), loads=(), hub=(), flight=()) -> None:
+        """Serialised (CDR) messages of the three data topics and of the flight-condition
+        topic (``geometry_msgs/Vector3Stamped``), as raw subscriptions deliver. Never
+        raises on bad bytes: undecodable messages are counted and marked."""
         front = self._ingest_front_ns
         self._call_fronts = dict(self._stream_front)
         problems: dict = {}
@@ -462,6 +551,11 @@ class HumsCore:
                 self._ingest_loads(st, names, eff)
         if hub:
             self._ingest_hub(*decode_wrench_stampeds(hub, problems))
+        if flight:
+            from .cdr import decode_vector3_stampeds
+            st, xyz = decode_vector3_stampeds(flight, problems)
+            if st.size:
+                self.add_flight_conditions(st, xyz[:, 0], xyz[:, 1])
         bad = problems.get("malformed", 0)
         if bad:
             self._count("malformed_messages", bad)
@@ -726,8 +820,10 @@ class HumsCore:
     def _agree(self, Zb, ref) -> np.ndarray:
         """Which revolutions ``Zb (k, C, H)`` fit the window ``ref (R, C, H)``
         (:meth:`rotor_hums.change_point.ChangePointTest.agree`); ``(k,)`` bool."""
-        return self._change_test.agree(Zb, ref, self.baseline, self.config.isolation,
-                                       self.config.change_sigma)
+        F = self.features
+        return self._change_test.agree(F.transform(Zb, masked=False),
+                                       F.transform(ref, masked=False), self.baseline,
+                                       self.config.isolation, self.config.change_sigma)
 
     def _admit(self, Z, revs, ns) -> None:
         """Clean revolutions ``Z (R, C, H)`` in order: the change-point test (module
@@ -806,23 +902,71 @@ class HumsCore:
         elif len(self._counts) >= 4:
             self.reference_samples = max(self.reference_samples,
                                          float(statistics.median(self._counts)))
-        if self.baseline is None and self.config.baseline == "learn":
+        if self.baseline is None and self._learns and self._learned_pending is None:
             need = self.config.learn_revs - self._learn_n
             take = Zs[:need]
             self._learn.append(take)
             self._learn_n += take.shape[0]
             if self._learn_n >= self.config.learn_revs:
-                self.baseline = Baseline.from_revolutions(
+                learned = Baseline.from_revolutions(
                     np.concatenate(self._learn), "learned", self.layout.names,
-                    {"advance_ratio": self.config.advance_ratio,
-                     "thrust_coefficient_over_solidity":
-                         self.config.thrust_coefficient_over_solidity})
+                    {"advance_ratio": self.flight[0],
+                     "thrust_coefficient_over_solidity": self.flight[1]})
                 self._learn = []
-                if self.config.baseline_save_path:
-                    self.baseline.save(self.config.baseline_save_path)
+                if self.config.baseline == "learn":
+                    self._set_baseline(learned)
+                else:
+                    self._learned_pending = learned
+                    self._resolve_learned()
         self.window.push(Zs, revs)
         if self.window.full:
             self._restart_pending_msg = ""
+
+    @property
+    def _learns(self) -> bool:
+        """Whether the baseline mode learns from the first revolutions."""
+        return self.config.baseline in ("learn", "model+learn")
+
+    def _set_baseline(self, b: Baseline) -> None:
+        self.baseline = b
+        if self.config.baseline_save_path and b.source == "learned":
+            b.save(self.config.baseline_save_path)
+
+    def _model_baseline(self) -> Baseline:
+        fm = self.feature_map
+        return Baseline(fm.baseline.copy(), np.zeros(fm.baseline.shape), 0, "model",
+                        self.layout.names, dict(fm.flight))
+
+    def _resolve_learned(self) -> None:
+        """model+learn: accept the learned baseline when the isolation finds no fault in it
+        against the model prior (identical blades), else judge against the model and say
+        the rotor started faulty. Waits for the feature map."""
+        b = self._learned_pending
+        if b is None:
+            return
+        self._sync_isolator()
+        if self.isolator is None:
+            if self.map_state in ("none", "failed"):       # nothing to check it with
+                self._learned_pending = None
+                self.baseline_note = (f"learned; not checked against the model (feature map "
+                                      f"{self.map_state})")
+                self._set_baseline(b)
+            return
+        F = self.features
+        delta = F.transform(b.phasors) - F.transform(self.feature_map.baseline)
+        sigma = F.noise(pooled_sigma(b.std_error))
+        iso = self.isolator.isolate(delta, sigma)
+        self._learned_pending = None
+        if iso.detected and iso.findings:
+            what = "; ".join(f.describe() for f in iso.findings)
+            self.baseline_note = (f"the rotor differed from the model's identical blades from "
+                                  f"the start ({what}): learned baseline refused, judged "
+                                  "against the model")
+            self._set_baseline(self._model_baseline())
+        else:
+            self.baseline_note = ("learned; no fault in it against the model's identical "
+                                  "blades")
+            self._set_baseline(b)
 
     # -- statistics ---------------------------------------------------------------------
     @property
@@ -848,10 +992,18 @@ class HumsCore:
 
     # -- verdict ------------------------------------------------------------------------
     def evaluate(self) -> Verdict:
-        """The current verdict from the averaged window against the baseline."""
+        """The current verdict: the averaged window's invariant features
+        (:mod:`rotor_hums.features`) against the baseline's, isolated at the current
+        flight condition."""
         cfg = self.config
+        self._sync_isolator()
+        if self._learned_pending is not None:
+            self._resolve_learned()
         if self.baseline is None:
-            if cfg.baseline == "learn":
+            if self._learned_pending is not None:
+                return Verdict("learning", OK, "baseline learned: waiting for the feature map "
+                               f"({self.map_state}) to check it against the model")
+            if self._learns:
                 if self.revolutions_used == 0 and self._learn_n == 0:
                     return Verdict("waiting", OK, "waiting for rotor data" if
                                    self.revolutions == 0 else "waiting for clean rotor data "
@@ -871,12 +1023,18 @@ class HumsCore:
             return Verdict("averaging", OK, f"averaging: {self.window.count}/"
                            f"{self.window.length} revolutions")
         mean, se, _ = self.window.mean()
+        F = self.features
         zb = self.baseline.phasors
-        delta = mean - zb
-        sigma = np.sqrt(pooled_sigma(se) ** 2 + pooled_sigma(self.baseline.std_error) ** 2)
-        classes = classify_changes(zb, mean, self.layout)
+        if self.baseline.source == "model" and self.feature_map is not None:
+            zb = self.feature_map.baseline            # the model at the current condition
+        fb, fm_ = F.transform(zb), F.transform(mean)
+        delta = fm_ - fb
+        sigma = F.noise(np.sqrt(pooled_sigma(se) ** 2
+                                + pooled_sigma(self.baseline.std_error) ** 2))
+        classes = classify_changes(fb, fm_, self.layout)
         significant = bool((classes.magnitude_class == SIGNIFICANT).any())
-        v = Verdict("healthy", OK, "", None, classes, delta, sigma, mean, self.last_stamp_ns)
+        v = Verdict("healthy", OK, "", None, classes, delta, sigma, mean, self.last_stamp_ns,
+                    flight=self.flight)
         if self.isolator is None:
             changed, norm = detect_changes(delta, sigma, cfg.isolation, self.layout)
             if changed.any():
@@ -894,22 +1052,33 @@ class HumsCore:
         v.isolation = iso
         if not iso.detected:
             name, n, val = iso.largest
-            v.message = (f"rotor healthy: no change above the detection threshold "
-                         f"(largest {name} {n}/rev at {val:.2g} x Table 2 bound)")
+            v.message = (f"rotor healthy: no blade-to-blade or non-{self.layout.n_blades}/rev "
+                         f"change above the detection threshold (largest {name} {n}/rev at "
+                         f"{val:.2g} x Table 2 bound)")
             return v
-        b, r = iso.best, iso.runner_up
-        assert b is not None                    # detected: there is a best hypothesis
-        ru = f"; runner-up {r.describe()} ({r.probability:.2f})" if r else ""
+        v.findings = [self._sticky(f) for f in iso.findings]
+        text = "; ".join(f"{f.describe()}, confidence {f.probability:.2f}" for f in v.findings)
+        if len(v.findings) > 1:
+            text = f"{len(v.findings)} faults: {text}"
         if iso.poor_match:
             v.state = "poor_match"
-            v.message = (f"poor match, possibly more than one fault: best single explanation "
-                         f"{b.describe()}, {100 * b.relative_residual:.0f} % of the change "
-                         f"unexplained{ru}")
+            v.message = (f"poor match, the explanation is incomplete: {text}; "
+                         f"{100 * iso.unexplained:.0f} % of the change unexplained")
         else:
             v.state = "fault"
-            v.message = f"{b.describe()}, confidence {b.probability:.2f}{ru}"
+            v.message = text
         v.level = ERROR if significant else WARN
         return v
+
+    def _sticky(self, f: Finding) -> Finding:
+        """The finding with the ambiguity group this rotor state has named on its blades
+        (kept until the window restarts, so the verdict does not alternate)."""
+        kept = self._groups.get(f.blades)
+        if kept is None and not f.ambiguous:
+            return f
+        members = set(f.kinds) | (kept or set())
+        self._groups[f.blades] = members
+        return f.widened(members)
 
     # -- data quality -------------------------------------------------------------------
     def recent_quality(self) -> dict:

@@ -1,38 +1,58 @@
-"""Fault isolation: match the observed change pattern against the feature map.
+"""Fault isolation: explain the observed change by up to three faults, honestly.
 
-Inputs: the observed change ``delta (C, H)`` (phasor difference, averaged window minus
-baseline, SI, own azimuth for blade columns) and its noise ``sigma (C, H)`` (standard
-deviation of the complex difference, from the revolution-to-revolution scatter).
+Inputs: the observed change ``delta (C, H)`` of the *flight-condition-invariant features*
+(:mod:`rotor_hums.features`: blade-to-blade dissimilarity and the hub's non-N_b/rev
+harmonics, NaN where an entry is not a feature) and its noise ``sigma (C, H)`` (standard
+deviation of the complex difference per blade, from the revolution-to-revolution scatter).
 
 **Normalisation.** Every entry is whitened by ``sqrt(sigma^2 + (floor * scale_c)^2)``,
 ``scale_c`` the Table 2 "negligible" bound of the channel's kind (0.25 in, 0.25 deg,
-170 lb, 2500 lb-in; component loads by their kind). The measured noise makes the residual
-a chi-square-like sum, so noisy channels cannot dominate and quiet, precise ones (hub
-loads, component loads) carry the small faults; the floor (default 0.2 % of the Table 2
-bound) makes the channels commensurate in engineering terms when the data are clean and
-stands for the model's own accuracy. All channels and harmonics 0..8 are used.
+170 lb, 2500 lb-in; component loads by their kind). With the deviations from the rotor
+mean this is an exact chi-square (:mod:`rotor_hums.features`); the floor (default 0.2 % of
+the Table 2 bound) stands for the model's own accuracy when the data are clean.
 
-**Hypotheses.** Each (kind, blade set) of the map is a path of signatures over magnitude,
-``0 -> S(m_1) -> S(m_2) -> ...`` (piecewise linear, extrapolated by up to one segment past
-the largest magnitude, within the kind's range). The best point of each path is found in
-closed form per segment; its weighted residual ``r`` ranks the hypotheses.
+**Hypotheses.** Each (kind, location, blade set) of the map is a path of signatures over
+magnitude, ``0 -> S(m_1) -> S(m_2) -> ...`` (piecewise linear, extrapolated by up to one
+segment past the largest magnitude, within the kind's range), in the same features. Located
+kinds (cracks, the stiffness defect) have one path per mapped location and one halfway
+between neighbouring locations (the mean of the two signatures), so a fault between the
+mapped stations is not forced onto one of them. The best point of each path is found in
+closed form per segment; its whitened residual ``r`` ranks the hypotheses.
 
-**Outputs.** The best and runner-up hypotheses (different kind or blades), the estimated
-magnitude, the relative residual ``rho`` (the fraction of the change, measured in Table 2
-units, that the best point leaves unexplained, after removing what noise alone would leave:
-an engineering measure, independent of how precise each channel is), and a confidence:
-posterior probabilities ``p_j ~ exp(-(r_j - r_min) / s)`` over all hypotheses, with
+**Several faults** (:meth:`Isolator.isolate`). When the best single hypothesis leaves a
+residual significantly above the noise, further faults on *other* blades are added
+greedily from the five best single hypotheses as seeds, each set refitted by alternating
+closed-form fits (two rounds), up to ``max_faults``. A further fault is kept only when it
+(a) lowers the whitened residual by more than ``extra_fault_chi2``, (b) is large enough to
+be detected on its own (some entry above ``detection_threshold x scale``), (c) explains
+at least ``extra_fault_fraction`` more of the change in Table 2 units and (d) has a
+magnitude above :data:`EXTRA_FAULT_T` of its standard deviations; so noise, model error and
+the interaction of two faults through the re-trim do not become faults. The residual test
+afterwards (``poor_match``) says when even the best set leaves more than
+``poor_match_threshold`` of the change unexplained.
+
+**Probabilities and ambiguity groups.** For each finding, with the other findings' fitted
+signatures removed, every hypothesis gets ``p_j ~ exp(-(r_j - r_min) / (s T))``: the
+likelihood of complex Gaussian noise of unit variance per whitened entry (``exp(-r)``),
 ``s = max(1, r_min / dof)`` inflating the noise when the best hypothesis does not fit to
-within the noise (model or interpolation error). A change is *detected* when some entry
-exceeds both ``detection_threshold x scale_c`` and ``detection_sigma x sigma``, or when the
-best hypothesis explains more than ``detection_chi2`` of the whitened change
-(``|x|^2 - r_min``, a generalised likelihood-ratio test: a small fault spread over many
-channels, each within its noise, is still seen; for noise alone the statistic stays below
-~10); otherwise the rotor is reported healthy. A poor match
-(``rho > poor_match_threshold`` and the whitened residual significantly above its noise
-expectation) is flagged: typically two faults at once.
+within it (model or interpolation error) and ``T`` (:data:`CALIBRATION_TEMPERATURE`) the
+calibration measured by :mod:`rotor_hums.calibration` over many noisy runs. A kind's
+probability sums its locations on the finding's blades. When the most probable kind has
+less than ``credibility`` (0.9), the finding names the *group* of kinds at or above
+``group_member_probability``, in catalogue order, with their probabilities and the
+group's name (:data:`FAULT_FAMILIES`: e.g. "local stiffness loss"); the core keeps a
+group's members for as long as the rotor state lasts, so the verdict does not alternate
+between them. The magnitude's standard deviation comes from the curvature of the residual
+along the path (``sd_t = sqrt(s T / (2 |D_w|^2))``), the location's from a parabola through
+the residuals of the neighbouring locations.
 
-Shapes: ``C`` channels, ``H`` harmonics, ``K`` hypotheses, ``G`` path segments.
+**Detection.** A change is detected when some entry exceeds both ``detection_threshold x
+scale_c`` and ``detection_sigma x sigma``, or when the best hypothesis explains more than
+``detection_chi2`` of the whitened change (``|x|^2 - r_min``, a generalised likelihood-ratio
+test); otherwise the rotor is reported healthy.
+
+Shapes: ``C`` channels, ``H`` harmonics, ``E = C H`` entries, ``K`` hypotheses, ``G`` path
+segments.
 """
 from __future__ import annotations
 
@@ -40,7 +60,34 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from rotor_sim.faults import FAULT_KINDS
+
 from .channels import DEFAULT_LAYOUT, ChannelLayout
+from .features import features_of
+
+#: the fault kinds' families: the name of an ambiguity group whose members all belong to
+#: one (signatures of one family are alike: a local loss of stiffness changes the blade's
+#: natural frequencies, root friction and freeplay its root dynamics, imbalance and track
+#: split its mass and pitch at 1/rev)
+FAULT_FAMILIES = {
+    "local stiffness loss": ("torsion_crack", "bending_crack", "compound_crack",
+                             "stiffness_defect", "manufacturing_defect"),
+    "mass or pitch asymmetry": ("chordwise_imbalance", "track_split"),
+    "root freeplay": ("freeplay_pitch_control", "freeplay_lag_damper"),
+    "root friction": ("friction_lag_hinge", "friction_flap_hinge", "friction_pitch_control"),
+}
+FAMILY_OF = {k: fam for fam, kinds in FAULT_FAMILIES.items() for k in kinds}
+#: catalogue order of the kinds (groups list their members in it: a stable message)
+KIND_ORDER = {k: i for i, k in enumerate(FAULT_KINDS)}
+#: temperature of the probabilities, measured by ``python -m rotor_hums.calibration``
+#: (module docstring; 1 = the Gaussian likelihood as it is)
+CALIBRATION_TEMPERATURE = 1.0
+#: single-hypothesis seeds of the several-fault search
+N_SEEDS = 5
+#: alternating refits of a fault set
+REFIT_ROUNDS = 2
+#: a further fault's magnitude must exceed this many of its standard deviations
+EXTRA_FAULT_T = 3.0
 
 
 @dataclass
@@ -53,6 +100,12 @@ class IsolationSettings:
     noise_floor: float = 0.002            # x Table 2 negligible bound
     poor_match_threshold: float = 0.15    # relative residual
     extrapolation: float = 1.0            # segments past the largest map magnitude
+    max_faults: int = 3                   # simultaneous faults the decomposition may name
+    extra_fault_chi2: float = 30.0        # whitened residual a further fault must remove
+    extra_fault_fraction: float = 0.05    # ... and the fraction of the change it must explain
+    credibility: float = 0.9              # a kind below this is named with its group
+    group_member_probability: float = 0.02  # kinds at or above this join the group
+    temperature: float = CALIBRATION_TEMPERATURE
 
 
 @dataclass
@@ -66,12 +119,79 @@ class Hypothesis:
     residual: float            # weighted residual r
     relative_residual: float   # fraction of the change (Table 2 units, above noise) unexplained
     probability: float
+    location: float | None = None
 
     def describe(self) -> str:
         b = " and ".join(str(x) for x in self.blades)
         s = "s" if len(self.blades) > 1 else ""
-        return (f"{self.kind.replace('_', ' ')} on blade{s} {b} "
+        loc = f" at {self.location:.2f} R" if self.location is not None else ""
+        return (f"{self.kind.replace('_', ' ')} on blade{s} {b}{loc} "
                 f"(~{self.magnitude:.3g} {self.unit})")
+
+
+@dataclass
+class Finding:
+    """One fault of the explanation: a kind (or an ambiguity group of kinds) on ``blades``.
+
+    ``kinds`` has one entry when the verdict is sure (probability >= ``credibility``),
+    several (catalogue order) when it names the group ``group``; ``probabilities`` are the
+    kinds' posterior probabilities on these blades. ``magnitude`` / ``magnitude_sd`` in
+    ``unit`` and ``location`` / ``location_sd`` (x/R, located kinds) are those of the most
+    probable kind.
+    """
+
+    kinds: tuple
+    probabilities: tuple
+    blades: tuple
+    magnitude: float
+    magnitude_sd: float
+    unit: str
+    location: float | None = None
+    location_sd: float | None = None
+    group: str = ""
+    blade_probability: float = 1.0
+    #: every kind's probability on these blades (the core widens a sticky group with it)
+    kind_probabilities: dict = field(default_factory=dict)
+
+    def widened(self, members) -> Finding:
+        """The same finding naming the group ``members`` (kinds; catalogue order)."""
+        ks = sorted(set(members) | set(self.kinds), key=lambda q: KIND_ORDER.get(q, 99))
+        if len(ks) == len(self.kinds):
+            return self
+        probs = tuple(float(self.kind_probabilities.get(q, 0.0)) for q in ks)
+        return Finding(tuple(ks), probs, self.blades, self.magnitude, self.magnitude_sd,
+                       self.unit, self.location, self.location_sd, group_name(ks),
+                       self.blade_probability, self.kind_probabilities)
+
+    @property
+    def kind(self) -> str:
+        """The most probable kind."""
+        return self.kinds[int(np.argmax(self.probabilities))]
+
+    @property
+    def probability(self) -> float:
+        """Probability the finding is right: of its kind, or of its group (summed)."""
+        return float(sum(self.probabilities))
+
+    @property
+    def ambiguous(self) -> bool:
+        return len(self.kinds) > 1
+
+    def describe(self) -> str:
+        b = " and ".join(str(x) for x in self.blades)
+        s = "s" if len(self.blades) > 1 else ""
+        unit = self.unit
+        mag = f"~{self.magnitude:.3g} +- {self.magnitude_sd:.2g} {unit}"
+        loc = ""
+        if self.location is not None:
+            loc = f" at {self.location:.2f} +- {(self.location_sd or 0):.2f} R"
+        if not self.ambiguous:
+            return f"{self.kinds[0].replace('_', ' ')} on blade{s} {b}{loc} ({mag})"
+        members = ", ".join(f"{k.replace('_', ' ')} {p:.2f}"
+                            for k, p in zip(self.kinds, self.probabilities))
+        top = self.kind.replace("_", " ")
+        return f"{self.group} on blade{s} {b}: {members} (most likely {top}{loc}, {mag})"
+
 
 
 @dataclass
@@ -86,9 +206,13 @@ class Isolation:
     largest: tuple = ("", 0, 0.0)               # (channel, harmonic, |delta| / scale)
     kind_probability: dict = field(default_factory=dict)
     explained_chi2: float = 0.0                 # |x|^2 - r_min (whitened)
+    findings: list = field(default_factory=list)  # Finding, largest first
+    unexplained: float = 0.0                    # relative residual of the whole explanation
 
     @property
     def confidence(self) -> float:
+        if self.findings:
+            return min(f.probability for f in self.findings)
         return self.best.probability if self.best else 0.0
 
 
@@ -103,6 +227,23 @@ def detect_changes(delta, sigma, settings: IsolationSettings = IsolationSettings
     return changed, norm
 
 
+def group_name(kinds) -> str:
+    """The family of ``kinds`` when they share one, else 'dissimilar blade response'."""
+    fams = {FAMILY_OF.get(k, "") for k in kinds}
+    return fams.pop() if len(fams) == 1 else "dissimilar blade response"
+
+
+@dataclass
+class _Fit:
+    """Best point of one hypothesis on a target: segment ``g``, parameter ``t``, whitened
+    fitted signature ``v (E,)``."""
+
+    k: int
+    g: int
+    t: float
+    v: np.ndarray
+
+
 class Isolator:
     """Matches change patterns against a :class:`~rotor_hums.feature_map.FeatureMap`."""
 
@@ -111,14 +252,19 @@ class Isolator:
         self.map = feature_map
         self.settings = settings
         self.layout = layout
-        self.hypotheses = feature_map.candidates()
+        H = feature_map.baseline.shape[1]
+        self.features = features_of(layout, H)
+        self.hypotheses = self._with_midpoints(feature_map.candidates())
         s0, d, m0, dm, tlo, thi, owner = [], [], [], [], [], [], []
         for k, c in enumerate(self.hypotheses):
-            m, S = c.magnitudes, c.signatures.reshape(len(c.magnitudes), -1)
+            m = c.magnitudes
+            S = self.features.transform(c.signatures, masked=False).reshape(len(m), -1)
             lo_r, hi_r = c.magnitude_range
             last = len(m) - 2
             for g in range(len(m) - 1):
                 span = m[g + 1] - m[g]
+                if span <= 0:                 # a magnitude clipped onto its neighbour
+                    continue
                 t_lo, t_hi = 0.0, 1.0
                 if g == last:
                     t_hi = min(1.0 + settings.extrapolation, (hi_r - m[g]) / span)
@@ -138,7 +284,36 @@ class Isolator:
         self._owner = np.array(owner)
         self._scale = np.broadcast_to(layout.scale[:, None],
                                       self.map.baseline.shape).ravel()    # (E,)
+        nb = layout.n_blades
+        self._blade_bits = np.array([sum(1 << (b - 1) for b in c.blades)
+                                     for c in self.hypotheses])           # (K,)
+        self._kind_of = np.array([c.kind for c in self.hypotheses])
+        self._loc_of = np.array([np.nan if getattr(c, "location", None) is None
+                                 else c.location for c in self.hypotheses])
+        self._nb = nb
 
+    @staticmethod
+    def _with_midpoints(cands) -> list:
+        """Candidates plus, for located kinds, one halfway between neighbouring mapped
+        locations on the same blades (mean of the two signature paths)."""
+        out = list(cands)
+        groups: dict = {}
+        for c in cands:
+            loc = getattr(c, "location", None)
+            if loc is not None:
+                groups.setdefault((c.kind, c.blades), []).append(c)
+        for members in groups.values():
+            members.sort(key=lambda c: c.location)
+            for a, b in zip(members[:-1], members[1:]):
+                if a.magnitudes.shape != b.magnitudes.shape or \
+                        not np.allclose(a.magnitudes, b.magnitudes):
+                    continue
+                mid = type(a)(**{**a.__dict__, "signatures": 0.5 * (a.signatures + b.signatures),
+                                 "location": 0.5 * (a.location + b.location)})
+                out.append(mid)
+        return out
+
+    # -- whitening ------------------------------------------------------------------------
     def weights(self, sigma) -> np.ndarray:
         """Whitening weights ``(C, H)`` from the noise of the change."""
         sig = np.nan_to_num(np.asarray(sigma, dtype=float), nan=0.0)
@@ -149,76 +324,271 @@ class Isolator:
         """``(changed (C, H) bool, |delta| / scale (C, H))`` (:func:`detect_changes`)."""
         return detect_changes(delta, sigma, self.settings, self.layout)
 
-    def residuals(self, delta, sigma):
-        """Best point of every hypothesis: ``(r (K,), magnitude (K,), |x|^2, dof, noise_r)``,
-        ``noise_r`` the residual expected from the noise alone."""
+    def _prepare(self, delta, sigma):
         ok = np.isfinite(delta)
         w = np.where(ok, self.weights(sigma), 0.0).ravel()
         x = np.where(ok, delta, 0).ravel() * w                  # (E,)
-        S0 = self._S0 * w
-        D = self._D * w
-        y = x - S0                                              # (G, E)
-        dd = np.einsum("ge,ge->g", D.real, D.real) + np.einsum("ge,ge->g", D.imag, D.imag)
-        dy = np.einsum("ge,ge->g", D.real, y.real) + np.einsum("ge,ge->g", D.imag, y.imag)
+        sig = np.nan_to_num(np.asarray(sigma, dtype=float), nan=0.0).ravel()
+        noise_r = float(np.sum((sig * w) ** 2))                 # E[r] of noise alone
+        n_real = int(ok.sum() * 2 - ok[:, 0].sum())             # steady terms are real
+        return ok, w, x, noise_r, max(n_real - 1, 1)
+
+    def _scan(self, y, S0, D, dd):
+        """Best segment point of every hypothesis on the whitened target ``y (E,)``:
+        ``(r (K,), seg (K,), t (G,))``."""
+        Y = y[None, :] - S0                                     # (G, E)
+        dy = (D.real * Y.real).sum(axis=1) + (D.imag * Y.imag).sum(axis=1)
         with np.errstate(invalid="ignore", divide="ignore"):
             t = np.where(dd > 0, dy / dd, 0.0)
         t = np.clip(t, self._tlo, self._thi)
-        res = y - t[:, None] * D
-        r = np.einsum("ge,ge->g", res.real, res.real) + np.einsum("ge,ge->g", res.imag, res.imag)
-        mag = self._m0 + t * self._dm
+        yy = float(np.vdot(y, y).real)
+        s0y = (S0.real * y.real).sum(axis=1) + (S0.imag * y.imag).sum(axis=1)
+        ss = (S0.real ** 2).sum(axis=1) + (S0.imag ** 2).sum(axis=1)
+        # |y - S0 - t D|^2 = |y - S0|^2 - 2 t Re(D . (y - S0)) + t^2 |D|^2
+        r = yy - 2 * s0y + ss - 2 * t * dy + t * t * dd
+        r = np.maximum(r, 0.0)
         idx = np.lexsort((r, self._owner))           # by hypothesis, then residual
         first = np.r_[True, self._owner[idx][1:] != self._owner[idx][:-1]]
         sel = idx[first]                              # best segment of each hypothesis
-        self._last = (sel, t, ok)
-        best_r, best_m = r[sel], mag[sel]
-        xx = float(np.vdot(x, x).real)
-        sig = np.nan_to_num(np.asarray(sigma, dtype=float), nan=0.0).ravel()
-        noise_r = float(np.sum((sig * w) ** 2))             # E[r] of noise alone
-        n_real = int(ok.sum() * 2 - ok[:, 0].sum())         # steady terms are real
-        return best_r, best_m, xx, max(n_real - 1, 1), noise_r
+        return r[sel], sel, t
 
-    def unexplained_fraction(self, delta, sigma, k: int) -> float:
-        """Fraction of the change, in Table 2 units, that hypothesis ``k``'s best point
-        leaves unexplained, after removing the part noise alone would leave; call after
-        :meth:`residuals` with the same arguments."""
-        sel, t, ok = self._last
-        g = sel[k]
-        fit = self._S0[g] + t[g] * self._D[g]
+    def residuals(self, delta, sigma):
+        """Best point of every hypothesis: ``(r (K,), magnitude (K,), |x|^2, dof, noise_r)``,
+        ``noise_r`` the residual expected from the noise alone."""
+        ok, w, x, noise_r, dof = self._prepare(delta, sigma)
+        S0, D = self._S0 * w, self._D * w
+        dd = (D.real ** 2).sum(axis=1) + (D.imag ** 2).sum(axis=1)
+        r, sel, t = self._scan(x, S0, D, dd)
+        self._last = (sel, t, ok)
+        mag = self._m0[sel] + t[sel] * self._dm[sel]
+        return r, mag, float(np.vdot(x, x).real), dof, noise_r
+
+    def _relative(self, x, w, fit_w, ok, sigma) -> float:
+        """Fraction of the change in Table 2 units left unexplained by ``fit_w`` (whitened),
+        after removing what noise alone would leave."""
+        with np.errstate(divide="ignore", invalid="ignore"):
+            back = np.where(w > 0, 1.0 / w, 0.0)
         inv = np.where(ok.ravel(), 1.0 / self._scale, 0.0)
-        d = np.where(ok, delta, 0).ravel() * inv
+        d = x * back * inv
+        f = fit_w * back * inv
         sig = np.nan_to_num(np.asarray(sigma, dtype=float), nan=0.0).ravel() * inv
         noise = float(np.sum(sig ** 2))
-        res = float(np.sum(np.abs(d - fit * inv) ** 2))
+        res = float(np.sum(np.abs(d - f) ** 2))
         total = float(np.sum(np.abs(d) ** 2))
         return min(max(res - noise, 0.0) / max(total - noise, 1e-300), 1.0)
 
+    def unexplained_fraction(self, delta, sigma, k: int) -> float:
+        """Fraction of the change, in Table 2 units, that hypothesis ``k``'s best point
+        leaves unexplained; call after :meth:`residuals` with the same arguments."""
+        sel, t, ok = self._last
+        ok2, w, x, _, _ = self._prepare(delta, sigma)
+        g = sel[k]
+        fit = (self._S0[g] + t[g] * self._D[g]) * w
+        return self._relative(x, w, fit, ok2, sigma)
+
+    # -- the explanation ----------------------------------------------------------------------
     def isolate(self, delta, sigma) -> Isolation:
-        """Detect a change and name the most likely fault (see the module docstring)."""
+        """Detect a change and explain it (see the module docstring)."""
         st = self.settings
         delta = np.asarray(delta)
         changed, norm = self.detect(delta, sigma)
         c, n = np.unravel_index(int(np.argmax(np.nan_to_num(norm))), norm.shape)
         largest = (self.layout.names[c], int(n), float(norm[c, n]))
-        r, m, xx, dof, noise_r = self.residuals(delta, sigma)
+        ok, w, x, noise_r, dof = self._prepare(delta, sigma)
+        S0, D = self._S0 * w, self._D * w
+        dd = (D.real ** 2).sum(axis=1) + (D.imag ** 2).sum(axis=1)
+        r, sel, t = self._scan(x, S0, D, dd)
         order = np.argsort(r)
         r_min = float(r[order[0]])
+        xx = float(np.vdot(x, x).real)
         explained = xx - r_min
         if not changed.any() and not explained > st.detection_chi2:
             return Isolation(False, n_changed=0, largest=largest, explained_chi2=explained)
-        s = max(1.0, r_min / dof)
+        ctx = (S0, D, dd, x, w, ok, sigma, noise_r, dof)
+
+        def fit_of(k, seg, tt):
+            return _Fit(int(k), int(seg), float(tt), S0[seg] + tt * D[seg])
+
+        k0 = int(order[0])
+        best_set = [fit_of(k0, sel[k0], t[sel[k0]])]
+        best_r = r_min
+        single_rel = self._relative(x, w, best_set[0].v, ok, sigma)
+        significant = r_min - noise_r > 4.0 * np.sqrt(2.0 * noise_r + 1e-12)
+        if st.max_faults > 1 and significant and single_rel > st.extra_fault_fraction:
+            for k in order[:N_SEEDS]:
+                k = int(k)
+                fits = [fit_of(k, sel[k], t[sel[k]])]
+                fits, rr = self._grow(fits, ctx)
+                fits, rr = self._prune(fits, ctx)
+                if len(fits) > 1 and rr < best_r - 1e-9:
+                    best_set, best_r = fits, rr
+        total_fit = sum(f.v for f in best_set)
+        rel = self._relative(x, w, total_fit, ok, sigma)
+        significant = best_r - noise_r > 4.0 * np.sqrt(2.0 * noise_r + 1e-12)
+        poor = bool(rel > st.poor_match_threshold and significant)
+        findings = []
+        for j in range(len(best_set)):
+            others = sum((g.v for i, g in enumerate(best_set) if i != j), np.zeros_like(x))
+            findings.append(self._finding(x - others, best_set, j, ctx))
+        # the legacy single-hypothesis view (best and runner-up of different kind/blades)
+        s = max(1.0, r_min / dof) * st.temperature
         p = np.exp(-(r - r_min) / s)
         p /= p.sum()
         hyp = []
-        for k in order[:2]:
-            c = self.hypotheses[k]
-            rel = self.unexplained_fraction(delta, sigma, k)
-            hyp.append(Hypothesis(c.kind, c.blades, float(m[k]), c.unit, float(r[k]), rel,
-                                  float(p[k])))
+        for k in order:
+            cnd = self.hypotheses[k]
+            if hyp and (cnd.kind, cnd.blades) == (hyp[0].kind, hyp[0].blades):
+                continue
+            g = sel[k]
+            mag = float(self._m0[g] + t[g] * self._dm[g])
+            hyp.append(Hypothesis(cnd.kind, cnd.blades, mag, cnd.unit, float(r[k]),
+                                  self._relative(x, w, S0[g] + t[g] * D[g], ok, sigma),
+                                  float(p[k]), getattr(cnd, "location", None)))
+            if len(hyp) == 2:
+                break
         kind_p: dict[str, float] = {}
-        for k, c in enumerate(self.hypotheses):
-            kind_p[c.kind] = kind_p.get(c.kind, 0.0) + float(p[k])
-        best = hyp[0]
-        significant = r_min - noise_r > 4.0 * np.sqrt(2.0 * noise_r + 1e-12)
-        return Isolation(True, best, hyp[1] if len(hyp) > 1 else None,
-                         bool(best.relative_residual > st.poor_match_threshold and significant),
-                         int(changed.sum()), largest, kind_p, explained)
+        for k, cnd in enumerate(self.hypotheses):
+            kind_p[cnd.kind] = kind_p.get(cnd.kind, 0.0) + float(p[k])
+        return Isolation(True, hyp[0], hyp[1] if len(hyp) > 1 else None, poor,
+                         int(changed.sum()), largest, kind_p, explained, findings, rel)
+
+    def _refit(self, k: int, y, ctx) -> _Fit:
+        """Best point of hypothesis ``k`` alone on the whitened target ``y``."""
+        S0, D, dd = ctx[0], ctx[1], ctx[2]
+        segs = np.flatnonzero(self._owner == k)
+        Y = y[None, :] - S0[segs]
+        dy = (D[segs].real * Y.real).sum(axis=1) + (D[segs].imag * Y.imag).sum(axis=1)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            tt = np.where(dd[segs] > 0, dy / dd[segs], 0.0)
+        tt = np.clip(tt, self._tlo[segs], self._thi[segs])
+        res = Y - tt[:, None] * D[segs]
+        rr = (res.real ** 2).sum(axis=1) + (res.imag ** 2).sum(axis=1)
+        i = int(np.argmin(rr))
+        g = int(segs[i])
+        return _Fit(k, g, float(tt[i]), S0[g] + tt[i] * D[g])
+
+    def _grow(self, fits, ctx):
+        """Add faults on other blades to ``fits`` while each passes the rules of the module
+        docstring; returns ``(fits, whitened residual)``."""
+        st = self.settings
+        S0, D, dd, x, w, ok, sigma = ctx[:7]
+        scale_w = np.where(w > 0, self._scale * w, np.inf)       # Table 2 bound, whitened
+        cur = fits
+        r_cur = float(np.sum(np.abs(x - sum(f.v for f in cur)) ** 2))
+        rel_cur = self._relative(x, w, sum(f.v for f in cur), ok, sigma)
+        while len(cur) < st.max_faults:
+            used = 0
+            for f in cur:
+                used |= int(self._blade_bits[f.k])
+            y = x - sum(f.v for f in cur)
+            r, sel, t = self._scan(y, S0, D, dd)
+            r = np.where((self._blade_bits & used) == 0, r, np.inf)
+            k = int(np.argmin(r))
+            if not np.isfinite(r[k]):
+                break
+            new = cur + [_Fit(k, int(sel[k]), float(t[sel[k]]), S0[sel[k]] + t[sel[k]] * D[sel[k]])]
+            for _ in range(REFIT_ROUNDS):
+                for j in range(len(new)):
+                    others = sum((g.v for i, g in enumerate(new) if i != j), np.zeros_like(x))
+                    new[j] = self._refit(new[j].k, x - others, ctx)
+            total = sum(f.v for f in new)
+            r_new = float(np.sum(np.abs(x - total) ** 2))
+            rel_new = self._relative(x, w, total, ok, sigma)
+            alone = np.abs(new[-1].v) / scale_w
+            t_stat = self._t_stat(new[-1], r_new, ctx)
+            if not (r_cur - r_new > st.extra_fault_chi2
+                    and float(np.max(alone)) > st.detection_threshold
+                    and rel_cur - rel_new > st.extra_fault_fraction
+                    and t_stat > EXTRA_FAULT_T):
+                break
+            cur, r_cur, rel_cur = new, r_new, rel_new
+        return cur, r_cur
+
+    def _t_stat(self, f: _Fit, r_total: float, ctx) -> float:
+        """A fit's magnitude over its standard deviation (module docstring)."""
+        dd, dof = ctx[2], ctx[8]
+        g = f.g
+        if dd[g] <= 0:
+            return 0.0
+        s = max(1.0, r_total / dof)
+        return float(abs(self._m0[g] + f.t * self._dm[g]) / self._dm[g]
+                     * np.sqrt(2.0 * dd[g] / s))
+
+    def _prune(self, fits, ctx):
+        """Drop members of a set whose magnitude is not significant (a seed the refit took
+        to zero), refitting the rest; returns ``(fits, whitened residual)``."""
+        x = ctx[3]
+        while True:
+            r = float(np.sum(np.abs(x - sum(f.v for f in fits)) ** 2))
+            if len(fits) == 1:
+                return fits, r
+            ts = [self._t_stat(f, r, ctx) for f in fits]
+            j = int(np.argmin(ts))
+            if ts[j] > EXTRA_FAULT_T:
+                return fits, r
+            fits = [f for i, f in enumerate(fits) if i != j]
+            for _ in range(REFIT_ROUNDS):
+                for i in range(len(fits)):
+                    others = sum((g.v for m, g in enumerate(fits) if m != i), np.zeros_like(x))
+                    fits[i] = self._refit(fits[i].k, x - others, ctx)
+
+    def _finding(self, y, fits, j: int, ctx) -> Finding:
+        """The posterior of finding ``j`` on ``y`` (the change less the other findings)."""
+        st = self.settings
+        S0, D, dd, _x, _w, _ok, _sigma, _noise_r, dof = ctx
+        r, sel, t = self._scan(y, S0, D, dd)
+        others = 0
+        for i, f in enumerate(fits):
+            if i != j:
+                others |= int(self._blade_bits[f.k])
+        r = np.where((self._blade_bits & others) == 0, r, np.inf)
+        k_best = fits[j].k
+        r_min = float(np.min(r))
+        s = max(1.0, r_min / dof) * st.temperature
+        p = np.exp(-(r - r_min) / s)
+        p /= p.sum()
+        bits = self._blade_bits[k_best]
+        same = self._blade_bits == bits
+        blade_p = float(p[same].sum())
+        kinds: dict[str, float] = {}
+        for k in np.flatnonzero(same):
+            kinds[self._kind_of[k]] = kinds.get(self._kind_of[k], 0.0) + float(p[k])
+        top = max(kinds, key=lambda q: kinds[q])
+        if kinds[top] >= st.credibility * blade_p:
+            members = [top]
+        else:
+            members = [q for q, v in kinds.items() if v >= st.group_member_probability]
+            members.sort(key=lambda q: KIND_ORDER.get(q, 99))
+        # magnitude and location of the most probable kind's best hypothesis
+        cand = np.flatnonzero(same & (self._kind_of == top))
+        kb = int(cand[np.argmin(r[cand])])
+        g = int(sel[kb])
+        cnd = self.hypotheses[kb]
+        mag = float(self._m0[g] + t[g] * self._dm[g])
+        mag_sd = float(self._dm[g] * np.sqrt(s / (2.0 * dd[g]))) if dd[g] > 0 else float("inf")
+        loc, loc_sd = self._location(r, cand, s)
+        return Finding(tuple(members), tuple(kinds[q] for q in members), cnd.blades, mag,
+                       mag_sd, cnd.unit, loc, loc_sd,
+                       group_name(members) if len(members) > 1 else "", blade_p, kinds)
+
+    def _location(self, r, cand, s):
+        """Location estimate and standard deviation (x/R) from the residuals ``r`` of the
+        candidates ``cand`` (one kind, one blade set); ``(None, None)`` for unlocated kinds."""
+        locs = self._loc_of[cand]
+        if not np.isfinite(locs).all():
+            return None, None
+        order = np.argsort(locs)
+        L, R = locs[order], r[cand][order]
+        i = int(np.argmin(R))
+        if L.size < 3:
+            return float(L[i]), float("nan")
+        i = min(max(i, 1), L.size - 2)
+        x3, y3 = L[i - 1:i + 2], R[i - 1:i + 2]
+        a, b, _ = np.polyfit(x3, y3, 2)
+        if a <= 0:
+            pw = np.exp(-(R - R.min()) / s)
+            pw /= pw.sum()
+            mean = float(pw @ L)
+            return mean, float(np.sqrt(max(pw @ (L - mean) ** 2, 0.0)))
+        l0 = float(np.clip(-b / (2 * a), x3[0], x3[-1]))
+        return l0, float(np.sqrt(s / (2.0 * a)))

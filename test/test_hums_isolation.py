@@ -85,10 +85,24 @@ def test_cracks_at_default_averaging_with_noise_are_not_falsely_named():
             assert (best.kind, best.blades) == (kind, tuple(sorted(blades))), v.message
 
 
-def test_mixed_fault_is_a_poor_match():
+def test_two_faults_on_two_blades_are_both_named():
     sol = hs.mixed_solution((("chordwise_imbalance", (1,), 1.0),
                              ("friction_lag_hinge", (3,), 300.0)))
     _, v = hs.run_core(sol)
+    assert v.state == "fault", v.message
+    got = sorted((f.kind, f.blades) for f in v.findings)
+    assert got == [("chordwise_imbalance", (1,)), ("friction_lag_hinge", (3,))], v.message
+    mags = {f.kind: (f.magnitude, f.magnitude_sd) for f in v.findings}
+    assert abs(mags["chordwise_imbalance"][0] - 1.0) < 0.05, v.message
+    assert abs(mags["friction_lag_hinge"][0] - 300.0) < 15.0, v.message
+    assert "2 faults" in v.message
+
+
+def test_two_faults_on_one_blade_are_a_poor_match():
+    # the decomposition puts faults on different blades only: two kinds on one blade are
+    # beyond it, and the residual test must say the explanation is incomplete
+    sol = hs.mixed_solution((("chordwise_imbalance", (1,), 1.0),
+                             ("friction_lag_hinge", (1,), 300.0)))
+    _, v = hs.run_core(sol)
     assert v.state == "poor_match", v.message
     assert v.isolation.poor_match and "poor match" in v.message
-    assert v.isolation.best.kind in ("chordwise_imbalance", "friction_lag_hinge")
