@@ -24,7 +24,7 @@ from rotor_sim.param_schema import (
 )
 from rotor_sim.wire import DATA_QOS_DEPTH
 
-from .core import HumsConfig
+from .core import BASELINE_MODES, HumsConfig
 from .harmonic_fit import FitSettings
 from .isolation import IsolationSettings
 
@@ -36,18 +36,20 @@ HUMS_PARAMETERS = [
               "revolutions averaged (complex phasors) for each verdict", range=(1, 4096),
               read_only=True),
     ParamSpec("baseline", "string", _CFG.baseline,
-              "undamaged reference: 'learn' (first learn_revs revolutions), 'model' (rotor_sim "
-              "at the flight condition) or a path to a baseline JSON file", read_only=True),
+              "undamaged reference: " + "; ".join(f"'{k}' ({v})" for k, v in
+                                                  BASELINE_MODES.items())
+              + "; or a path to a baseline JSON file", read_only=True),
     ParamSpec("learn_revs", "integer", _CFG.learn_revs,
               "revolutions averaged into a learned baseline", range=(2, 100000), read_only=True),
     ParamSpec("baseline_save_path", "string", _CFG.baseline_save_path,
               "write the learned baseline to this JSON file ('' = no)", read_only=True),
     ParamSpec("advance_ratio", "double", _CFG.advance_ratio,
-              "flight condition of the feature map and model baseline: advance ratio mu",
-              range=ADVANCE_RATIO_RANGE, read_only=True),
+              "flight condition (advance ratio mu) until /rotor/flight_condition arrives; "
+              "the feature map for it is built first", range=ADVANCE_RATIO_RANGE,
+              read_only=True),
     ParamSpec("thrust_coefficient_over_solidity", "double",
               _CFG.thrust_coefficient_over_solidity,
-              "flight condition of the feature map and model baseline: C_T/sigma",
+              "flight condition (C_T/sigma) until /rotor/flight_condition arrives",
               range=CT_SIGMA_RANGE, read_only=True),
     ParamSpec("detection_threshold", "double", _ISO.detection_threshold,
               "a harmonic change counts when above this fraction of its Table 2 negligible "
@@ -63,8 +65,23 @@ HUMS_PARAMETERS = [
               "noise floor of the whitening, fraction of the Table 2 negligible bound",
               range=(1e-9, 1.0), runtime=_CHANGES),
     ParamSpec("poor_match_threshold", "double", _ISO.poor_match_threshold,
-              "fraction of the change a single fault may leave unexplained before the match "
-              "is called poor", range=(0.0, 1.0), runtime=_CHANGES),
+              "fraction of the change the explanation may leave unexplained before the match "
+              "is called poor (incomplete)", range=(0.0, 1.0), runtime=_CHANGES),
+    ParamSpec("max_faults", "integer", _ISO.max_faults,
+              "simultaneous faults (on different blades) the explanation may name",
+              range=(1, 3), runtime=_CHANGES),
+    ParamSpec("extra_fault_chi2", "double", _ISO.extra_fault_chi2,
+              "whitened chi-square a further fault must remove to be named", range=(0.0, 1e9),
+              runtime=_CHANGES),
+    ParamSpec("extra_fault_fraction", "double", _ISO.extra_fault_fraction,
+              "... and the fraction of the change (Table 2 units) it must explain",
+              range=(0.0, 1.0), runtime=_CHANGES),
+    ParamSpec("credibility", "double", _ISO.credibility,
+              "a kind less probable than this is named with its ambiguity group",
+              range=(0.5, 1.0), runtime=_CHANGES),
+    ParamSpec("group_member_probability", "double", _ISO.group_member_probability,
+              "kinds at least this probable join an ambiguity group", range=(0.0, 0.5),
+              runtime=_CHANGES),
     ParamSpec("n_fit", "integer", _FIT.n_fit,
               "harmonics in the least-squares model (>= 8; more guard against leakage of "
               "higher harmonics)", range=(8, 24), read_only=True),
@@ -158,7 +175,8 @@ def validate_hums_parameters(params: Mapping[str, Any], strict: bool = True) -> 
     for s in HUMS_PARAMETERS:
         p[s.name] = check_value(s, p[s.name])
     if not p["baseline"]:
-        raise ValueError("baseline must be 'learn', 'model' or a path to a baseline file")
+        raise ValueError("baseline must be " + ", ".join(f"'{k}'" for k in BASELINE_MODES)
+                         + " or a path to a baseline file")
     if p["baseline"] == "model" and p["feature_map"] == "none":
         raise ValueError("baseline 'model' needs the feature map (feature_map != 'none')")
     return p
@@ -185,9 +203,12 @@ def hums_config(p: Mapping[str, Any], node_name: str | None = None) -> HumsConfi
         baseline_save_path=p["baseline_save_path"],
         fit=FitSettings(n_fit=p["n_fit"], margin=p["min_samples_margin"],
                         max_gap_deg=p["max_gap_deg"]),
-        isolation=IsolationSettings(p["detection_threshold"], p["detection_sigma"],
-                                    p["detection_chi2"], p["noise_floor"],
-                                    p["poor_match_threshold"]),
+        isolation=IsolationSettings(
+            p["detection_threshold"], p["detection_sigma"], p["detection_chi2"],
+            p["noise_floor"], p["poor_match_threshold"], max_faults=p["max_faults"],
+            extra_fault_chi2=p["extra_fault_chi2"],
+            extra_fault_fraction=p["extra_fault_fraction"], credibility=p["credibility"],
+            group_member_probability=p["group_member_probability"]),
         max_sample_loss=p["max_sample_loss"], change_sigma=p["change_sigma"],
         restart_gap_s=p["restart_gap"])
     if node_name is not None:

@@ -27,7 +27,7 @@ __all__ = ["status_reports", "status_name", "WARN_ONLY"]
 _CLASS_LEVEL = {NEGLIGIBLE: OK, MODERATE: WARN, SIGNIFICANT: ERROR}
 _CLASS_WORD = ("negligible", "moderate", "significant")
 #: input problems that only warn: the message's data are still used
-WARN_ONLY = ("unknown_joint_messages",)
+WARN_ONLY = ("unknown_joint_messages", "flight_condition_invalid")
 
 
 def _unit_key(unit: str) -> str:
@@ -84,13 +84,18 @@ def _isolation_report(core: HumsCore, v: Verdict, stale: bool, data_unusable: bo
             ("feature_map", core.map_state)]
     if core.restart_reason:
         vals.append(("last_restart_reason", core.restart_reason))
-    if core.baseline is not None and core.feature_map is not None \
-            and core.baseline.source != "model":
-        # a learned/loaded baseline far from the map's model: flight condition mismatch?
-        d = (np.abs(core.baseline.phasors - core.feature_map.baseline)
-             / core.layout.scale[:, None])
+    vals += [("advance_ratio", core.flight[0]),
+             ("thrust_coefficient_over_solidity", core.flight[1]),
+             ("flight_condition_source", core.flight_source)]
+    if core.feature_map is not None and getattr(core.feature_map, "interpolation", ""):
+        vals.append(("feature_map_condition", core.feature_map.interpolation))
+    if core.baseline_note:
+        vals.append(("baseline_note", core.baseline_note))
+    if core.baseline is not None and core.baseline.source != "model":
+        # the learned/loaded rotor's own blade-to-blade dissimilarity (0 for identical blades)
+        d = np.abs(core.features.transform(core.baseline.phasors)) / core.layout.scale[:, None]
         if np.isfinite(d).any():
-            vals.append(("baseline_vs_model_max_x_table2", float(np.nanmax(d))))
+            vals.append(("baseline_dissimilarity_max_x_table2", float(np.nanmax(d))))
     iso = v.isolation
     if iso is not None:
         vals += [("changed_entries", iso.n_changed),
@@ -107,6 +112,20 @@ def _isolation_report(core: HumsCore, v: Verdict, stale: bool, data_unusable: bo
                              (f"{tag}_confidence", h.probability),
                              (f"{tag}_unexplained", h.relative_residual)]
             vals.append(("poor_match", bool(iso.poor_match)))
+            vals += [("findings", len(v.findings)), ("unexplained", iso.unexplained)]
+            for i, f in enumerate(v.findings, 1):
+                vals += [(f"finding_{i}_kinds", ",".join(f.kinds)),
+                         (f"finding_{i}_probabilities",
+                          ",".join(f"{p:.3f}" for p in f.probabilities)),
+                         (f"finding_{i}_group", f.group),
+                         (f"finding_{i}_blades", ",".join(str(b) for b in f.blades)),
+                         (f"finding_{i}_magnitude", f.magnitude),
+                         (f"finding_{i}_magnitude_sd", f.magnitude_sd),
+                         (f"finding_{i}_magnitude_unit", f.unit),
+                         (f"finding_{i}_confidence", f.probability)]
+                if f.location is not None:
+                    vals += [(f"finding_{i}_location_x_over_R", f.location),
+                             (f"finding_{i}_location_sd", f.location_sd)]
     msg = v.message
     if core.excluded_since_used:
         msg += (f" (the last {core.excluded_since_used} revolutions were not used: "
@@ -208,9 +227,15 @@ def _blade_report(core: HumsCore, v: Verdict, k: int,
         parts = ([mag] if mag != "~" else []) + ([f"phase {ph}"] if ph != "~" else [])
         if parts:
             cells.append(f"{L.quantity[c]} " + " ".join(parts))
-    msg = ("tip response unchanged (Table 2 negligible)" if not cells
-           else "tip response changed (Table 2): " + "; ".join(cells))
-    return StatusReport(name, _CLASS_LEVEL[w], msg, value_pairs(vals), hw)
+    msg = ("tip response unchanged against the other blades (Table 2 negligible)" if not cells
+           else "tip response changed against the other blades (Table 2): " + "; ".join(cells))
+    level = _CLASS_LEVEL[w]
+    named = [f for f in v.findings if k in f.blades] if v.state in ("fault", "poor_match") \
+        else []
+    if named:
+        msg = "named: " + "; ".join(f.describe() for f in named) + "; " + msg
+        level = max(level, WARN)
+    return StatusReport(name, level, msg, value_pairs(vals), hw)
 
 
 def _data_report(core: HumsCore, stale: bool, stale_for_s: float, clock_warning: str = "") \

@@ -12,6 +12,7 @@ from rotor_hums.core import HumsConfig, HumsCore
 from rotor_hums.reports import status_reports
 from rotor_hums.synthetic import TEST_NOISE, synthetic_stream
 from rotor_sim import wire
+from rotor_sim.faults import FAULT_KINDS
 from rotor_sim.status import ERROR, OK, STALE, WARN
 from rotor_sim.wire import (
     HW_ROTOR,
@@ -309,3 +310,45 @@ def test_a_chunk_with_a_defect_takes_the_general_path():
     # the checks still worked (and counted the same as the general path, above)
     assert fast.averaging_restarts == 1 and "gap of 2 s" in fast.restart_reason
     assert fast.skipped["missing"] > 0 and fast.skipped["gap"] + fast.skipped["samples"] > 0
+
+
+def _start_faulty(mode: str, kind: str = "chordwise_imbalance", blades=(2,)):
+    sol = hs.fault_solution(kind, blades, FAULT_KINDS[kind].default_magnitude)
+    core = HumsCore(HumsConfig(baseline=mode), feature_map=hs.feature_map())
+    s = synthetic_stream(sol, 30, noise=TEST_NOISE, rng=np.random.default_rng(4))
+    core.feed(s.stamp_ns, s.azimuth, s.values, s.omega)
+    return core, core.evaluate()
+
+
+def test_a_rotor_that_starts_faulty_is_named_by_model_and_model_learn_not_by_learn():
+    # 'learn' takes what it sees for normal (documented); the default 'model+learn' checks
+    # the learned rotor against the model's identical blades and refuses it; 'model' sees
+    # the fault from the first full window
+    core, v = _start_faulty("learn")
+    assert v.state == "healthy", v.message
+    for mode in ("model+learn", "model"):
+        core, v = _start_faulty(mode)
+        assert v.state == "fault", (mode, v.message)
+        assert [(f.kind, f.blades) for f in v.findings] == [("chordwise_imbalance", (2,))]
+    core, v = _start_faulty("model+learn")
+    assert core.baseline.source == "model"
+    assert "from the start" in core.baseline_note and "chordwise imbalance" in core.baseline_note
+
+
+def test_model_learn_accepts_a_healthy_rotor_as_learned():
+    core = HumsCore(HumsConfig(baseline="model+learn"), feature_map=hs.feature_map())
+    s = synthetic_stream(hs.baseline(), 30, noise=TEST_NOISE, rng=np.random.default_rng(5))
+    core.feed(s.stamp_ns, s.azimuth, s.values, s.omega)
+    v = core.evaluate()
+    assert core.baseline.source == "learned" and "no fault" in core.baseline_note
+    assert v.state == "healthy", v.message
+
+
+def test_flight_condition_messages_are_checked_and_the_newest_valid_one_is_used():
+    core = HumsCore()
+    assert core.flight == (0.3, 0.0726) and core.flight_source == "parameters"
+    core.add_flight_conditions([1, 2, 3], [0.31, np.nan, 0.9], [0.08, 0.08, 0.08])
+    assert core.flight == (0.31, 0.08) and core.flight_source == "topic"
+    assert core.quality["flight_condition_invalid"] == 2          # NaN, mu 0.9
+    core.add_flight_condition(4, 0.2, 0.2)                          # C_T/sigma out of range
+    assert core.flight == (0.31, 0.08) and core.quality["flight_condition_invalid"] == 3

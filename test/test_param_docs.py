@@ -89,7 +89,11 @@ def test_hums_schema_defaults_are_the_monitors():
     want = HumsConfig(node_name="hums_node")
     assert cfg == want
     assert set(RUNTIME) == {"detection_threshold", "detection_sigma", "detection_chi2",
-                            "noise_floor", "poor_match_threshold"}
+                            "noise_floor", "poor_match_threshold", "max_faults",
+                            "extra_fault_chi2", "extra_fault_fraction", "credibility",
+                            "group_member_probability"}
+    # every runtime parameter is an isolation setting of the same name (reconfigure)
+    assert all(hasattr(cfg.isolation, n) for n in RUNTIME)
     assert all(PARAMETERS[n].read_only for n in PARAMETERS if n not in RUNTIME)
 
 
