@@ -1057,16 +1057,22 @@ class HumsCore:
                          f"{val:.2g} x Table 2 bound)")
             return v
         v.findings = [self._sticky(f) for f in iso.findings]
+        if iso.poor_match:
+            # the probabilities assume the explanation is complete: not quoted here
+            where = sorted({b for f in v.findings for b in f.blades})
+            v.state = "poor_match"
+            v.message = (f"poor match, the explanation is incomplete: a change on blade(s) "
+                         f"{', '.join(map(str, where))} that no set of up to "
+                         f"{cfg.isolation.max_faults} mapped faults explains "
+                         f"({100 * iso.unexplained:.0f} % unexplained); best partial "
+                         "explanation: " + "; ".join(f.describe() for f in v.findings))
+            v.level = ERROR if significant else WARN
+            return v
         text = "; ".join(f"{f.describe()}, confidence {f.probability:.2f}" for f in v.findings)
         if len(v.findings) > 1:
             text = f"{len(v.findings)} faults: {text}"
-        if iso.poor_match:
-            v.state = "poor_match"
-            v.message = (f"poor match, the explanation is incomplete: {text}; "
-                         f"{100 * iso.unexplained:.0f} % of the change unexplained")
-        else:
-            v.state = "fault"
-            v.message = text
+        v.state = "fault"
+        v.message = text
         v.level = ERROR if significant else WARN
         return v
 
