@@ -21,8 +21,9 @@ Arguments (the XML twin, ``sim_and_hums.launch.xml``, declares the same ones):
 * ``namespace`` -- of both nodes (node names and services; topics stay absolute:
   ``/rotor/...``, ``/diagnostics``);
 * ``hums_baseline`` -- the HUMS's undamaged reference: ``auto`` (``model`` when a fault
-  is injected at start -- a baseline learned from the first revolutions would learn the
-  fault as "healthy" -- else ``learn``), ``learn``, ``model`` or a baseline JSON path.
+  is injected at start, as the model judges from the first window; else ``model+learn``,
+  which learns the rotor but refuses a learned baseline that already holds a fault),
+  ``model+learn``, ``learn``, ``model`` or a baseline JSON path.
 
 Clear a fault while running: ``ros2 service call /rotor_sim_node/clear_faults
 std_srvs/srv/Trigger`` or ``ros2 param set /rotor_sim_node faults "['']"``.
@@ -75,8 +76,8 @@ ARGUMENTS = (
     ("namespace", "",
      "namespace of both nodes (topics stay absolute: /rotor/..., /diagnostics)"),
     ("hums_baseline", "auto",
-     "HUMS baseline: auto (model when a fault is injected at start, else learn), learn, "
-     "model or a baseline JSON path"),
+     "HUMS baseline: auto (model when a fault is injected at start, else model+learn), "
+     "model+learn, learn, model or a baseline JSON path"),
 )
 
 
@@ -161,11 +162,11 @@ def sim_parameters(args: dict, share_dir: str) -> dict:
 
 
 def hums_baseline(args: dict) -> str:
-    """``model`` for ``auto`` with a fault injected at start (a learned baseline would
-    take the faulted rotor for the healthy one), ``learn`` for ``auto`` otherwise."""
+    """``model`` for ``auto`` with a fault injected at start (judged from the first
+    window), ``model+learn`` for ``auto`` otherwise."""
     b = str(args["hums_baseline"]).strip()
     if b == "auto":
-        return "learn" if str(args["fault"]).strip() in ("", NO_FAULT) else "model"
+        return "model+learn" if str(args["fault"]).strip() in ("", NO_FAULT) else "model"
     return b
 
 

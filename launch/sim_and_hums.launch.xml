@@ -39,15 +39,15 @@
   <arg name="namespace" default=""
        description="namespace of both nodes (topics stay absolute: /rotor/..., /diagnostics)"/>
   <arg name="hums_baseline" default="auto"
-       description="HUMS baseline: auto (model when a fault is injected at start, else learn), learn, model or a baseline JSON path"/>
+       description="HUMS baseline: auto (model when a fault is injected at start, else model+learn), model+learn, learn, model or a baseline JSON path"/>
 
   <!-- simulated time: asked for, or implied by a real_time_factor other than 1 -->
   <let name="sim_time"
        value="$(eval &quot;'$(var use_sim_time)'.strip().lower() in ('true', '1', 'yes', 'on') or float('$(var real_time_factor)') != 1.0&quot;)"/>
   <let name="no_fault" value="$(eval &quot;'$(var fault)'.strip() in ('', 'none')&quot;)"/>
-  <!-- a baseline learned from the first revolutions would take an injected fault for "healthy" -->
+  <!-- a fault injected at start is judged against the model from the first window -->
   <let name="hums_baseline_value"
-       value="$(eval &quot;('learn' if $(var no_fault) else 'model') if '$(var hums_baseline)'.strip() == 'auto' else '$(var hums_baseline)'.strip()&quot;)"/>
+       value="$(eval &quot;('model+learn' if $(var no_fault) else 'model') if '$(var hums_baseline)'.strip() == 'auto' else '$(var hums_baseline)'.strip()&quot;)"/>
   <let name="default_magnitude" value="$(eval &quot;'$(var fault_magnitude)'.strip() in ('', 'default')&quot;)"/>
   <!-- the blade parameter of the kind, and its value (track_split: the opposite pair) -->
   <let name="blade_param"

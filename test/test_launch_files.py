@@ -195,9 +195,9 @@ def test_python_launch_parameters_are_declared_and_valid(label, over):
         assert k in HUMS_PARAMETERS or k in RCLPY_BUILTINS, f"hums_node declares no {k!r}"
     sim_time = args["use_sim_time"] == "true" or float(args["real_time_factor"]) != 1.0
     assert hums["use_sim_time"] is sim_time and cfg.publish_clock is sim_time
-    # an injected fault must not be learned as the healthy reference
+    # an injected fault is judged against the model; a healthy start learns, checked
     assert hums["baseline"] == (args["hums_baseline"] if args["hums_baseline"] != "auto"
-                                else ("model" if expected_faults(args) else "learn"))
+                                else ("model" if expected_faults(args) else "model+learn"))
     assert cfg.real_time_factor == float(args["real_time_factor"])
     if over.get("fault") and over.get("fault_blade"):
         b = int(over["fault_blade"])
