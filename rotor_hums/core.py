@@ -222,6 +222,7 @@ class HumsCore:
         #: model+learn: the learned baseline waiting for the model check, and the outcome
         self._learned_pending: Baseline | None = None
         self.baseline_note = ""
+        self._verdict_cache: tuple | None = None
         self.map_state = "none"               # none | building | ready | failed
         self.map_error = ""
         self._maps: dict = {}                 # stream -> (names, _JointMap)
@@ -999,6 +1000,18 @@ class HumsCore:
         self._sync_isolator()
         if self._learned_pending is not None:
             self._resolve_learned()
+        # nothing new since the last call: the same verdict (the node asks at its publish
+        # rate, which at high real-time factors outpaces the revolutions)
+        key = (self.revolutions_used, self.revolutions, self.averaging_restarts,
+               self._suspect is None, self.flight, id(self.isolator), id(self.baseline),
+               self.map_state)
+        if self._verdict_cache is not None and self._verdict_cache[0] == key:
+            return self._verdict_cache[1]
+        v = self._evaluate(cfg)
+        self._verdict_cache = (key, v)
+        return v
+
+    def _evaluate(self, cfg: HumsConfig) -> Verdict:
         if self.baseline is None:
             if self._learned_pending is not None:
                 return Verdict("learning", OK, "baseline learned: waiting for the feature map "

@@ -291,6 +291,9 @@ class Isolator:
         self._loc_of = np.array([np.nan if getattr(c, "location", None) is None
                                  else c.location for c in self.hypotheses])
         self._nb = nb
+        self._ctx_cache = None
+        #: segment indices of each hypothesis
+        self._segs = [np.flatnonzero(self._owner == k) for k in range(len(self.hypotheses))]
 
     @staticmethod
     def _with_midpoints(cands) -> list:
@@ -333,17 +336,30 @@ class Isolator:
         n_real = int(ok.sum() * 2 - ok[:, 0].sum())             # steady terms are real
         return ok, w, x, noise_r, max(n_real - 1, 1)
 
+    @staticmethod
+    def _context(S0, D):
+        """Row products of the whitened segments: ``(S0r, Dr, |S0|^2, |D|^2, D.S0)`` with
+        ``S0r``, ``Dr`` the ``(G, 2E)`` real views (real and imaginary parts interleaved)."""
+        S0r = np.ascontiguousarray(S0).view(np.float64)
+        Dr = np.ascontiguousarray(D).view(np.float64)
+        return (S0r, Dr, np.einsum("ge,ge->g", S0r, S0r), np.einsum("ge,ge->g", Dr, Dr),
+                np.einsum("ge,ge->g", Dr, S0r))
+
     def _scan(self, y, S0, D, dd):
         """Best segment point of every hypothesis on the whitened target ``y (E,)``:
-        ``(r (K,), seg (K,), t (G,))``."""
-        Y = y[None, :] - S0                                     # (G, E)
-        dy = (D.real * Y.real).sum(axis=1) + (D.imag * Y.imag).sum(axis=1)
+        ``(r (K,), seg (K,), t (G,))``. Two matrix-vector products on the real views
+        (:meth:`_context`, cached for the segments of this call)."""
+        cache = self._ctx_cache
+        if cache is None or cache[0] is not S0:
+            cache = self._ctx_cache = (S0, self._context(S0, D))
+        S0r, Dr, ss, dd, ds0 = cache[1]
+        yr = np.ascontiguousarray(y).view(np.float64)
+        s0y = S0r @ yr
+        dy = Dr @ yr - ds0                                      # Re(D . (y - S0))
         with np.errstate(invalid="ignore", divide="ignore"):
             t = np.where(dd > 0, dy / dd, 0.0)
         t = np.clip(t, self._tlo, self._thi)
-        yy = float(np.vdot(y, y).real)
-        s0y = (S0.real * y.real).sum(axis=1) + (S0.imag * y.imag).sum(axis=1)
-        ss = (S0.real ** 2).sum(axis=1) + (S0.imag ** 2).sum(axis=1)
+        yy = float(yr @ yr)
         # |y - S0 - t D|^2 = |y - S0|^2 - 2 t Re(D . (y - S0)) + t^2 |D|^2
         r = yy - 2 * s0y + ss - 2 * t * dy + t * t * dd
         r = np.maximum(r, 0.0)
@@ -422,6 +438,8 @@ class Isolator:
                 fits, rr = self._prune(fits, ctx)
                 if len(fits) > 1 and rr < best_r - 1e-9:
                     best_set, best_r = fits, rr
+                if best_r - noise_r <= 4.0 * np.sqrt(2.0 * noise_r + 1e-12):
+                    break                     # explained to within the noise: no other seed
         total_fit = sum(f.v for f in best_set)
         rel = self._relative(x, w, total_fit, ok, sigma)
         significant = best_r - noise_r > 4.0 * np.sqrt(2.0 * noise_r + 1e-12)
@@ -455,7 +473,7 @@ class Isolator:
     def _refit(self, k: int, y, ctx) -> _Fit:
         """Best point of hypothesis ``k`` alone on the whitened target ``y``."""
         S0, D, dd = ctx[0], ctx[1], ctx[2]
-        segs = np.flatnonzero(self._owner == k)
+        segs = self._segs[k]
         Y = y[None, :] - S0[segs]
         dy = (D[segs].real * Y.real).sum(axis=1) + (D[segs].imag * Y.imag).sum(axis=1)
         with np.errstate(invalid="ignore", divide="ignore"):
