@@ -86,6 +86,8 @@ CALIBRATION_TEMPERATURE = 1.0
 N_SEEDS = 5
 #: alternating refits of a fault set
 REFIT_ROUNDS = 2
+#: located candidates per interval of mapped locations (linear in the location between)
+LOCATION_STEPS = 2
 #: a further fault's magnitude must exceed this many of its standard deviations
 EXTRA_FAULT_T = 3.0
 
@@ -297,8 +299,9 @@ class Isolator:
 
     @staticmethod
     def _with_midpoints(cands) -> list:
-        """Candidates plus, for located kinds, one halfway between neighbouring mapped
-        locations on the same blades (mean of the two signature paths)."""
+        """Candidates plus, for located kinds, :data:`LOCATION_STEPS` - 1 between neighbouring
+        mapped locations on the same blades (signature paths interpolated linearly in the
+        location)."""
         out = list(cands)
         groups: dict = {}
         for c in cands:
@@ -311,9 +314,12 @@ class Isolator:
                 if a.magnitudes.shape != b.magnitudes.shape or \
                         not np.allclose(a.magnitudes, b.magnitudes):
                     continue
-                mid = type(a)(**{**a.__dict__, "signatures": 0.5 * (a.signatures + b.signatures),
-                                 "location": 0.5 * (a.location + b.location)})
-                out.append(mid)
+                for j in range(1, LOCATION_STEPS):
+                    u = j / LOCATION_STEPS
+                    out.append(type(a)(**{
+                        **a.__dict__,
+                        "signatures": (1 - u) * a.signatures + u * b.signatures,
+                        "location": (1 - u) * a.location + u * b.location}))
         return out
 
     # -- whitening ------------------------------------------------------------------------
@@ -591,7 +597,9 @@ class Isolator:
 
     def _location(self, r, cand, s):
         """Location estimate and standard deviation (x/R) from the residuals ``r`` of the
-        candidates ``cand`` (one kind, one blade set); ``(None, None)`` for unlocated kinds."""
+        candidates ``cand`` (one kind, one blade set); ``(None, None)`` for unlocated kinds.
+        The deviation is the statistical one (parabola through the neighbouring residuals)
+        and the candidates' resolution (spacing / sqrt(12)) in quadrature."""
         locs = self._loc_of[cand]
         if not np.isfinite(locs).all():
             return None, None
@@ -600,6 +608,7 @@ class Isolator:
         i = int(np.argmin(R))
         if L.size < 3:
             return float(L[i]), float("nan")
+        resolution = float(np.median(np.diff(L))) / np.sqrt(12.0)
         i = min(max(i, 1), L.size - 2)
         x3, y3 = L[i - 1:i + 2], R[i - 1:i + 2]
         a, b, _ = np.polyfit(x3, y3, 2)
@@ -607,6 +616,7 @@ class Isolator:
             pw = np.exp(-(R - R.min()) / s)
             pw /= pw.sum()
             mean = float(pw @ L)
-            return mean, float(np.sqrt(max(pw @ (L - mean) ** 2, 0.0)))
+            var = max(float(pw @ (L - mean) ** 2), 0.0)
+            return mean, float(np.sqrt(var + resolution ** 2))
         l0 = float(np.clip(-b / (2 * a), x3[0], x3[-1]))
-        return l0, float(np.sqrt(s / (2.0 * a)))
+        return l0, float(np.sqrt(s / (2.0 * a) + resolution ** 2))

@@ -161,14 +161,42 @@ def apply_to_blade(blade: BladeDefinition, spec: FaultSpec, baseline_lag_rate_1p
     return rep(blade, root_nonlinearities=blade.root_nonlinearities + (nl,))
 
 
+#: located kinds whose damaged segment adds finite-element nodes (MESH_MATCHED below)
+SEGMENT_KINDS = ("torsion_crack", "bending_crack", "compound_crack", "stiffness_defect")
+
+
 def apply_faults(rotor: RotorDefinition, specs,
                  baseline_lag_rate_1p: float = 0.0) -> RotorDefinition:
-    """A rotor with every fault of ``specs`` applied to its blades."""
+    """A rotor with every fault of ``specs`` applied to its blades.
+
+    **The blades share one mesh.** The FE mesh puts nodes at both ends of a damaged segment
+    (:class:`~rotor_sim.blade.StiffnessChange`); remeshing alone changes a blade's response
+    by its discretisation error, measured at mu 0.3 as up to 0.026 x the Table 2 bound in
+    the blade-to-blade features for a zero-size crack at 0.29 or 0.42 R (0.005 at 0.5 R,
+    where the default mesh has nodes near) -- half the signature of the paper's torsion
+    crack, and five times the HUMS detection threshold. So every other blade gets the same
+    segment with unchanged stiffness (factors 1): all blades are meshed alike, the
+    artefact is common to them and cancels in any blade-to-blade comparison, and the
+    damaged blade differs from the others by its damage only (checked in
+    ``test_faults.py``).
+    """
     blades = list(rotor.blades)
+    segments = []
     for spec in specs:
         s = spec.resolved()
         for b in s.blades:
             if not 1 <= b <= len(blades):
                 raise ValueError(f"{s.kind}: blade {b} outside 1..{len(blades)}")
             blades[b - 1] = apply_to_blade(blades[b - 1], s, baseline_lag_rate_1p)
+        if s.kind in SEGMENT_KINDS and float(s.magnitude) != 0.0:   # zero size: no segment
+            length = DEFECT_LENGTH_OVER_R if s.kind == "stiffness_defect" else \
+                CRACK_LENGTH_OVER_R
+            segments.append((s.kind, tuple(s.blades), length, s.location))
+    for kind, damaged, length, location in segments:
+        for i, blade in enumerate(blades):
+            if i + 1 not in damaged:
+                lo, hi = _segment(blade, location, length)
+                mesh = StiffnessChange(lo, hi, 1.0, 1.0, 1.0, label=f"mesh:{kind}")
+                blades[i] = dataclasses.replace(
+                    blade, stiffness_changes=blade.stiffness_changes + (mesh,))
     return rotor.with_blades(blades)

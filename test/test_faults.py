@@ -40,7 +40,9 @@ def test_crack_is_a_one_percent_segment_at_the_location():
     assert ch.r_end_m - ch.r_start_m == pytest.approx(0.01 * R)
     assert 0.5 * (ch.r_start_m + ch.r_end_m) == pytest.approx(0.5 * R)
     assert (ch.flap_factor, ch.lag_factor, ch.torsion_factor) == (1, 0.5, 1)
-    assert rot.blades[0].stiffness_changes == ()
+    # the other blades carry the segment for the mesh only (apply_faults)
+    c0 = rot.blades[0].stiffness_changes
+    assert len(c0) == 1 and (c0[0].flap_factor, c0[0].lag_factor, c0[0].torsion_factor) == (1, 1, 1)
 
 
 def test_chordwise_imbalance_keeps_the_blade_mass():
@@ -62,3 +64,34 @@ def test_track_split_on_opposite_blades_has_no_odd_harmonics():
         ref = max(mag[2], mag[4])
         assert np.all(mag[[1, 3, 5, 7]] < 1e-6 * ref), ch
     assert max(sol.harmonics(ch)[0][2] for ch in ("hub_fz", "hub_mx", "hub_my")) > 0
+
+
+def test_every_blade_is_meshed_like_the_damaged_one():
+    # the other blades get the damaged segment with unchanged stiffness (apply_faults)
+    r = apply_faults(baseline_rotor(), [FaultSpec("torsion_crack", (2,), 0.25, location=0.42)])
+    segs = [[(c.r_start_m, c.r_end_m) for c in b.stiffness_changes] for b in r.blades]
+    assert segs[0] == segs[1] == segs[2] == segs[3] and len(segs[0]) == 1
+    assert r.blades[1].stiffness_changes[0].torsion_factor == 0.75
+    for k in (0, 2, 3):
+        c = r.blades[k].stiffness_changes[0]
+        assert (c.flap_factor, c.lag_factor, c.torsion_factor) == (1.0, 1.0, 1.0)
+
+
+@pytest.mark.slow
+def test_a_zero_size_crack_changes_no_blade_against_the_others():
+    # without the shared mesh, remeshing alone moved the blade-to-blade features by
+    # 0.026 x the Table 2 bound at 0.29 R (half the paper torsion crack's signature)
+    from rotor_hums.channels import DEFAULT_LAYOUT as L
+    from rotor_hums.channels import solution_phasors
+    from rotor_hums.features import features_of
+    from rotor_sim.api import solve_with_faults
+    F = features_of(L, 9)
+    base = solve_rotor()
+    zb = F.transform(solution_phasors(base))
+    for loc in (0.29, 0.42):
+        for mag, lo, hi in ((1e-9, 0.0, 1e-4), (0.25, 0.03, 1.0)):
+            sol = solve_with_faults([FaultSpec("torsion_crack", (2,), mag, location=loc)],
+                                    baseline=base)
+            d = np.abs(np.nan_to_num(F.transform(solution_phasors(sol)) - zb))
+            x = float((d / L.scale[:, None]).max())
+            assert lo <= x < hi, (loc, mag, x)

@@ -289,7 +289,13 @@ def test_blades_of_one_structure_share_their_fe_model_and_modes():
         reused = RotorModel(faulted, ModelOptions(), reuse=base)
         scratch = RotorModel(faulted, ModelOptions())
         assert (reused.structures[0] is base.structures[0]) == shared, kind
-        assert all(s is base.structures[0] for s in reused.structures[1:])
+        if shared:
+            assert all(s is base.structures[0] for s in reused.structures[1:])
+        else:
+            # a crack's segment meshes every blade alike (apply_faults): the undamaged
+            # blades share one new model among themselves
+            assert all(s is reused.structures[1] for s in reused.structures[2:])
+            assert reused.structures[1] is not base.structures[0]
         for name in ("M", "K", "C", "freq", "phi_w", "phi_v", "phi_p", "phi_w1", "phi_v1",
                      "coriolis", "pitch_offset", "r"):
             np.testing.assert_array_equal(getattr(reused, name), getattr(scratch, name),
