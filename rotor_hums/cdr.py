@@ -1,4 +1,5 @@
-"""Batch decoding of serialised (CDR) JointState and WrenchStamped messages, ROS-free.
+"""Batch decoding of serialised (CDR) JointState, WrenchStamped and Vector3Stamped
+messages, ROS-free.
 
 At 100x real time the sim sends ~27 000 instants/s, i.e. ~81 000 messages/s over three
 topics. Turning each into a Python message object costs rclpy more than the whole budget,
@@ -15,7 +16,8 @@ garbage) is left out and counted in ``problems['malformed']`` when the caller pa
 Layouts (XCDR1, ROS 2 / Fast DDS; offsets after the 4-byte encapsulation header, primitives
 aligned to their size): ``std_msgs/Header`` (int32 sec, uint32 nanosec, string frame_id),
 then JointState ``string[] name, float64[] position, float64[] velocity, float64[] effort``,
-or WrenchStamped ``Wrench`` (6 float64).
+WrenchStamped ``Wrench`` (6 float64), or Vector3Stamped ``Vector3`` (3 float64: the sim's
+flight condition, :data:`rotor_sim.wire.FLIGHT_CONDITION`).
 """
 from __future__ import annotations
 
@@ -100,8 +102,8 @@ def parse_joint_state(b: bytes):
     return sec * 1_000_000_000 + nsec, names, pos, vel, eff, layout
 
 
-def parse_wrench_stamped(b: bytes):
-    """One WrenchStamped: ``(stamp_ns, [fx, fy, fz, mx, my, mz], layout)``."""
+def _parse_stamped_doubles(b: bytes, n: int):
+    """A ``Header`` then ``n`` float64: ``(stamp_ns, values (n,), layout)``."""
     r = _Reader(b)
     sec, nsec = r.i32(), r.u32()
     frame_lo = r.p
@@ -109,9 +111,19 @@ def parse_wrench_stamped(b: bytes):
     frame_hi = r.p
     r.align(8)
     off = r.p
-    v = np.frombuffer(b, dtype=r.e + "f8", count=6, offset=off)
+    v = np.frombuffer(b, dtype=r.e + "f8", count=n, offset=off)
     return sec * 1_000_000_000 + nsec, v, {"little": r.e == "<", "frame": (frame_lo, frame_hi),
-                                           "wrench": off}
+                                           "values": off}
+
+
+def parse_wrench_stamped(b: bytes):
+    """One WrenchStamped: ``(stamp_ns, [fx, fy, fz, mx, my, mz], layout)``."""
+    return _parse_stamped_doubles(b, 6)
+
+
+def parse_vector3_stamped(b: bytes):
+    """One Vector3Stamped: ``(stamp_ns, [x, y, z], layout)``."""
+    return _parse_stamped_doubles(b, 3)
 
 
 def _stamps(M):
@@ -195,31 +207,71 @@ def decode_joint_states(msgs, field: str, problems: dict | None = None):
     return out
 
 
-def decode_wrench_stampeds(msgs, problems: dict | None = None):
-    """Batch of serialised WrenchStamped -> ``(stamp_ns (n,), values (n, 6))`` (N, N m).
-    Malformed messages are left out and counted in ``problems['malformed']``."""
+def _decode_stamped_doubles(msgs, n: int, problems):
+    """Batch of serialised ``Header`` + ``n`` float64 messages -> ``(stamp_ns (M,),
+    values (M, n))``; malformed ones left out and counted. Messages of one byte length with
+    the first one's encapsulation and frame_id length share the offset of their values (the
+    float64 run is 8-aligned and ends the message), so they are sliced as one byte matrix;
+    the others are parsed one by one."""
     stamps, vals = [], []
     for L, idx in _groups(msgs):
         whole = idx is None
         if whole:
             idx = np.arange(len(msgs))
         try:
-            _, _, lay = parse_wrench_stamped(msgs[idx[0]])
+            _, _, lay = _parse_stamped_doubles(msgs[idx[0]], n)
         except DECODE_ERRORS:
             lay = {"little": False}                      # parse each: some may be fine
-        if lay["little"]:
+        rest = idx
+        if lay["little"] and L == lay["values"] + 8 * n:
             M = _matrix(msgs, None if whole else idx, L)
-            stamps.append(_stamps(M))
-            vals.append(_doubles(M, lay["wrench"], 6))
-        else:
-            for i in idx:
-                try:
-                    t, v, _ = parse_wrench_stamped(msgs[i])
-                except DECODE_ERRORS:
-                    _count(problems, "malformed")
-                    continue
-                stamps.append(np.array([t]))
-                vals.append(v[None, :].astype(float))
+            # same encapsulation and frame_id length as the first: the same layout
+            same = np.all(M[:, :4] == M[0, :4], axis=1) & np.all(M[:, 12:16] == M[0, 12:16],
+                                                                  axis=1)
+            if same.all():
+                stamps.append(_stamps(M))
+                vals.append(_doubles(M, lay["values"], n))
+                continue
+            stamps.append(_stamps(M[same]))
+            vals.append(_doubles(M[same], lay["values"], n))
+            rest = idx[~same]
+        for i in rest:                                   # odd ones: parse in Python
+            try:
+                t, v, _ = _parse_stamped_doubles(msgs[i], n)
+            except DECODE_ERRORS:
+                _count(problems, "malformed")
+                continue
+            stamps.append(np.array([t]))
+            vals.append(v[None, :].astype(float))
     if not stamps:
-        return np.empty(0, np.int64), np.empty((0, 6))
+        return np.empty(0, np.int64), np.empty((0, n))
     return np.concatenate(stamps), np.concatenate(vals)
+
+
+def decode_wrench_stampeds(msgs, problems: dict | None = None):
+    """Batch of serialised WrenchStamped -> ``(stamp_ns (n,), values (n, 6))`` (N, N m).
+    Malformed messages are left out and counted in ``problems['malformed']``."""
+    return _decode_stamped_doubles(msgs, 6, problems)
+
+
+def decode_vector3_stampeds(buffers, problems: dict | None = None):
+    """Batch of serialised Vector3Stamped -> ``(stamp_ns (M,), xyz (M, 3))``.
+
+    For the sim's flight condition (:data:`rotor_sim.wire.FLIGHT_CONDITION_FIELDS`): x the
+    advance ratio (-), y C_T/sigma (-), z the rotor speed (rad/s). Malformed messages are
+    left out and counted in ``problems['malformed']``.
+
+    Parameters
+    ----------
+    buffers : sequence of bytes
+        ``(M,)`` CDR payloads (4-byte encapsulation header first).
+    problems : dict, optional
+        Counts of what was wrong, updated in place.
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        ``stamp_ns`` int64 ``(M',)`` and ``xyz`` float64 ``(M', 3)``, ``M'`` the messages
+        that decoded, in input order within each byte length.
+    """
+    return _decode_stamped_doubles(buffers, 3, problems)

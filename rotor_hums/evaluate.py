@@ -2,9 +2,10 @@
 
 **Offline** (:func:`evaluate_bag`): a bag's messages are read as raw CDR in bag-time order
 and fed into a :class:`~rotor_hums.core.HumsCore` (baseline learned from the first
-``learn_revs`` revolutions, the fault feature map at the default flight condition) in
-chunks of ``chunk`` sample instants; after every chunk that completes a revolution the
-verdict is taken, so the verdict history has (at least) one entry per revolution.
+``learn_revs`` revolutions, the fault feature map at the default flight condition; the
+flight condition topic when the bag has it) in chunks of ``chunk`` sample instants; after
+every chunk that completes a revolution the verdict is taken, so the verdict history has
+(at least) one entry per revolution.
 
 **Live** (:func:`rotor_hums.ros.live_evaluate.evaluate_live`, the ROS wing): the bag is
 replayed with the ROS wing's ``BagReplayer`` (``rate`` x real time, its ``/clock``) into a
@@ -13,13 +14,20 @@ replayed with the ROS wing's ``BagReplayer`` (``rate`` x real time, its ``/clock
 are captured and scored the same way.
 
 **Scoring** (:func:`score`). The truth is the sim's own ``rotor_sim: ground truth`` status
-recorded in the bag (:func:`rotor_sim.bag_io.ground_truth`) and is only used here, never by
-the HUMS. A verdict is a label ``(kind, blades)``: ``('healthy', ())``, the best fault
-hypothesis of a ``fault`` or ``poor_match`` state, or ``('unknown', ())`` while the monitor
-learns or averages. A bag is right when its final verdict is the truth's label with state
-``healthy`` / ``fault`` (a poor match is wrong for a single fault). The *time to
-detection* is the bag time from the fault onset to the first verdict after it from which
-the verdict is the right kind and blades and stays so to the end of the bag.
+recorded in the bag (:func:`rotor_sim.bag_io.ground_truth`: one fault or several, each
+with its kind and blades) and is only used here, never by the HUMS. A verdict is its state
+and its findings (``Verdict.findings``: each a set of candidate ``kinds`` -- one when the
+HUMS is sure, several for an ambiguity group -- on a set of ``blades``), kept in a
+:class:`Step` as ``(kinds, blades)`` pairs. A bag is **right** when its final verdict
+matches the final truth (:func:`match_findings`): a healthy truth wants state
+``healthy`` and no finding; a faulted truth wants a state naming a fault (``fault`` or
+``poor_match``) and every true fault ``(kind, blades)`` matched by its own finding with the
+same blades whose ``kinds`` contain the true kind, with no finding left over. It is **right,
+ambiguous** when a matching finding names more than one kind. The *time to detection* is
+the bag time from the fault onset to the first verdict after it from which the verdict is
+right and stays so to the end of the bag. A bag whose flight condition changes carries it
+on ``/rotor/flight_condition``; the offline feed and the live replay pass it to the HUMS
+(bags recorded before that topic existed are fed without it).
 
 The confusion matrix counts final verdicts over ``(kind, blade set)`` labels, ``healthy``
 included; the throughput is revolutions processed per second of wall time over all bags
@@ -27,6 +35,7 @@ included; the throughput is revolutions processed per second of wall time over a
 """
 from __future__ import annotations
 
+import itertools
 import json
 import math
 import os
@@ -35,13 +44,13 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from rotor_sim import bag_io
+from rotor_sim import bag_io, wire
 from rotor_sim.bag_io import BagError
 from rotor_sim.truth import GroundTruth
 from rotor_sim.wire import TASK_DATA, TASK_ISOLATION
 
 from .core import HumsConfig, HumsCore
-from .records import FAULT_STATES, FeatureRecorder, label_text, verdict_label
+from .records import FAULT_STATES, FeatureRecorder, label_text
 
 HEALTHY = ("healthy", ())
 UNKNOWN = ("unknown", ())
@@ -50,18 +59,122 @@ UNKNOWN = ("unknown", ())
 ISOLATION_STATUS = TASK_ISOLATION
 DATA_STATUS = TASK_DATA
 DEFAULT_CHUNK = 16
+#: the fault-isolation status keys of the verdict's findings (``i`` = 1, 2, ...), as
+#: :mod:`rotor_hums.reports` writes them: their number, and per finding the candidate kinds
+#: and the blades (comma-separated) and its confidence (``Finding.probability``); the live
+#: evaluation reads them
+FINDINGS_KEY = "findings"
+
+
+def finding_keys(i: int) -> tuple:
+    """``(kinds key, blades key, confidence key)`` of finding ``i`` (1-based) on the
+    fault-isolation status."""
+    return (f"finding_{i}_kinds", f"finding_{i}_blades", f"finding_{i}_confidence")
 
 
 # ------------------------------------------------------------------------------ results
 @dataclass
 class Step:
-    """One verdict in time: bag time (ns), newest revolution, state, label, confidence."""
+    """One verdict in time: bag time (ns), newest revolution, state, label, confidence and
+    findings.
+
+    ``findings``: ``((kinds, blades), ...)``, each ``kinds`` a tuple of fault kinds (one:
+    sure; several: an ambiguity group) and ``blades`` a sorted tuple of 1-based blades; the
+    label is derived from them when not given (:func:`findings_label`).
+    """
 
     t_ns: int
     revolution: int
     state: str
-    label: tuple
+    label: tuple | None = None
     confidence: float = math.nan
+    findings: tuple | None = None
+
+    def __post_init__(self):
+        if self.findings is None:                 # a label alone: one sure finding
+            lab = self.label
+            self.findings = () if lab is None or lab in (HEALTHY, UNKNOWN) else \
+                tuple(((k,), tuple(sorted(b))) for k, b in _faults_of(lab))
+        else:
+            self.findings = tuple((tuple(k), tuple(sorted(int(x) for x in b)))
+                                  for k, b in self.findings)
+        if self.label is None:
+            self.label = findings_label(self.state, self.findings)
+
+
+def _faults_of(label) -> list:
+    """``[(kind, blades), ...]`` of a truth or verdict label (one fault or several)."""
+    if label in (HEALTHY, UNKNOWN):
+        return []
+    if len(label) == 2 and isinstance(label[0], str):
+        return [(label[0], tuple(label[1]))]
+    return [(k, tuple(b)) for k, b in label]
+
+
+def canonical_label(label) -> tuple:
+    """A label with its faults in a fixed order (several faults: sorted by kind, blades),
+    so a truth and a verdict naming the same faults in another order compare equal."""
+    if label in (HEALTHY, UNKNOWN) or (len(label) == 2 and isinstance(label[0], str)):
+        return label
+    return tuple(sorted((k, tuple(b)) for k, b in label))
+
+
+def findings_label(state: str, findings) -> tuple:
+    """The label of a verdict: ``('healthy', ())`` when healthy, ``('unknown', ())``
+    without findings, ``(kinds, blades)`` for one finding (several kinds joined with
+    ``|``), a tuple of those for several."""
+    if state == "healthy" and not findings:
+        return HEALTHY
+    if not findings:
+        return UNKNOWN
+    labs = tuple(("|".join(k), tuple(b)) for k, b in findings)
+    return labs[0] if len(labs) == 1 else canonical_label(labs)
+
+
+def verdict_findings(v) -> tuple:
+    """``((kinds, blades), ...)`` of a :class:`~rotor_hums.core.Verdict`'s findings."""
+    return tuple((tuple(f.kinds), tuple(sorted(int(b) for b in f.blades)))
+                 for f in (v.findings or ()))
+
+
+def match_findings(truth_faults, findings) -> tuple:
+    """Whether ``findings`` name exactly the true faults (the scoring rule, module
+    docstring).
+
+    Parameters
+    ----------
+    truth_faults : sequence of (str, tuple of int)
+        The true ``(kind, blades)`` pairs.
+    findings : sequence of (tuple of str, tuple of int)
+        ``(kinds, blades)`` of each finding.
+
+    Returns
+    -------
+    tuple
+        ``(right, ambiguous_kinds)``: ``right`` when every true fault has its own finding
+        with the same blades whose kinds contain the true kind and no finding is left
+        over; ``ambiguous_kinds`` the kinds of the matching findings that name more than
+        one (empty when sure or wrong).
+    """
+    want = [(k, tuple(sorted(b))) for k, b in truth_faults]
+    got = [(tuple(k), tuple(sorted(b))) for k, b in findings]
+    if len(want) != len(got):
+        return False, ()
+    for perm in itertools.permutations(got):
+        if all(kind in kinds and blades == fb
+               for (kind, blades), (kinds, fb) in zip(want, perm)):
+            return True, tuple(kinds for kinds, _ in perm if len(kinds) > 1)
+    return False, ()
+
+
+def step_right(step: Step, truth_faults) -> tuple:
+    """``(right, ambiguous_kinds)`` of one verdict against the true faults (empty:
+    healthy)."""
+    if not truth_faults:
+        return (step.state == "healthy" and not step.findings), ()
+    if step.state not in FAULT_STATES:
+        return False, ()
+    return match_findings(truth_faults, step.findings)
 
 
 @dataclass
@@ -83,6 +196,8 @@ class BagResult:
     revolutions: int = 0
     skipped: int = 0
     ok: bool = False
+    ambiguous: tuple = ()                      # kinds groups of the right, ambiguous findings
+    findings: tuple = ()                       # final verdict's ((kinds, blades), ...)
     wall_s: float = 0.0
     messages: int = 0
     steps: list = field(default_factory=list)
@@ -96,6 +211,8 @@ class BagResult:
             "skipped", "ok", "wall_s", "messages", "notes", "replay")}
         d["truth"] = label_text(self.truth)
         d["verdict"] = label_text(self.verdict)
+        d["outcome"] = self.outcome
+        d["findings"] = [{"kinds": list(k), "blades": list(b)} for k, b in self.findings]
         d["confidence"] = None if math.isnan(self.confidence) else self.confidence
         d["steps"] = [{"t_s": (s.t_ns - self.start_ns) * 1e-9, "revolution": s.revolution,
                        "state": s.state, "verdict": label_text(s.label),
@@ -103,34 +220,35 @@ class BagResult:
                       for s in self.steps]
         return d
 
-
-def _single(label) -> bool:
-    return len(label) == 2 and isinstance(label[0], str)
+    @property
+    def outcome(self) -> str:
+        """``right``, ``right (ambiguous: a|b, ...)`` or ``wrong``."""
+        if not self.ok:
+            return "wrong"
+        if self.ambiguous:
+            return "right (ambiguous: " + ", ".join("|".join(k) for k in self.ambiguous) + ")"
+        return "right"
 
 
 def score(res: BagResult, truth) -> BagResult:
-    """Fill ``ok``, the final verdict, time to detection and false alarms from
-    ``res.steps`` and the bag's :class:`~rotor_sim.bag_io.GroundTruth`."""
+    """Fill ``ok``, ``ambiguous``, the final verdict, time to detection and false alarms
+    from ``res.steps`` and the bag's :class:`~rotor_sim.bag_io.GroundTruth` (the rule of
+    the module docstring, :func:`step_right`)."""
     steps = res.steps
     if steps:
         last = steps[-1]
         res.verdict, res.state, res.confidence = last.label, last.state, last.confidence
-    want = truth.label
-    if want == HEALTHY:
-        res.ok = res.state == "healthy"
-    elif _single(want):
-        res.ok = res.state == "fault" and res.verdict == want
-    else:                                     # several faults at once: a poor match or one of them
-        res.ok = res.state == "poor_match" or res.verdict in want
-    res.false_alarms = sum(1 for s in steps if s.label not in (HEALTHY, UNKNOWN)
+        res.findings = last.findings
+    final = truth.final
+    want = [(f.kind, tuple(f.blades)) for f in final.faults] if final is not None else []
+    res.ok, res.ambiguous = step_right(steps[-1], want) if steps else (False, ())
+    res.false_alarms = sum(1 for s in steps if s.findings
                            and (truth.at(s.t_ns) is None or truth.at(s.t_ns).healthy))
     onset = truth.onset_ns
     if onset is not None and res.ok:
         first = None
         for s in reversed(steps):
-            right = (s.state == "fault" and s.label == want) if _single(want) else \
-                (s.state == "poor_match" or s.label in want)
-            if not right or s.t_ns < onset:
+            if not step_right(s, want)[0] or s.t_ns < onset:
                 break
             first = s
         if first is not None:
@@ -231,9 +349,11 @@ def _decode_truth(diag_msgs, path) -> GroundTruth:
     return truth
 
 
-def _check_flight(res: BagResult, truth, config: HumsConfig):
+def _check_flight(res: BagResult, truth, config: HumsConfig, on_wire: bool = False):
+    """A note when the bag's flight condition differs from the configured one and the
+    bag does not carry it on ``/rotor/flight_condition`` (``on_wire``)."""
     seg = truth.final
-    if seg is None:
+    if seg is None or on_wire:
         return
     mu, ct = seg.advance_ratio, seg.thrust_coefficient_over_solidity
     if (math.isfinite(mu) and abs(mu - config.advance_ratio) > 1e-6) or \
@@ -258,6 +378,7 @@ def evaluate_bag(path, feature_map, config: HumsConfig | None = None, *, chunk: 
     tip: list = []
     loads: list = []
     hub: list = []
+    flight: list = []
     diag: list = []
     out_f: list = []
     out_v: list = []
@@ -266,20 +387,23 @@ def evaluate_bag(path, feature_map, config: HumsConfig | None = None, *, chunk: 
 
     def flush(final=False):
         try:
-            core.add_serialized(tip, loads, hub)
+            core.add_serialized(tip, loads, hub, flight=flight)
         except (ValueError, IndexError, UnicodeDecodeError, KeyError) as e:
             raise BagError(f"{path}: undecodable rotor message: {e}") from None
         tip.clear()
         loads.clear()
         hub.clear()
+        flight.clear()
         batch = core.process(final=final)
         if batch is None or batch.rev.size == 0:
             return
         v = core.evaluate()
-        label = verdict_label(v.state, v.isolation)
-        conf = (v.isolation.best.probability if v.state in FAULT_STATES and v.isolation
-                and v.isolation.best else math.nan)
-        steps.append(Step(int(core.last_stamp_ns), int(batch.rev[-1]), v.state, label, conf))
+        named = v.state in FAULT_STATES           # findings count only when a fault is named
+        found = verdict_findings(v) if named else ()
+        conf = min((float(f.probability) for f in v.findings), default=math.nan) \
+            if named else math.nan
+        steps.append(Step(int(core.last_stamp_ns), int(batch.rev[-1]), v.state,
+                          confidence=conf, findings=found))
         if rec is not None:
             out_f.extend(rec.features(batch))
             out_v.append(rec.verdict(v))
@@ -298,6 +422,8 @@ def evaluate_bag(path, feature_map, config: HumsConfig | None = None, *, chunk: 
                 loads.append(m.msg)
             elif t == bag_io.HUB_WRENCH:
                 hub.append(m.msg)
+            elif t == wire.FLIGHT_CONDITION:
+                flight.append(m.msg)
             elif t == bag_io.DIAGNOSTICS:
                 diag.append(m)
         flush(final=True)
@@ -309,7 +435,7 @@ def evaluate_bag(path, feature_map, config: HumsConfig | None = None, *, chunk: 
     res.message = core.evaluate().message
     if core.map_state != "ready":
         res.notes.append(f"feature map {core.map_state}")
-    _check_flight(res, truth, config)
+    _check_flight(res, truth, config, wire.FLIGHT_CONDITION in info.topics)
     score(res, truth)
     for msg in out_f:
         features(msg, truth)
@@ -347,17 +473,17 @@ class Evaluation:
         labels (healthy first, then in order of appearance) and then any other verdict."""
         labels = []
         for r in sorted(self.results, key=lambda r: r.truth != HEALTHY):
-            if r.truth not in labels:
-                labels.append(r.truth)
+            if canonical_label(r.truth) not in labels:
+                labels.append(canonical_label(r.truth))
         if HEALTHY not in labels:
             labels.insert(0, HEALTHY)
         for r in self.results:
-            if r.verdict not in labels:
-                labels.append(r.verdict)
+            if canonical_label(r.verdict) not in labels:
+                labels.append(canonical_label(r.verdict))
         idx = {lab: i for i, lab in enumerate(labels)}
         m = [[0] * len(labels) for _ in labels]
         for r in self.results:
-            m[idx[r.truth]][idx[r.verdict]] += 1
+            m[idx[canonical_label(r.truth)]][idx[canonical_label(r.verdict)]] += 1
         return labels, m
 
     def to_dict(self) -> dict:
@@ -385,7 +511,7 @@ def result_line(r: BagResult, width: int = 24) -> str:
     return (f"{r.name:<{width}} truth {label_text(r.truth):<{width}} verdict "
             f"{label_text(r.verdict) + state:<{width}} conf {_fmt_conf(r.confidence)}  "
             f"detect {det:<17} {r.revolutions:3d} revs ({r.skipped} skipped{fa})  "
-            f"{'ok' if r.ok else 'WRONG'}")
+            f"{r.outcome}")
 
 
 def confusion_lines(ev: Evaluation) -> list:
@@ -402,13 +528,16 @@ def confusion_lines(ev: Evaluation) -> list:
 
 def summary_line(ev: Evaluation) -> str:
     n_ok = sum(r.ok for r in ev.results)
+    n_amb = sum(bool(r.ok and r.ambiguous) for r in ev.results)
+    n_wrong = len(ev.results) - n_ok
     dets = [r.detection_s for r in ev.results if r.detection_s is not None]
     det = (f"; time to detection mean {sum(dets) / len(dets):.2f} s, max {max(dets):.2f} s"
            if dets else "")
     speed = (f"{ev.revolutions} revolutions in {ev.wall_s:.2f} s wall: "
              f"{ev.revs_per_s:.0f} revolutions/s" if ev.mode == "offline" else
              f"{ev.revolutions} revolutions replayed in {ev.wall_s:.1f} s wall")
-    return (f"{ev.mode}: {n_ok}/{len(ev.results)} verdicts right{det}; {speed}")
+    return (f"{ev.mode}: {n_ok}/{len(ev.results)} verdicts right ({n_amb} of them "
+            f"ambiguous), {n_wrong} wrong{det}; {speed}")
 
 
 # ------------------------------------------------------------------------------ dataset

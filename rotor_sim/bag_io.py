@@ -74,15 +74,19 @@ TIP_STATE = wire.TIP_STATE
 BLADE_LOADS = wire.BLADE_LOADS
 DIAGNOSTICS = wire.DIAGNOSTICS
 CLOCK = wire.CLOCK
+FLIGHT_CONDITION = wire.FLIGHT_CONDITION
 #: the sim's data topics -> type (a bag must hold at least one of them)
 ROTOR_TOPICS = wire.ROTOR_TOPICS
+#: ... and with the flight condition: everything the sim publishes with the data QoS
+DATA_TOPICS = wire.DATA_TOPICS
 #: what ``rotor_record`` records by default
 RECORD_TOPICS = wire.RECORD_TOPICS
 
 __all__ = [
     # topics and types
-    "HUB_WRENCH", "TIP_STATE", "BLADE_LOADS", "DIAGNOSTICS", "CLOCK", "ROTOR_TOPICS",
-    "RECORD_TOPICS", "PACKAGE", "CUSTOM_TYPE_NAMES", "HARMONIC_FEATURES", "HUMS_VERDICT",
+    "HUB_WRENCH", "TIP_STATE", "BLADE_LOADS", "DIAGNOSTICS", "CLOCK", "FLIGHT_CONDITION",
+    "ROTOR_TOPICS", "DATA_TOPICS", "RECORD_TOPICS", "PACKAGE", "CUSTOM_TYPE_NAMES",
+    "HARMONIC_FEATURES", "HUMS_VERDICT",
     "FEATURES_TOPIC", "VERDICT_TOPIC", "RECORD_TYPE_TOPICS", "TRUTH_STATUS",
     "STORAGES", "COMPRESSIONS",
     # errors

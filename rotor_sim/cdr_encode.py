@@ -11,6 +11,7 @@ array with a few numpy assignments; :func:`payloads` cuts it into per-instant ``
 (what ``rclpy``'s ``Publisher.publish`` accepts for a pre-serialised message).
 
 Layouts: :func:`wrench_stamped_layout` (``geometry_msgs/msg/WrenchStamped``),
+:func:`vector3_stamped_layout` (``geometry_msgs/msg/Vector3Stamped``),
 :func:`joint_state_layout` (``sensor_msgs/msg/JointState``, fixed names and sequence
 lengths), :func:`clock_layout` (``rosgraph_msgs/msg/Clock``). The bytes decode to exactly
 the typed messages (``test/test_cdr_crosscheck.py``: rclpy and rosbags).
@@ -24,7 +25,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 __all__ = ["CdrLayout", "clock_layout", "joint_state_layout", "payloads",
-           "split_stamps", "wrench_stamped_layout"]
+           "split_stamps", "vector3_stamped_layout", "wrench_stamped_layout"]
 
 #: CDR_LE encapsulation header (representation id 0x0001, options 0)
 CDR_LE_HEADER = b"\x00\x01\x00\x00"
@@ -176,6 +177,15 @@ def wrench_stamped_layout(frame_id: str) -> CdrLayout:
     stamp = _header(w, frame_id)
     off = w.doubles(6)
     return CdrLayout(w.finish(), stamp, {"wrench": (off, 6)})
+
+
+def vector3_stamped_layout(frame_id: str) -> CdrLayout:
+    """``geometry_msgs/msg/Vector3Stamped`` in ``frame_id``; field ``vector``: x, y, z
+    ``(3,)``."""
+    w = _Writer()
+    stamp = _header(w, frame_id)
+    off = w.doubles(3)
+    return CdrLayout(w.finish(), stamp, {"vector": (off, 3)})
 
 
 def joint_state_layout(names: Sequence[str], n_position: int, n_velocity: int,

@@ -1,7 +1,9 @@
 """The reference bag dataset: scenarios, their node parameters, manifest (no ROS imports).
 
 One scenario per bag: the healthy rotor and each of the twelve fault kinds, at the
-default flight condition (mu 0.3, C_T/sigma 0.0726), seen through the sensors of
+default flight condition (mu 0.3, C_T/sigma 0.0726), and two extended scenarios
+(:data:`FLIGHT_RAMP`: the healthy rotor through flight-condition changes;
+:data:`TWO_FAULTS`: two faults at once), all seen through the sensors of
 ``config/params_dataset_sensors.yaml``: modest noise on every channel (the realistic
 levels of ``config/params_noisy_sensors.yaml`` x 0.15, so that the three small cracks are
 detectable and isolable within the bag's 32 faulted revolutions), +-0.2 % rotor-speed
@@ -10,7 +12,17 @@ drift, 1 % dropped sample instants. A fault bag streams the healthy rotor for
 parameter and switched in by the node at the boundary of revolution ``healthy_revs``, and
 ``fault_revs`` faulted revolutions follow. The fault's blade(s) and magnitude come from
 ``config/fault_<kind>.yaml`` (paper magnitudes; blades spread over 1-4). Each scenario has
-its own fixed seed.
+its own fixed seed. A scenario's timeline is :meth:`Scenario.timeline`: the parameter
+changes (faults, flight condition) and the revolution whose first sample streams each.
+
+* ``healthy_flight_ramp``: the healthy rotor, ``healthy_revs`` revolutions at mu 0.30 /
+  C_T/sigma 0.0726, then a ramp set through ``advance_ratio`` and
+  ``thrust_coefficient_over_solidity`` at revolution boundaries: mu +0.005 and C_T/sigma
+  +0.00074 every 2 revolutions up to mu 0.35 / C_T/sigma 0.080 (10 steps, 20
+  revolutions), then a step of mu to 0.25 (C_T/sigma stays 0.080) held for 16 revolutions.
+* ``two_faults``: ``chordwise_imbalance`` on blade 2 and ``friction_pitch_control`` on
+  blade 4 at the paper magnitudes (``config/scenario_two_faults.yaml``), switched in
+  together (one ``faults`` change) after the healthy revolutions.
 
 :mod:`rotor_sim.ros.capture` streams a scenario through the real :class:`RotorSimNode` code
 (its own block publishing into serialising sinks, in simulated time, flat out) and
@@ -18,6 +30,7 @@ its own fixed seed.
 """
 from __future__ import annotations
 
+import dataclasses
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -27,8 +40,9 @@ import yaml
 from .bag_io import RECORD_TOPICS
 from .baseline import config_dir
 from .faults import FAULT_KINDS
+from .flight import DEFAULT_ADVANCE_RATIO, DEFAULT_CT_SIGMA
 from .sim_params import params_file_parameters
-from .wire import SIM_NODE
+from .wire import FLIGHT_CONDITION, FLIGHT_CONDITION_TYPE, SIM_NODE
 
 #: stamp of sample 0 of every bag: 2026-01-01T00:00:00Z (fixed, for determinism)
 EPOCH_NS = 1_767_225_600 * 1_000_000_000
@@ -45,38 +59,137 @@ NOISE_RATIONALE = (
     "blade, by `rotor_evaluate` (HUMS defaults: 8-revolution averages, baseline learned "
     "from the first 16)")
 HEALTHY = "healthy"
-DATASET_FORMAT = 1
+DATASET_FORMAT = 2
+#: the extended scenarios
+FLIGHT_RAMP = "healthy_flight_ramp"
+TWO_FAULTS = "two_faults"
+#: the two-fault scenario's parameters (also a params file to run the sim with)
+TWO_FAULTS_FILE = "scenario_two_faults.yaml"
+#: the flight ramp: from the default condition (DEFAULT_ADVANCE_RATIO, DEFAULT_CT_SIGMA)
+#: to RAMP_END in RAMP_STEPS equal steps of both, one every RAMP_STEP_REVS revolutions ...
+RAMP_END = (0.35, 0.080)
+RAMP_STEPS = 10
+RAMP_STEP_REVS = 2
+#: ... then the step: mu to STEP_ADVANCE_RATIO (C_T/sigma kept), held STEP_HOLD_REVS
+STEP_ADVANCE_RATIO = 0.25
+STEP_HOLD_REVS = 16
 
 
 @dataclass(frozen=True)
 class Scenario:
-    """One bag: ``kind`` None for the healthy rotor; ``settings`` the fault's own node
-    parameters (``<kind>.blade`` / ``track_split.blades``, ``.magnitude``, ``.location``)."""
+    """One bag.
+
+    Attributes
+    ----------
+    name : str
+    kind : str or None
+        The single fault kind; None for a healthy rotor or several faults (``kinds``).
+    settings : dict
+        The faults' own node parameters (``<kind>.blade`` / ``track_split.blades``,
+        ``.magnitude``, ``.location``), set at start-up with the faults inactive.
+    seed : int
+    kinds : tuple of str
+        Fault kinds switched in together (several faults); empty for one or none.
+    flight_changes : tuple of (int, dict)
+        ``(revolutions after the healthy start, {parameter: value})``: flight-condition
+        changes, in order.
+    tail_revs : int or None
+        Revolutions after the last change (None: the dataset's ``fault_revs``).
+    description : str
+        What the bag shows, for the manifest and README.
+    """
 
     name: str
     kind: str | None
     settings: dict = field(default_factory=dict)
     seed: int = SEED_BASE
+    kinds: tuple = ()
+    flight_changes: tuple = ()
+    tail_revs: int | None = None
+    description: str = ""
+
+    @property
+    def fault_kinds(self) -> tuple:
+        """Every fault kind switched in (empty: healthy throughout)."""
+        return tuple(self.kinds) or ((self.kind,) if self.kind else ())
+
+    def blades_of(self, kind: str) -> tuple:
+        """The blade(s) of one of its faults (1-based)."""
+        default = FAULT_KINDS[kind].default_blades
+        if kind == "track_split":
+            return tuple(self.settings.get("track_split.blades", default))
+        return (int(self.settings.get(f"{kind}.blade", default[0])),)
+
+    def magnitude_of(self, kind: str) -> float:
+        """The magnitude of one of its faults, in the kind's unit."""
+        return float(self.settings.get(f"{kind}.magnitude",
+                                       FAULT_KINDS[kind].default_magnitude))
 
     @property
     def blades(self) -> tuple:
-        if self.kind is None:
-            return ()
-        default = FAULT_KINDS[self.kind].default_blades
-        if self.kind == "track_split":
-            return tuple(self.settings.get("track_split.blades", default))
-        return (int(self.settings.get(f"{self.kind}.blade", default[0])),)
+        """The faulted blades (several faults: all of them, sorted)."""
+        return tuple(sorted({b for k in self.fault_kinds for b in self.blades_of(k)}))
 
     @property
     def magnitude(self):
-        if self.kind is None:
-            return None
-        return float(self.settings.get(f"{self.kind}.magnitude",
-                                       FAULT_KINDS[self.kind].default_magnitude))
+        """The single fault's magnitude (None: healthy or several faults)."""
+        return self.magnitude_of(self.kind) if self.kind else None
 
     @property
     def unit(self) -> str:
         return FAULT_KINDS[self.kind].unit if self.kind else ""
+
+    @property
+    def fault_label(self) -> str:
+        """``healthy``, the kind, or the kinds joined with `` & ``."""
+        return " & ".join(self.fault_kinds) or HEALTHY
+
+    def faults(self) -> list:
+        """One ``{kind, blades, magnitude, unit}`` per fault, in ``faults`` order."""
+        return [{"kind": k, "blades": list(self.blades_of(k)),
+                 "magnitude": self.magnitude_of(k), "unit": FAULT_KINDS[k].unit}
+                for k in self.fault_kinds]
+
+    def timeline(self, healthy_revs: int = HEALTHY_REVS, fault_revs: int = FAULT_REVS):
+        """The scenario's parameter changes and length.
+
+        Parameters
+        ----------
+        healthy_revs, fault_revs : int
+            Revolutions before the first change and (default) after the last.
+
+        Returns
+        -------
+        changes : list of (int, dict)
+            ``(revolution, {parameter: value})``, revolutions increasing: the faults
+            (``faults``) at ``healthy_revs``, the flight changes after it.
+        total_revs : int
+            Revolutions recorded.
+        """
+        changes = []
+        if self.fault_kinds:
+            changes.append((int(healthy_revs), {"faults": list(self.fault_kinds)}))
+        for off, params in self.flight_changes:
+            changes.append((int(healthy_revs) + int(off), dict(params)))
+        if not changes:
+            return [], int(healthy_revs) + int(fault_revs)
+        tail = int(fault_revs) if self.tail_revs is None else int(self.tail_revs)
+        return changes, changes[-1][0] + tail
+
+
+def flight_ramp_changes() -> tuple:
+    """The flight changes of :data:`FLIGHT_RAMP`: ``((revolutions after the healthy start,
+    {advance_ratio, thrust_coefficient_over_solidity}), ...)`` (see the module docstring);
+    values rounded to 1e-6 so they read as written (0.315, not 0.31500000000000006)."""
+    mu0, ct0 = DEFAULT_ADVANCE_RATIO, DEFAULT_CT_SIGMA
+    mu1, ct1 = RAMP_END
+    out = []
+    for k in range(1, RAMP_STEPS + 1):
+        out.append(((k - 1) * RAMP_STEP_REVS, {
+            "advance_ratio": round(mu0 + (mu1 - mu0) * k / RAMP_STEPS, 6),
+            "thrust_coefficient_over_solidity": round(ct0 + (ct1 - ct0) * k / RAMP_STEPS, 6)}))
+    out.append((RAMP_STEPS * RAMP_STEP_REVS, {"advance_ratio": STEP_ADVANCE_RATIO}))
+    return tuple(out)
 
 
 def _ros_parameters(path: Path) -> dict:
@@ -93,14 +206,41 @@ def sensor_parameters(cfg: Path | None = None) -> dict:
     return p
 
 
+def _fault_settings(params: dict, kinds) -> dict:
+    return {k: v for k, v in params.items() if any(k.startswith(f + ".") for f in kinds)}
+
+
 def scenarios(cfg: Path | None = None, seed_base: int = SEED_BASE) -> list[Scenario]:
-    """Healthy first, then the fault kinds in Table 1 order (``FAULT_KINDS``)."""
+    """Healthy first, then the fault kinds in Table 1 order (``FAULT_KINDS``), then
+    :data:`FLIGHT_RAMP` and :data:`TWO_FAULTS`; seeds ``seed_base + i`` in that order."""
     cfg = cfg or config_dir()
-    out = [Scenario(HEALTHY, None, {}, seed_base)]
+    out = [Scenario(HEALTHY, None, {}, seed_base,
+                    description="the healthy rotor at the default flight condition")]
     for i, kind in enumerate(FAULT_KINDS, start=1):
         p = _ros_parameters(cfg / f"fault_{kind}.yaml")
-        settings = {k: v for k, v in p.items() if k.startswith(kind + ".")}
-        out.append(Scenario(kind, kind, settings, seed_base + i))
+        out.append(Scenario(kind, kind, _fault_settings(p, [kind]), seed_base + i,
+                            description=f"{kind} switched in after the healthy revolutions"))
+    i = len(FAULT_KINDS) + 1
+    ramp = flight_ramp_changes()
+    mu1, ct1 = RAMP_END
+    out.append(Scenario(
+        FLIGHT_RAMP, None, {}, seed_base + i, flight_changes=ramp, tail_revs=STEP_HOLD_REVS,
+        description=(
+            f"the healthy rotor through flight-condition changes set by parameters at "
+            f"revolution boundaries: mu {DEFAULT_ADVANCE_RATIO:g} -> {mu1:g} and C_T/sigma "
+            f"{DEFAULT_CT_SIGMA:g} -> {ct1:g} in {RAMP_STEPS} steps, one every "
+            f"{RAMP_STEP_REVS} revolutions, then mu stepped to {STEP_ADVANCE_RATIO:g} "
+            f"(C_T/sigma {ct1:g}) for {STEP_HOLD_REVS} revolutions")))
+    p = _ros_parameters(cfg / TWO_FAULTS_FILE)
+    kinds = tuple(p.get("faults") or ())
+    if len(kinds) < 2:
+        raise ValueError(f"{cfg / TWO_FAULTS_FILE}: faults must list two kinds, got {kinds}")
+    two = Scenario(TWO_FAULTS, None, _fault_settings(p, kinds), seed_base + i + 1,
+                   kinds=kinds)
+    out.append(dataclasses.replace(two, description="; ".join(
+        f"{f['kind']} on blade {','.join(map(str, f['blades']))} ({f['magnitude']:g} "
+        f"{f['unit']})" for f in two.faults()) + ", switched in together after the healthy "
+        "revolutions"))
     return out
 
 
@@ -113,8 +253,8 @@ def scenario(name: str, cfg: Path | None = None, seed_base: int = SEED_BASE) -> 
 
 
 def node_parameters(s: Scenario, cfg: Path | None = None) -> dict:
-    """Start-up parameters of the sim for ``s``: sensors, the fault's settings (not yet
-    active), the seed, simulated time flat out."""
+    """Start-up parameters of the sim for ``s``: sensors, the faults' settings (not yet
+    active), the seed, simulated time flat out (the default flight condition)."""
     p = sensor_parameters(cfg)
     p.update(s.settings)
     p.update({"seed": int(s.seed), "publish_clock": True, "real_time_factor": 0.0})
@@ -130,19 +270,29 @@ def _topic_order(topic: str):
 def manifest_entry(s: Scenario, bag_dir: Path, info, truth, healthy_revs: int, fault_revs: int,
                    samples_per_rev: int) -> dict:
     """One bag's manifest record (``info``: bag_io.BagInfo, ``truth``: GroundTruth)."""
+    changes, total = s.timeline(healthy_revs, fault_revs)
+    onset = truth.onset_revolution
     return {
         "bag": bag_dir.name,
         "scenario": s.name,
-        "fault": s.kind or HEALTHY,
+        "description": s.description,
+        "fault": s.fault_label,
         "blades": list(s.blades),
         "magnitude": s.magnitude,
         "unit": s.unit,
+        "faults": s.faults(),
         "settings": dict(s.settings),
         "seed": s.seed,
-        "healthy_revolutions": healthy_revs if s.kind else healthy_revs + fault_revs,
-        "fault_revolutions": fault_revs if s.kind else 0,
-        "fault_onset_revolution": truth.onset_revolution,
+        "revolutions": total,
+        "healthy_revolutions": total if onset is None else onset,
+        "fault_revolutions": 0 if onset is None else total - onset,
+        "fault_onset_revolution": onset,
         "fault_onset_ns": truth.onset_ns,
+        "schedule": [{"revolution": r, "parameters": p} for r, p in changes],
+        "flight_conditions": [
+            {"revolution": g.start_revolution, "advance_ratio": g.advance_ratio,
+             "thrust_coefficient_over_solidity": g.thrust_coefficient_over_solidity}
+            for g in truth.segments],
         "samples_per_rev": samples_per_rev,
         "start_ns": info.start_ns,
         "end_ns": info.end_ns,
@@ -170,10 +320,6 @@ def write_manifest(out_dir: Path, entries: list, settings: dict) -> tuple[Path, 
     return jpath, rpath
 
 
-def _fmt_mag(e) -> str:
-    return "" if e["magnitude"] is None else f"{e['magnitude']:g} {e['unit']}"
-
-
 def readme_text(doc: dict) -> str:
     st = doc["settings"]
     entries = doc["bags"]
@@ -183,6 +329,7 @@ def readme_text(doc: dict) -> str:
             if t not in topics:
                 topics.append(t)
     total = doc["total_size_bytes"]
+    extended = [e for e in entries if e["scenario"] in (FLIGHT_RAMP, TWO_FAULTS)]
     lines = [
         "# bags/ — reference rosbag2 dataset",
         "",
@@ -193,7 +340,8 @@ def readme_text(doc: dict) -> str:
         "* Format: rosbag2 version 9, "
         f"{st['storage']} storage ({st['compression']} chunk compression), standard "
         "common_interfaces types only: `ros2 bag play bags/<bag>` works on a ROS 2 install.",
-        f"* Flight condition: advance ratio {st['advance_ratio']}, C_T/sigma "
+        f"* Flight condition (every bag but `{FLIGHT_RAMP}`): advance ratio "
+        f"{st['advance_ratio']}, C_T/sigma "
         f"{st['thrust_coefficient_over_solidity']}; {st['samples_per_rev']} samples/rev "
         f"({st['sample_rate_hz']:.2f} Hz, rotor speed {st['rotor_speed_rad_s']:.4f} rad/s).",
         f"* Sensors: `config/{NOISE_FILE}` (noise std: "
@@ -207,7 +355,16 @@ def readme_text(doc: dict) -> str:
         f"start of revolution {st['healthy_revolutions']}, then {st['fault_revolutions']} "
         "faulted revolutions (the healthy bag: "
         f"{st['healthy_revolutions'] + st['fault_revolutions']} healthy revolutions). Fault "
-        "settings (blade, magnitude) from `config/fault_<kind>.yaml`.",
+        "settings (blade, magnitude) from `config/fault_<kind>.yaml`."
+        + (" Extended scenarios (each change set through the sim's parameters and switched "
+           "in at a revolution boundary; `schedule` in `manifest.json`):" if extended else ""),
+    ]
+    for e in extended:
+        lines.append(f"  * `{e['bag']}`: {e.get('description', '')}.")
+    lines += [
+        f"* Flight condition on the wire: `{FLIGHT_CONDITION}` (`{FLIGHT_CONDITION_TYPE}`), "
+        "once per revolution, stamped with the revolution's first sample: x advance ratio, "
+        "y C_T/sigma of the configuration streamed, z rotor speed (rad/s, drift included).",
         f"* Time: simulated; sample 0 is stamped {st['epoch_ns']} ns "
         "(2026-01-01T00:00:00Z). Bag time = `header.stamp` (`/clock`: its value).",
         "* Ground truth: the sim's own `rotor_sim: ground truth` status on `/diagnostics` "
@@ -230,9 +387,11 @@ def readme_text(doc: dict) -> str:
     ]
     for e in entries:
         counts = " | ".join(str(e["topics"].get(t, {}).get("count", 0)) for t in topics)
-        blades = ",".join(str(b) for b in e["blades"]) or "–"
+        faults = e.get("faults") or []
+        blades = "; ".join(",".join(str(b) for b in f["blades"]) for f in faults) or "–"
+        mag = "; ".join(f"{f['magnitude']:g} {f['unit']}" for f in faults) or "–"
         onset = "–" if e["fault_onset_revolution"] is None else str(e["fault_onset_revolution"])
-        lines.append(f"| `{e['bag']}` | {e['fault']} | {blades} | {_fmt_mag(e) or '–'} | "
+        lines.append(f"| `{e['bag']}` | {e['fault']} | {blades} | {mag} | "
                      f"{e['seed']} | {onset} | {e['duration_s']:.3f} | {counts} | "
                      f"{e['size_bytes'] / 1e3:.0f} |")
     lines += ["", "Topic types and offered QoS (stored in each bag's metadata):", ""]

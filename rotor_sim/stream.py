@@ -24,6 +24,9 @@ solution's own spectral rates (``RotorLoads.tip_*_rate``) at the grid points.
   instants (all channels of a sample) with a given probability;
 * :meth:`PeriodicStream.set_solution` queues a new solution; it is switched in at the next
   revolution boundary (azimuth wrap), the azimuth itself running on continuously.
+* each block lists the revolution starts it generated (``SampleBlock.revolution_start_*``:
+  sample number, rotor speed and solution tag of each revolution's first sample, kept or
+  dropped), from which the sim sends its flight condition once per revolution.
 
 Frames and units: everything SI. Hub force and moment are in the solution's hub frame,
 which *is* ``rotor_hub`` (non-rotating, x forward, y left, z up; ``psi = 0`` over the tail,
@@ -188,6 +191,14 @@ class SampleBlock:
     hub_moment: np.ndarray     # (S, 3) N m, rotor_hub frame
     solution_tag: list         # (S,) tag of the solution each sample came from
     n_generated: int = 0       # samples generated for this block, kept + dropped
+    #: (R,) sample numbers of the revolution starts generated in this block (the first
+    #: sample of each revolution, kept or dropped)
+    revolution_start_index: np.ndarray = field(
+        default_factory=lambda: np.zeros(0, np.int64))
+    #: (R,) rotor speed at those samples, rad/s (drift included)
+    revolution_start_omega: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    #: (R,) tag of the solution streamed from each revolution start on
+    revolution_start_tag: list = field(default_factory=list)
 
     def __len__(self):
         return int(self.index.size)
@@ -237,7 +248,7 @@ class PeriodicStream:
         self.active_solution = solution
         self.switches = [Switch(tag, 0, 0, 0.0)]
         self._next_index = 0
-        self._last_rev = -1
+        self._last_rev = -1                  # revolution of the last sample generated
         self.samples_dropped = 0
 
     # -- configuration -----------------------------------------------------------------
@@ -316,6 +327,7 @@ class PeriodicStream:
         rev, az = self._azimuth(idx)
         t = idx * self.sample_period_s
         omega = self.omega_at(t)
+        rev_before = self._last_rev
         # a pending solution takes over at the first sample of a new revolution (``split``)
         old_synth, old_tag = self._synth, self.active_tag
         split = n_samples
@@ -335,6 +347,11 @@ class PeriodicStream:
         if n_samples:
             self._last_rev = int(rev[-1])
         tags = [old_tag] * split + [self.active_tag] * (n_samples - split)
+        # revolution starts of this block (before the drops): a sample whose revolution is
+        # past the one of the sample before it (the first sample of the stream included)
+        prev_rev = np.concatenate([[rev_before], rev[:-1]]) if n_samples else rev
+        starts = np.flatnonzero(rev > prev_rev)
+        start_tags = [tags[i] for i in starts.tolist()]
         # evaluate (at most two solutions per block)
         C = len(self._synth.names)
         vals = np.empty((n_samples, C))
@@ -367,7 +384,8 @@ class PeriodicStream:
             index=idx[keep], time_s=t[keep], revolution=rev[keep], azimuth=az[keep],
             omega=omega[keep], **{c: out[c][keep] for c in NOISE_CHANNELS},
             **{c: v[keep] for c, v in rates.items()}, solution_tag=tags,
-            n_generated=n_samples)
+            n_generated=n_samples, revolution_start_index=idx[starts],
+            revolution_start_omega=omega[starts], revolution_start_tag=start_tags)
 
     def next_revolutions(self, n_revs: int = 1) -> SampleBlock:
         """Samples up to the next ``n_revs`` revolution boundaries (whole revolutions when

@@ -22,11 +22,15 @@ TIP_STATE = "/rotor/blade_tip_state"
 BLADE_LOADS = "/rotor/blade_loads"
 DIAGNOSTICS = "/diagnostics"
 CLOCK = "/clock"
+#: the flight condition the sim streams, once per revolution (see the section below)
+FLIGHT_CONDITION = "/rotor/flight_condition"
 
 WRENCH_TYPE = "geometry_msgs/msg/WrenchStamped"
 JOINT_STATE_TYPE = "sensor_msgs/msg/JointState"
 DIAGNOSTIC_ARRAY_TYPE = "diagnostic_msgs/msg/DiagnosticArray"
 CLOCK_TYPE = "rosgraph_msgs/msg/Clock"
+VECTOR3_STAMPED_TYPE = "geometry_msgs/msg/Vector3Stamped"
+FLIGHT_CONDITION_TYPE = VECTOR3_STAMPED_TYPE
 
 #: the sim's data topics -> type (a bag must hold at least one of them)
 ROTOR_TOPICS = {
@@ -34,14 +38,18 @@ ROTOR_TOPICS = {
     TIP_STATE: JOINT_STATE_TYPE,
     BLADE_LOADS: JOINT_STATE_TYPE,
 }
+#: every topic the sim publishes with the data QoS (:data:`DATA_QOS_DEPTH`): the sample
+#: streams and the flight condition (what a replay into a HUMS sends)
+DATA_TOPICS = {**ROTOR_TOPICS, FLIGHT_CONDITION: FLIGHT_CONDITION_TYPE}
 #: what ``rotor_record`` records by default
-RECORD_TOPICS = {**ROTOR_TOPICS, DIAGNOSTICS: DIAGNOSTIC_ARRAY_TYPE, CLOCK: CLOCK_TYPE}
+RECORD_TOPICS = {**DATA_TOPICS, DIAGNOSTICS: DIAGNOSTIC_ARRAY_TYPE, CLOCK: CLOCK_TYPE}
 
 # ---------------------------------------------------------------- QoS (all reliable, volatile)
-#: keep-last depth of the sim's three data topics. 3000 samples are 0.11 s of stream at
-#: 100x real time (27 500 instants/s at 64 samples/rev) and 11 s at 1x: enough for a reliable
-#: reader in another process to ride out a scheduling pause. With 100 (3.6 ms at 100x) a
-#: separate-process HUMS lost samples from 5x up on this 2-core machine (issue 13).
+#: keep-last depth of the sim's data topics (:data:`DATA_TOPICS`). 3000 samples are 0.11 s
+#: of stream at 100x real time (27 500 instants/s at 64 samples/rev) and 11 s at 1x: enough
+#: for a reliable reader in another process to ride out a scheduling pause. With 100
+#: (3.6 ms at 100x) a separate-process HUMS lost samples from 5x up on this 2-core machine
+#: (issue 13).
 DATA_QOS_DEPTH = 3000
 #: keep-last depth of /diagnostics and /clock
 STATUS_QOS_DEPTH = 10
@@ -49,6 +57,30 @@ STATUS_QOS_DEPTH = 10
 # ---------------------------------------------------------------- frames
 #: non-rotating hub frame of the WrenchStamped (REP-103: x forward, y left, z up)
 HUB_FRAME = "rotor_hub"
+
+# ---------------------------------------------------------------- flight condition
+# ``/rotor/flight_condition`` (geometry_msgs/msg/Vector3Stamped), published by the sim once
+# per revolution, stamped with the stamp of the revolution's first sample (whether that
+# sample was kept or dropped), before that sample's data messages; the values are those of
+# the configuration streamed from that sample on, so a flight-condition change shows at
+# the revolution boundary where it switched in. The fields:
+#
+# * ``vector.x`` -- advance ratio mu (-): flight speed / tip speed;
+# * ``vector.y`` -- thrust coefficient over solidity C_T/sigma (-);
+# * ``vector.z`` -- rotor speed Omega (rad/s) at that first sample, the rotor-speed drift
+#   included when the stream has one.
+#
+# Why this type: it is a standard stamped type (common_interfaces), so an air-data
+# computer analogue (or ``ros2 topic pub``) can publish it and every stock tool can show,
+# record and replay it, and nothing beyond the standard message packages is needed at run
+# time. A custom message would have to be built with rosidl, which this package cannot do
+# in its venv (``msg/`` holds record types for bags only) and must not need at run time.
+FLIGHT_CONDITION_FIELDS = (("vector", "x", "advance_ratio", "-"),
+                           ("vector", "y", "thrust_coefficient_over_solidity", "-"),
+                           ("vector", "z", "rotor_speed", "rad/s"))
+#: header.frame_id of the flight condition: the rotor whose condition it is (the
+#: components are not a spatial vector; the advance ratio is along the hub frame's x)
+FLIGHT_CONDITION_FRAME = HUB_FRAME
 
 # ---------------------------------------------------------------- joint names
 AZIMUTH_JOINT = "rotor/azimuth"

@@ -29,7 +29,9 @@ from rotor_sim import bag_io, dataset, wire
 from rotor_sim.faults import FAULT_KINDS
 
 ROOT = Path(__file__).resolve().parents[1]
-BAGS = ROOT / "bags"
+#: the dataset under test: the committed one (``$SH60_TEST_BAGS`` points at a regenerated
+#: copy to check it before it replaces ``bags/``)
+BAGS = Path(os.environ.get("SH60_TEST_BAGS") or ROOT / "bags")
 MANIFEST = json.loads((BAGS / "manifest.json").read_text())
 ENTRIES = MANIFEST["bags"]
 DOMAIN = graph_support.reserve_domain("test_bags", env="SH60_TEST_ROS_DOMAIN_BAGS")
@@ -41,20 +43,38 @@ LOAD_NAMES = [f"blade_{k}/{c}" for k in range(1, NB + 1)
 
 
 # ------------------------------------------------------------------------------ dataset
+def _truth_label(e):
+    faults = [(f["kind"], tuple(f["blades"])) for f in e["faults"]]
+    if not faults:
+        return ("healthy", ())
+    return faults[0] if len(faults) == 1 else tuple(faults)
+
+
 def test_manifest_covers_every_scenario():
     names = [e["bag"] for e in ENTRIES]
     assert names == [s.name for s in dataset.scenarios()]
-    assert sorted(e["fault"] for e in ENTRIES) == sorted(["healthy", *FAULT_KINDS])
-    single = [e["blades"] for e in ENTRIES if e["fault"] not in ("healthy", "track_split")]
-    assert {b[0] for b in single} == {1, 2, 3, 4} and all(len(b) == 1 for b in single)
+    single = [e for e in ENTRIES if len(e["faults"]) == 1]
+    assert sorted(e["fault"] for e in single) == sorted(FAULT_KINDS)
+    assert [e["bag"] for e in ENTRIES if not e["faults"]] == ["healthy", dataset.FLIGHT_RAMP]
+    blades = [e["blades"] for e in single if e["fault"] != "track_split"]
+    assert {b[0] for b in blades} == {1, 2, 3, 4} and all(len(b) == 1 for b in blades)
     ts = next(e for e in ENTRIES if e["fault"] == "track_split")
     assert ts["blades"] in ([1, 3], [2, 4])
+    two = next(e for e in ENTRIES if e["bag"] == dataset.TWO_FAULTS)
+    assert [(f["kind"], f["blades"]) for f in two["faults"]] == [
+        ("chordwise_imbalance", [2]), ("friction_pitch_control", [4])]
+    assert two["schedule"] == [{"revolution": 16, "parameters": {
+        "faults": ["chordwise_imbalance", "friction_pitch_control"]}}]
+    ramp = next(e for e in ENTRIES if e["bag"] == dataset.FLIGHT_RAMP)
+    assert ramp["revolutions"] == 52 and len(ramp["schedule"]) == 11
     assert len({e["seed"] for e in ENTRIES}) == len(ENTRIES)
+    # 15 bags of ~1.3 MB (the flight ramp 1.4 MB): small enough for the repository
     total = sum(p.stat().st_size for p in BAGS.rglob("*") if p.is_file())
-    assert total < 20e6, f"dataset {total / 1e6:.1f} MB"
+    assert total < 25e6, f"dataset {total / 1e6:.1f} MB"
     readme = (BAGS / "README.md").read_text()
     for e in ENTRIES:
         assert f"`{e['bag']}`" in readme
+    assert wire.FLIGHT_CONDITION in readme and "two_faults" in readme
     st = MANIFEST["settings"]
     assert st["sensors"] == dataset.sensor_parameters()
     assert (st["healthy_revolutions"], st["fault_revolutions"]) == (16, 32)
@@ -101,19 +121,33 @@ def test_reference_bag_decodes_with_independent_reader(entry):
     # the three data topics carry the same stamps (one instant, one stamp)
     stamps = [[t for _, t, _ in msgs[k]] for k in bag_io.ROTOR_TOPICS]
     assert stamps[0] == stamps[1] == stamps[2]
+    # the flight condition: once per revolution, stamped with each revolution's first
+    # sample, the streamed configuration's values (the manifest's flight_conditions)
+    fl = msgs[wire.FLIGHT_CONDITION]
+    assert len(fl) == entry["revolutions"]
+    assert {ros.header.frame_id for _, _, ros in fl} == {wire.FLIGHT_CONDITION_FRAME}
+    assert fl[0][1] == msgs[bag_io.TIP_STATE][0][1] == entry["start_ns"]
+    changes = {c["revolution"]: (c["advance_ratio"], c["thrust_coefficient_over_solidity"])
+               for c in entry["flight_conditions"]}
+    cur = None
+    for rev, (_, _, ros) in enumerate(fl):
+        cur = changes.get(rev, cur)
+        assert (ros.vector.x, ros.vector.y) == pytest.approx(cur, rel=1e-12), rev
     # truth: the sim's own status, as the manifest states it
     truth = bag_io.ground_truth(bag)
-    assert truth.to_dict() == entry["ground_truth"]
-    if entry["fault"] == "healthy":
+    assert json.loads(json.dumps(truth.to_dict())) == entry["ground_truth"]
+    if not entry["faults"]:
         assert truth.onset is None and truth.label == ("healthy", ())
     else:
-        assert truth.label == (entry["fault"], tuple(entry["blades"]))
+        assert truth.label == _truth_label(entry)
         assert truth.onset_revolution == 16
-        assert truth.final.faults[0].magnitude == pytest.approx(entry["magnitude"], rel=1e-5)
+        for f, want in zip(truth.final.faults, entry["faults"]):
+            assert f.magnitude == pytest.approx(want["magnitude"], rel=1e-5)
         # the fault switched in at the first sample of revolution 16 (azimuth wrap)
         az = [(t, ros.position[0]) for _, t, ros in msgs[bag_io.TIP_STATE]]
         i = next(k for k, (t, _) in enumerate(az) if t >= truth.onset_ns)
         assert az[i][1] < az[i - 1][1]          # azimuth wrapped between these samples
+        assert truth.onset_ns == fl[16][1]      # ... where revolution 16's flight message is
 
 
 def test_rosbags_reader_matches_independent_reader():
@@ -407,6 +441,9 @@ def _values(path):
                                  np.array([f.x, f.y, f.z, q.x, q.y, q.z])))
         elif m.topic == bag_io.CLOCK:
             out[m.topic].append((m.t_ns,))
+        elif m.topic == wire.FLIGHT_CONDITION:
+            v = m.msg.vector
+            out[m.topic].append((m.t_ns, m.msg.header.frame_id, np.array([v.x, v.y, v.z])))
         else:
             out[m.topic].append((m.t_ns, list(m.msg.name), np.concatenate(
                 [m.msg.position, m.msg.velocity, m.msg.effort])))

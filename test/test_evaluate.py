@@ -1,7 +1,10 @@
 """rotor_evaluate: the HUMS scored against the reference dataset (the CI check).
 
-* offline: every committed bag gets the right verdict, kind and blade(s), detected after
-  the onset and never before it (fast: the messages go straight into the HUMS core);
+* offline: every committed bag gets the right verdict, kind and blade(s) (two faults: both,
+  each on its blade; the flight-condition ramp: healthy throughout), detected after the
+  onset and never before it (fast: the messages go straight into the HUMS core);
+* the scoring rule on hand-made verdicts: ambiguity groups, extra and missing findings,
+  several faults in any order;
 * the CLI: exit 0 on the dataset, 1 when a verdict is wrong (a bag whose recorded truth
   is relabelled), 2 with a one-line error on bad input;
 * feature exports (CSV, a bag of HarmonicFeatures + HumsVerdict records) decode;
@@ -27,10 +30,11 @@ from rotor_hums import evaluate as E
 from rotor_hums.cli import evaluate as cli
 from rotor_hums.feature_map_build import cache_path
 from rotor_hums.records import CSV_COLUMNS
-from rotor_sim import bag_io
+from rotor_sim import bag_io, wire
 
 ROOT = Path(__file__).resolve().parents[1]
-BAGS = ROOT / "bags"
+#: the dataset under test: the committed one (``$SH60_TEST_BAGS``: a regenerated copy)
+BAGS = Path(os.environ.get("SH60_TEST_BAGS") or ROOT / "bags")
 MANIFEST = json.loads((BAGS / "manifest.json").read_text())
 ENTRIES = MANIFEST["bags"]
 DOMAIN = graph_support.reserve_domain("test_evaluate", env="SH60_TEST_ROS_DOMAIN_EVALUATE")
@@ -55,7 +59,11 @@ def offline(fm):
 
 
 def _label(e):
-    return (e["fault"], tuple(e["blades"]))
+    """The manifest entry's truth label: healthy, (kind, blades), or one per fault."""
+    faults = [(f["kind"], tuple(f["blades"])) for f in e["faults"]]
+    if not faults:
+        return E.HEALTHY
+    return faults[0] if len(faults) == 1 else tuple(faults)
 
 
 # ------------------------------------------------------------------------------ offline
@@ -68,9 +76,12 @@ def test_offline_every_reference_bag_is_right(offline):
     assert ev.ok, "\n".join(lines)
     for r, e in zip(ev.results, ENTRIES):
         assert r.truth == _label(e), r.name
-        assert r.verdict == r.truth and r.state == ("healthy" if r.truth == E.HEALTHY
-                                                    else "fault"), r.name
-        assert r.revolutions == 48 and r.skipped == 0, r.name
+        assert r.state == ("healthy" if r.truth == E.HEALTHY else "fault"), r.name
+        if not r.ambiguous:                     # sure: the verdict names exactly the truth
+            assert E.canonical_label(r.verdict) == E.canonical_label(r.truth), \
+                E.result_line(r)
+        assert r.outcome.startswith("right"), E.result_line(r)
+        assert r.revolutions == e["revolutions"] and r.skipped == 0, r.name
         assert r.false_alarms == 0, (r.name, [(s.revolution, s.label) for s in r.steps])
         if r.truth == E.HEALTHY:
             assert r.detection_s is None and math.isnan(r.confidence)
@@ -81,9 +92,32 @@ def test_offline_every_reference_bag_is_right(offline):
                 E.result_line(r)
             assert 1 <= r.detection_revs <= 16
     labels, m = ev.confusion()
-    assert len(labels) == len(ENTRIES) and labels[0] == E.HEALTHY
-    assert all(m[i][j] == (i == j) for i in range(len(m)) for j in range(len(m)))
+    truths = {E.canonical_label(_label(e)) for e in ENTRIES}
+    assert set(labels[:len(truths)]) == truths and labels[0] == E.HEALTHY
+    # off the diagonal only the ambiguity groups that contain the truth
+    sure = {E.canonical_label(r.truth) for r in ev.results if not r.ambiguous}
+    for i, t in enumerate(labels[:len(truths)]):
+        assert m[i][i] == sum(1 for r in ev.results if E.canonical_label(r.truth) == t
+                              and not r.ambiguous), (t, m[i])
+        if t in sure and not any(r.ambiguous for r in ev.results
+                                 if E.canonical_label(r.truth) == t):
+            assert sum(m[i]) == m[i][i], (t, m[i])
     assert ev.revs_per_s > 20, E.summary_line(ev)
+
+
+def test_extended_scenarios_are_in_the_dataset(offline):
+    """The flight ramp streams several flight conditions and is called healthy; the
+    two-fault bag's truth lists both faults and both are named, each on its blade."""
+    ramp = next(r for r in offline.results if r.name == "healthy_flight_ramp")
+    e = next(x for x in ENTRIES if x["bag"] == "healthy_flight_ramp")
+    assert len({(f["advance_ratio"], f["thrust_coefficient_over_solidity"])
+                for f in e["flight_conditions"]}) == 12
+    assert ramp.truth == E.HEALTHY and ramp.ok and ramp.false_alarms == 0
+    two = next(r for r in offline.results if r.name == "two_faults")
+    assert E.canonical_label(two.truth) == (("chordwise_imbalance", (2,)),
+                                            ("friction_pitch_control", (4,)))
+    assert sorted(two.findings) == [(("chordwise_imbalance",), (2,)),
+                                    (("friction_pitch_control",), (4,))]
 
 
 def test_verdict_history_is_per_revolution(offline):
@@ -109,12 +143,86 @@ def test_score_time_to_detection_and_false_alarms():
     res = E.BagResult("x", "x", "offline", truth.label, onset, 16, 0,
                       steps=[E.Step(t, rv, st, lab, 0.9) for t, rv, st, lab in seq])
     E.score(res, truth)
-    assert res.ok and res.false_alarms == 1
+    assert res.ok and res.false_alarms == 1 and res.outcome == "right"
     assert res.detection_s == pytest.approx(3000e-9) and res.detection_revs == 3
-    res.steps.append(E.Step(15000, 20, "poor_match", T, 0.9))   # a poor match is not right
+    # the right findings in a state that names no fault are not a verdict
+    res.steps.append(E.Step(15000, 20, "changing", findings=((("torsion_crack",), (3,)),)))
     res.detection_s = res.detection_revs = None
     E.score(res, truth)
-    assert not res.ok and res.detection_s is None
+    assert not res.ok and res.detection_s is None and res.outcome == "wrong"
+
+
+class _Finding:
+    """What the scoring reads of a ``rotor_hums.isolation.Finding``."""
+
+    def __init__(self, kinds, blades, probability=0.95):
+        self.kinds, self.blades, self.probability = tuple(kinds), tuple(blades), probability
+
+
+class _Verdict:
+    def __init__(self, state, findings):
+        self.state, self.findings = state, list(findings)
+
+
+def _scored(truth_faults, verdict):
+    segs = [bag_io.TruthSegment(0, 0, (), 0, 0)]
+    if truth_faults:
+        segs.append(bag_io.TruthSegment(100, 16, tuple(
+            bag_io.FaultTruth(k, b, 1.0, "") for k, b in truth_faults), 1, 100))
+    truth = bag_io.GroundTruth(tuple(segs))
+    step = E.Step(200, 20, verdict.state, findings=E.verdict_findings(verdict))
+    res = E.BagResult("x", "x", "offline", truth.label, truth.onset_ns, 16, 0, steps=[step])
+    return E.score(res, truth)
+
+
+CI, FPC, TC, BC = "chordwise_imbalance", "friction_pitch_control", "torsion_crack", \
+    "bending_crack"
+
+
+@pytest.mark.parametrize("truth_faults, verdict, outcome", [
+    ([], _Verdict("healthy", []), "right"),
+    ([], _Verdict("fault", [_Finding([TC], [3])]), "wrong"),
+    ([(TC, (3,))], _Verdict("fault", [_Finding([TC], [3])]), "right"),
+    ([(TC, (3,))], _Verdict("fault", [_Finding([BC, TC], [3])]),
+     "right (ambiguous: bending_crack|torsion_crack)"),
+    ([(TC, (3,))], _Verdict("fault", [_Finding([BC], [3])]), "wrong"),           # kind
+    ([(TC, (3,))], _Verdict("fault", [_Finding([TC], [2])]), "wrong"),           # blade
+    ([(TC, (3,))], _Verdict("fault", [_Finding([TC], [3]), _Finding([CI], [2])]),
+     "wrong"),                                                                   # extra
+    ([(TC, (3,))], _Verdict("poor_match", [_Finding([TC], [3])]), "right"),
+    ([(TC, (3,))], _Verdict("healthy", []), "wrong"),
+    ([("track_split", (1, 3))], _Verdict("fault", [_Finding(["track_split"], [3, 1])]),
+     "right"),
+    # several faults: each matched by its own finding, in any order
+    ([(CI, (2,)), (FPC, (4,))], _Verdict("fault", [_Finding([FPC], [4]), _Finding([CI], [2])]),
+     "right"),
+    ([(CI, (2,)), (FPC, (4,))], _Verdict("fault", [_Finding([FPC], [4])]), "wrong"),  # missing
+    ([(CI, (2,)), (FPC, (4,))], _Verdict("fault", [_Finding([FPC], [2]), _Finding([CI], [4])]),
+     "wrong"),                                                                   # swapped
+    ([(TC, (3,)), (BC, (3,))], _Verdict("fault", [_Finding([BC, TC], [3]),
+                                                   _Finding([TC], [3])]),
+     "right (ambiguous: bending_crack|torsion_crack)"),    # needs the matching, not greedy
+])
+def test_scoring_rule_on_findings(truth_faults, verdict, outcome):
+    res = _scored(truth_faults, verdict)
+    assert res.outcome == outcome, (res.findings, res.state)
+    assert res.ok == outcome.startswith("right")
+    assert (" " + outcome) in E.result_line(res)
+
+
+def test_live_findings_are_read_from_the_status_values():
+    from rotor_hums.ros.live_evaluate import findings_from_status
+    kv = {"state": "fault", E.FINDINGS_KEY: "2"}
+    for i, (kinds, blades, c) in enumerate([("bending_crack,torsion_crack", "3", "0.97"),
+                                            ("chordwise_imbalance", "2", "0.99")], 1):
+        kk, bk, ck = E.finding_keys(i)
+        kv.update({kk: kinds, bk: blades, ck: c})
+    found, conf = findings_from_status(kv)
+    assert found == ((("bending_crack", "torsion_crack"), (3,)), (("chordwise_imbalance",), (2,)))
+    assert conf == pytest.approx(0.97)
+    old = {"state": "fault", "fault_kind": "track_split", "fault_blades": "3,1",
+           "fault_confidence": "0.9"}                   # a status without findings keys
+    assert findings_from_status(old) == (((("track_split",), (1, 3)),), 0.9)
 
 
 # ------------------------------------------------------------------------------ CLI
@@ -126,11 +234,12 @@ def _run(args, timeout=120):
 
 @pytest.mark.slow
 def test_cli_exit_0_on_the_dataset(map_file):
-    r = _run(["--feature-map", map_file])                 # default input: the repo's bags/
+    r = _run([BAGS, "--feature-map", map_file])           # the dataset (default: bags/)
     assert r.returncode == 0, r.stdout + r.stderr
     out = r.stdout.splitlines()
-    assert sum(line.rstrip().endswith(" ok") for line in out) == len(ENTRIES)
-    assert "WRONG" not in r.stdout and r.stderr.strip() == ""
+    right = [x for x in out if x.rstrip().endswith(" right") or " right (ambiguous: " in x]
+    assert len(right) == len(ENTRIES), r.stdout
+    assert " wrong" not in r.stdout.replace(", 0 wrong", "") and r.stderr.strip() == ""
     assert any(line.startswith("confusion matrix") for line in out)
     assert f"offline: {len(ENTRIES)}/{len(ENTRIES)} verdicts right" in out[-1]
     assert "revolutions/s" in out[-1]
@@ -164,8 +273,8 @@ def test_cli_exit_1_when_a_verdict_is_wrong(tmp_path, map_file, capsys):
     assert rc == 1, cap.out + cap.err
     line = next(x for x in cap.out.splitlines() if x.startswith("torsion_crack "))
     assert "truth torsion_crack:1" in line and "verdict torsion_crack:3" in line
-    assert line.rstrip().endswith("WRONG")
-    assert "offline: 1/2 verdicts right" in cap.out
+    assert line.rstrip().endswith(" wrong")
+    assert "offline: 1/2 verdicts right (0 of them ambiguous), 1 wrong" in cap.out
     assert cap.err.strip().splitlines() == ["rotor_evaluate: WRONG verdict for torsion_crack"]
 
 
@@ -304,7 +413,7 @@ def test_features_bag_of_several_bags_is_a_directory(tmp_path, map_file, capsys)
 def test_live_two_bags_right_and_feature_log(tmp_path, map_file):
     pytest.importorskip("rclpy")
     from rotor_hums.ros.live_evaluate import evaluate_live
-    paths = [BAGS / "compound_crack", BAGS / "healthy"]
+    paths = [BAGS / "compound_crack", BAGS / "healthy", BAGS / "healthy_flight_ramp"]
     ev = evaluate_live(paths, map_file, rate=5.0, domain_id=DOMAIN,
                        feature_log_for=lambda name: str(tmp_path / name))
     lines = "\n".join(E.result_line(r) + f" {r.replay} {r.notes}" for r in ev.results)
@@ -316,12 +425,16 @@ def test_live_two_bags_right_and_feature_log(tmp_path, map_file):
         assert rp["achieved_rate"] > 2.5, lines           # (timing is test_bags.py's job)
         assert r.revolutions >= 46 and r.skipped == 0 and r.false_alarms == 0, lines
         assert rp["statuses"] > 40, lines            # ~10 Hz of bag time
+        # the flight condition is replayed too: one per revolution
+        assert rp["sent"][wire.FLIGHT_CONDITION] == next(
+            e["revolutions"] for e in ENTRIES if e["bag"] == r.name), lines
         recs = _read_records(tmp_path / r.name)     # the node's feature_log
         feats = recs[bag_io.FEATURES_TOPIC]
         verds = [m for _, m in recs[bag_io.VERDICT_TOPIC]]
         assert len(feats) == r.revolutions
         assert len(verds) >= rp["statuses"]
-        want = r.truth[0]
-        assert verds[-1].kind == want and tuple(verds[-1].blades) == r.truth[1]
+        # the record names the most probable kind: within the finding's ambiguity group
+        kinds = {k for ks, _ in r.findings for k in ks} or {r.truth[0]}
+        assert verds[-1].kind in kinds and tuple(verds[-1].blades) == r.truth[1], lines
     cc = ev.results[0]
     assert cc.truth == ("compound_crack", (2,)) and cc.detection_s is not None

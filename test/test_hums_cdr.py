@@ -1,13 +1,15 @@
 """Batch CDR decoding of the rotor streams against rclpy's own serialisation."""
 import numpy as np
-from geometry_msgs.msg import WrenchStamped
+from geometry_msgs.msg import Vector3Stamped, WrenchStamped
 from rclpy.serialization import serialize_message
 from sensor_msgs.msg import JointState
 
 from rotor_hums.cdr import (
     decode_joint_states,
+    decode_vector3_stampeds,
     decode_wrench_stampeds,
     parse_joint_state,
+    parse_vector3_stamped,
     parse_wrench_stamped,
 )
 
@@ -78,3 +80,37 @@ def test_malformed_messages_are_counted_never_raised():
     problems = {}
     st, vals = decode_wrench_stampeds([b"\x00\x01"] + [good[0][:17]], problems)
     assert st.size == 0 and vals.shape == (0, 6) and problems["malformed"] == 2
+
+
+def _v3(sec, nsec, x, y, z, frame="rotor_hub"):
+    m = Vector3Stamped()
+    m.header.stamp.sec, m.header.stamp.nanosec = sec, nsec
+    m.header.frame_id = frame
+    m.vector.x, m.vector.y, m.vector.z = x, y, z
+    return serialize_message(m)
+
+
+def test_vector3_stamped_batch_matches_rclpy_any_frame_and_bad_ones_counted():
+    """The flight condition's decoder: rclpy's bytes, batches of one length sliced at
+    once, other frame lengths parsed on their own, malformed ones counted, order kept
+    within a length."""
+    mu = 0.3 + 0.005 * np.arange(12)
+    msgs = [_v3(5, 1000 * i, mu[i], 0.0726 + i * 1e-4, 27.05 - i) for i in range(12)]
+    odd = [_v3(6, 7, 0.25, 0.08, 26.9, frame=f) for f in ("", "a", "abcdefghijk")]
+    bad = [b"", b"\x00\x01\x00\x00", msgs[0][:20], b"\x00\x09\x00\x00" + bytes(40)]
+    problems = {}
+    st, xyz = decode_vector3_stampeds(msgs[:6] + odd[:1] + bad + msgs[6:] + odd[1:],
+                                      problems)
+    assert problems == {"malformed": len(bad)}
+    assert st.shape == (15,) and xyz.shape == (15, 3) and st.dtype == np.int64
+    main = st < 6_000_000_000                           # rows of the 12 regular ones
+    np.testing.assert_array_equal(st[main], 5_000_000_000 + 1000 * np.arange(12))
+    np.testing.assert_array_equal(xyz[main, 0], mu)
+    np.testing.assert_array_equal(xyz[main, 1], 0.0726 + np.arange(12) * 1e-4)
+    np.testing.assert_array_equal(xyz[main, 2], 27.05 - np.arange(12))
+    np.testing.assert_array_equal(xyz[~main], [[0.25, 0.08, 26.9]] * 3)
+    for frame in ("", "a", "rotor_hub", "abcdefgh"):
+        t, v, _ = parse_vector3_stamped(_v3(2, 3, -1.5, 2.5, 3.5, frame))
+        assert t == 2_000_000_003 and list(v) == [-1.5, 2.5, 3.5]
+    st, xyz = decode_vector3_stampeds([])
+    assert st.shape == (0,) and xyz.shape == (0, 3)

@@ -7,8 +7,12 @@
     rotor_evaluate --live --rate 4              # replay into a running hums_node
     rotor_evaluate --features-csv features.csv --features-bag features
 
-One line per bag (truth, final verdict, confidence, time to detection, ok/WRONG), then a
-confusion matrix over (fault kind, blades) labels and the throughput. Exit status: 0 when
+One line per bag (truth, final verdict, confidence, time to detection, and the outcome:
+``right``, ``right (ambiguous: kinds)`` when the verdict names an ambiguity group holding
+the true kind, or ``wrong``; the rule is :mod:`rotor_hums.evaluate`'s), then a confusion
+matrix over (fault kind, blades) labels and a summary line (right, of them ambiguous,
+wrong; time to detection; throughput). Bags with ``/rotor/flight_condition`` feed it to the
+HUMS too. Exit status: 0 when
 every verdict is right, 1 when one is wrong (or an internal error), 2 on bad input
 (missing path, truncated or corrupt bag, a bag whose recording did not end cleanly --
 rebuild it with ``rotor_record --reindex BAG`` --, no rotor topics, a rotor topic recorded

@@ -1,6 +1,10 @@
 """Live evaluation: the bags replayed over rclpy into an in-process ``hums_node`` and
 its ``/diagnostics`` scored (the ROS half of :mod:`rotor_hums.evaluate`; offline scoring,
-results and reports live there)."""
+results and reports live there). The replay sends the sim's data topics the bag holds
+(:data:`rotor_sim.wire.DATA_TOPICS`: the sample streams and, when recorded, the flight
+condition); the verdict's findings are read from the fault-isolation status
+(:data:`rotor_hums.evaluate.FINDINGS_KEY`, :func:`rotor_hums.evaluate.finding_keys`; a
+status without them gives one sure finding from ``fault_kind`` / ``fault_blades``)."""
 from __future__ import annotations
 
 import math
@@ -19,18 +23,18 @@ from rotor_sim import bag_io
 from rotor_sim.bag_io import BagError
 from rotor_sim.ros.replayer import BagReplayer
 from rotor_sim.ros.runtime import private_domain_id
-from rotor_sim.wire import TASK_DATA, TASK_ISOLATION, task_of
+from rotor_sim.wire import DATA_TOPICS, FLIGHT_CONDITION, TASK_DATA, TASK_ISOLATION, task_of
 
 from ..core import HumsConfig
 from ..evaluate import (
-    HEALTHY,
-    UNKNOWN,
+    FINDINGS_KEY,
     BagResult,
     Evaluation,
     Step,
     _check_flight,
     _config_dict,
     bag_name,
+    finding_keys,
     score,
 )
 from ..records import FAULT_STATES
@@ -71,20 +75,43 @@ class _Listener:
             self.last_rx_mono = time.monotonic()
 
 
+def _blades(text: str) -> tuple:
+    return tuple(sorted(int(b) for b in text.split(",") if b.strip()))
+
+
+def findings_from_status(kv: dict) -> tuple:
+    """``(((kinds, blades), ...), confidence)`` of a fault-isolation status's values:
+    the ``findings`` keys (:func:`rotor_hums.evaluate.finding_keys`), else one sure
+    finding from ``fault_kind`` / ``fault_blades`` (statuses without findings); the
+    confidence the lowest of the findings' (NaN when none is given)."""
+    out, confs = [], []
+    try:
+        n = int(kv.get(FINDINGS_KEY, ""))
+    except ValueError:
+        n = None
+    if n is not None:
+        for i in range(1, n + 1):
+            k_key, b_key, c_key = finding_keys(i)
+            kinds = tuple(k for k in kv.get(k_key, "").split(",") if k.strip())
+            if kinds:
+                out.append((kinds, _blades(kv.get(b_key, ""))))
+                confs.append(kv.get(c_key))
+    elif kv.get("fault_kind"):
+        out.append(((kv["fault_kind"],), _blades(kv.get("fault_blades", ""))))
+        confs.append(kv.get("fault_confidence"))
+    vals = []
+    for c in confs:
+        try:
+            vals.append(float(c))
+        except (TypeError, ValueError):
+            pass
+    return tuple(out), (min(vals) if vals and len(vals) == len(confs) else math.nan)
+
+
 def _step_from_status(t, kv, rev_hint: int) -> Step:
     state = kv.get("state", "waiting")
-    if state == "healthy":
-        label = HEALTHY
-    elif state in FAULT_STATES and kv.get("fault_kind"):
-        label = (kv["fault_kind"], tuple(int(b) for b in kv.get("fault_blades", "").split(",")
-                                         if b.strip()))
-    else:
-        label = UNKNOWN
-    try:
-        conf = float(kv["fault_confidence"]) if label not in (HEALTHY, UNKNOWN) else math.nan
-    except (KeyError, ValueError):
-        conf = math.nan
-    return Step(int(t), rev_hint, state, label, conf)
+    found, conf = findings_from_status(kv) if state in FAULT_STATES else ((), math.nan)
+    return Step(int(t), rev_hint, state, confidence=conf, findings=found)
 
 
 def _wait(cond, timeout_s, poll_s=0.02) -> bool:
@@ -154,7 +181,7 @@ def evaluate_live(paths, feature_map_path, config: HumsConfig | None = None, *,
                     raise BagError(f"feature map {feature_map_path}: {hums.core.map_state} "
                                    f"{hums.core.map_error}".strip())
                 info = bag_io.bag_info(p, require_rotor_topics=True)
-                topics = [t for t in bag_io.ROTOR_TOPICS if t in info.topics]
+                topics = [t for t in DATA_TOPICS if t in info.topics]
                 rep = BagReplayer(p, context=ctx, rate=rate, topics=topics,
                                   node_name=f"rotor_evaluate_replay_{k}")
                 if not rep.wait_for_subscribers(15.0):
@@ -217,7 +244,7 @@ def evaluate_live(paths, feature_map_path, config: HumsConfig | None = None, *,
             if lost:
                 res.notes.append("HUMS missed messages: " + ", ".join(
                     f"{t} {n}" for t, n in lost.items()) + " (lower --rate)")
-            _check_flight(res, truth, config)
+            _check_flight(res, truth, config, FLIGHT_CONDITION in info.topics)
             score(res, truth)
             res.wall_s = time.perf_counter() - t0
             results.append(res)

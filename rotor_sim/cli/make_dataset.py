@@ -1,6 +1,7 @@
 """``rotor_make_dataset``: regenerate the reference bag dataset (``bags/``) from the sim.
 
-One bag per scenario (healthy + the twelve fault kinds, :mod:`rotor_sim.dataset`),
+One bag per scenario (healthy, the twelve fault kinds, ``healthy_flight_ramp`` and
+``two_faults``; :mod:`rotor_sim.dataset`),
 generated deterministically (fixed seeds, fixed start stamp, canonical CDR bytes) by
 running RotorSimNode's own publishing loop in simulated time with capturing publishers
 (:func:`rotor_sim.ros.capture.capture_scenario`), plus ``README.md`` and ``manifest.json``::
@@ -28,13 +29,15 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--output", "-o", default="bags", help="dataset directory (default bags)")
     ap.add_argument("--force", action="store_true", help="replace existing bags")
     ap.add_argument("--scenarios", default="",
-                    help="comma-separated subset (default all: healthy and every fault kind)")
+                    help="comma-separated subset (default all: healthy, every fault kind, "
+                         "healthy_flight_ramp, two_faults)")
     ap.add_argument("--healthy-revs", type=int, default=dataset.HEALTHY_REVS,
                     help=f"healthy revolutions before the fault (default {dataset.HEALTHY_REVS})")
     ap.add_argument("--fault-revs", type=int, default=dataset.FAULT_REVS,
                     help=f"faulted revolutions (default {dataset.FAULT_REVS})")
     ap.add_argument("--seed-base", type=int, default=dataset.SEED_BASE,
-                    help="seed of the healthy bag; fault k gets seed-base + k (default 1)")
+                    help="seed of the healthy bag; scenario k of --list gets seed-base + k "
+                         "(default 1)")
     ap.add_argument("--storage", choices=bag_io.STORAGES, default="mcap")
     ap.add_argument("--compression", choices=bag_io.COMPRESSIONS, default=None,
                     help="default zstd for mcap (chunk compression), none for sqlite3")
@@ -51,9 +54,11 @@ def main(argv=None) -> int:
     try:
         if args.list:
             for s in dataset.scenarios(seed_base=args.seed_base):
-                print(f"{s.name:<24} fault {s.kind or 'healthy':<24} blades "
-                      f"{','.join(map(str, s.blades)) or '-':<5} magnitude "
-                      f"{'' if s.magnitude is None else f'{s.magnitude:g} {s.unit}'} seed {s.seed}")
+                changes, total = s.timeline(args.healthy_revs, args.fault_revs)
+                faults = "; ".join(f"{f['kind']} blade {','.join(map(str, f['blades']))} "
+                                   f"{f['magnitude']:g} {f['unit']}" for f in s.faults())
+                print(f"{s.name:<24} seed {s.seed:<3} {total} revs, {len(changes)} "
+                      f"change(s); faults: {faults or 'none'}")
             return 0
         names = [n.strip() for n in args.scenarios.split(",") if n.strip()]
         from ..ros.dataset_capture import generate_dataset

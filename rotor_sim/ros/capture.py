@@ -5,24 +5,28 @@ messages go to serialising sinks (its ``publishers`` argument; no DDS transport)
 fixed ``start_ns``, and drives its stream synchronously block by block through the node's
 own :meth:`~rotor_sim.ros.rotor_sim_node.RotorSimNode.publish_block` (the encoder, the
 NaN guard and the diagnostics schedule of the publishing thread). Nothing of the node is
-replaced: the fault goes in through ``set_parameters`` and is solved by the node's solver
-thread. :mod:`rotor_sim.ros.dataset_capture` writes the records into a bag.
+replaced: each change of a scenario's schedule (:class:`ParameterChange`: faults switched
+in, a new flight condition) goes in through the node's ``set_parameters`` (atomically, as
+one ``SetParameters`` call) and is solved by the node's solver thread, and the node
+switches it in at the revolution boundary it was set for. :mod:`rotor_sim.ros.dataset_capture`
+writes the records into a bag.
 """
 from __future__ import annotations
 
 import re
 import time
-from dataclasses import dataclass
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
 
 import numpy as np
-from rclpy.parameter import Parameter
 from rclpy.serialization import serialize_message
 
 from .. import bag_io, wire
 from .encoder import SimPublishers
+from .params import to_parameters
 from .rotor_sim_node import RotorSimNode
 
-__all__ = ["WALL_CLOCK_KEYS", "CaptureResult", "capture_scenario"]
+__all__ = ["WALL_CLOCK_KEYS", "CaptureResult", "ParameterChange", "capture_scenario"]
 
 #: wall-clock measurements in the sim's statuses, recorded as 'n/a' in the dataset
 WALL_CLOCK_KEYS = ("solve_time_s", "last_solve_time_s", "real_time_factor_achieved")
@@ -58,6 +62,23 @@ def _bytes_sink(topic: str, sink: list):
     return lambda data: sink.append((topic, data))
 
 
+@dataclass(frozen=True)
+class ParameterChange:
+    """Node parameters to set so that they stream from the start of ``revolution`` on.
+
+    Attributes
+    ----------
+    revolution : int
+        Revolution (0-based, of blade 1) whose first sample streams the change.
+    parameters : Mapping
+        ``{name: value}`` of the sim's parameters (``faults``, ``advance_ratio``, ...),
+        typed by the node's schema.
+    """
+
+    revolution: int
+    parameters: Mapping = field(default_factory=dict)
+
+
 @dataclass
 class CaptureResult:
     """One captured scenario.
@@ -72,11 +93,13 @@ class CaptureResult:
     rotor_speed_rad_s : float
         Nominal rotor speed, rad/s.
     switch_revolution, switch_stamp_ns : int or None
-        Revolution and stamp (ns) at which the fault switched in (None: healthy).
+        Revolution and stamp (ns) at which the first change switched in (None: no change).
     end_stamp_ns : int
         Stamp of the last sample recorded, ns.
     solve_s : float
-        Wall time of the fault's solve, s.
+        Wall time of the solves of the changes, s (summed).
+    switches : list of (int, int)
+        ``(revolution, stamp_ns)`` at which each change of the schedule switched in.
     """
 
     records: list
@@ -87,47 +110,56 @@ class CaptureResult:
     switch_stamp_ns: int | None
     end_stamp_ns: int
     solve_s: float = 0.0
+    switches: list = field(default_factory=list)
 
 
-def capture_scenario(parameters: dict, healthy_revs: int, fault_revs: int,
-                     fault_kind: str | None, *, context, start_ns: int,
-                     node_name: str = wire.SIM_NODE, solve_timeout_s: float = 300.0,
-                     **node_kwargs) -> CaptureResult:
+def capture_scenario(parameters: dict, schedule: Sequence[ParameterChange], total_revs: int,
+                     *, context, start_ns: int, node_name: str = wire.SIM_NODE,
+                     solve_timeout_s: float = 300.0, **node_kwargs) -> CaptureResult:
     """Stream one scenario through RotorSimNode in simulated time, block by block of a
     quarter revolution (one ``/clock`` tick each), capturing what it publishes.
 
-    The node starts with ``parameters`` (healthy: ``faults`` empty). Before the block
-    holding the first sample of revolution ``healthy_revs``, ``faults`` is set to
-    ``[fault_kind]`` through ``set_parameters``; the node solves it in its solver thread
-    (the capture waits) and switches it in at that revolution boundary. The stream stops
-    after revolution ``healthy_revs + fault_revs - 1``; messages stamped later (the rest of
-    the last block, its ``/clock`` tick) are dropped. ``node_kwargs`` go to the node (e.g.
+    The node starts with ``parameters`` (e.g. healthy: ``faults`` empty). Before the block
+    holding the first sample of revolution ``change.revolution``, each change's parameters
+    are set through ``set_parameters_atomically``; the node solves them in its solver
+    thread (the capture waits) and switches them in at that revolution boundary. The stream
+    stops after revolution ``total_revs - 1``; messages stamped later (the rest of the last
+    block, its ``/clock`` tick) are dropped. ``node_kwargs`` go to the node (e.g.
     ``start_parameter_services=False``).
 
     Parameters
     ----------
     parameters : dict
-        Node parameters (``publish_clock`` true for ``/clock``).
-    healthy_revs, fault_revs : int
-        Revolutions before and after the fault switches in.
-    fault_kind : str or None
-        Fault kind (:data:`rotor_sim.faults.FAULT_KINDS`); None = healthy throughout.
+        Start-up node parameters (``publish_clock`` true for ``/clock``).
+    schedule : sequence of ParameterChange
+        The changes, at strictly increasing revolutions within ``1 .. total_revs - 1``.
+    total_revs : int
+        Revolutions recorded.
     context : rclpy.Context
     start_ns : int
         Stamp of sample 0, ns.
 
     Raises
     ------
+    ValueError
+        A schedule out of order or outside the recorded revolutions.
     RuntimeError
-        The fault was refused, its solve failed or took more than ``solve_timeout_s`` (s),
-        or it switched in elsewhere than at revolution ``healthy_revs``.
+        A change was refused, its solve failed or took more than ``solve_timeout_s`` (s),
+        or it switched in elsewhere than at its revolution.
     """
+    schedule = list(schedule)
+    revs = [int(c.revolution) for c in schedule]
+    if any(b <= a for a, b in zip(revs, revs[1:])) or \
+            (revs and not (1 <= revs[0] and revs[-1] < total_revs)):
+        raise ValueError(f"schedule revolutions {revs} must increase strictly within "
+                         f"1..{total_revs - 1}")
     sink: list = []
     pubs = SimPublishers(
         wrench=_bytes_sink(wire.HUB_WRENCH, sink), tip=_bytes_sink(wire.TIP_STATE, sink),
         loads=_bytes_sink(wire.BLADE_LOADS, sink),
         diagnostics=_serialiser(wire.DIAGNOSTICS, sink, _deterministic_diagnostics),
-        clock=_bytes_sink(wire.CLOCK, sink), serialized=True)
+        clock=_bytes_sink(wire.CLOCK, sink), serialized=True,
+        flight=_bytes_sink(wire.FLIGHT_CONDITION, sink))
     node = RotorSimNode(parameters, autostart=False, context=context, node_name=node_name,
                         publishers=pubs, start_ns=int(start_ns), **node_kwargs)
     try:
@@ -139,46 +171,56 @@ def capture_scenario(parameters: dict, healthy_revs: int, fault_revs: int,
             revs = st.revolution_of(np.arange(0, (rev + 2) * N + 8))
             return int(np.nonzero(revs >= rev)[0][0])
 
-        switch_index = first_index_of_rev(healthy_revs) if fault_kind else None
-        end_index = first_index_of_rev(healthy_revs + fault_revs)   # first not recorded
+        at = [first_index_of_rev(r) for r in revs]
+        end_index = first_index_of_rev(total_revs)        # first sample not recorded
         end_stamp = node.stamp_ns(end_index - 1)
-        switched, solve_s = False, 0.0
+        n_switch_before = len(st.switches)
+        nxt, solve_s = 0, 0.0
         while True:
             k0 = st.next_index
-            if fault_kind and not switched and k0 + n > switch_index:
-                if k0 > switch_index:
-                    raise RuntimeError("missed the switch revolution")
-                t0 = time.perf_counter()
-                res = node.set_parameters([Parameter("faults", Parameter.Type.STRING_ARRAY,
-                                                     [fault_kind])])
-                if not res[0].successful:
-                    raise RuntimeError(f"fault {fault_kind} refused: {res[0].reason}")
-                try:
-                    node.wait_solved(solve_timeout_s)
-                except RuntimeError as e:
-                    raise RuntimeError(f"fault {fault_kind}: {e}") from None
-                if not st.pending:
-                    raise RuntimeError(f"fault {fault_kind}: solved but not queued")
-                solve_s = time.perf_counter() - t0
-                switched = True
+            if nxt < len(schedule) and k0 + n > at[nxt]:
+                if k0 > at[nxt]:
+                    raise RuntimeError(f"missed the switch revolution {revs[nxt]}")
+                solve_s += _apply(node, schedule[nxt], solve_timeout_s)
+                nxt += 1
             node.publish_block(n)
             if k0 + n >= end_index:
                 break
-        switch = None
-        if fault_kind:
-            switch = st.switches[-1]
-            if switch.revolution != healthy_revs or switch.index != switch_index:
-                raise RuntimeError(f"fault switched in at revolution {switch.revolution}, "
-                                   f"expected {healthy_revs}")
+        switches = st.switches[n_switch_before:]
+        got = [(sw.revolution, sw.index) for sw in switches]
+        if got != list(zip(revs, at)):
+            raise RuntimeError(f"changes switched in at revolutions "
+                               f"{[r for r, _ in got]}, expected {revs}")
         records = []
         for topic, data in sink:
             t = bag_io.cdr_stamp_ns(data)
             if t <= end_stamp:
                 records.append((t, topic, data))
         records.sort(key=lambda r: r[0])             # stable: publication order at ties
+        first = switches[0] if switches else None
         return CaptureResult(records, N, st.sample_rate_hz, st.omega_nominal,
-                             switch.revolution if switch else None,
-                             node.stamp_ns(switch.index) if switch else None, end_stamp,
-                             solve_s)
+                             first.revolution if first else None,
+                             node.stamp_ns(first.index) if first else None, end_stamp,
+                             solve_s, [(sw.revolution, node.stamp_ns(sw.index))
+                                       for sw in switches])
     finally:
         node.destroy_node()
+
+
+def _apply(node: RotorSimNode, change: ParameterChange, timeout_s: float) -> float:
+    """Set one change through the node's parameter machinery and wait until it is solved
+    and queued for the next revolution boundary; the wall time it took, s."""
+    what = ", ".join(f"{k}={v!r}" for k, v in change.parameters.items())
+    t0 = time.perf_counter()
+    res = node.set_parameters_atomically(to_parameters(dict(change.parameters)))
+    if not res.successful:
+        raise RuntimeError(f"change at revolution {change.revolution} ({what}) refused: "
+                           f"{res.reason}")
+    try:
+        node.wait_solved(timeout_s)
+    except RuntimeError as e:
+        raise RuntimeError(f"change at revolution {change.revolution} ({what}): {e}") from None
+    if not node.stream.pending:
+        raise RuntimeError(f"change at revolution {change.revolution} ({what}): solved but "
+                           "not queued (no change of the streamed configuration?)")
+    return time.perf_counter() - t0

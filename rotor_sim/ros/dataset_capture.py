@@ -1,6 +1,7 @@
 """Dataset capture into bags (the ROS half of ``rotor_make_dataset``).
 
-One bag per scenario (healthy + the twelve fault kinds, :mod:`rotor_sim.dataset`),
+One bag per scenario (healthy, the twelve fault kinds, the flight-condition ramp and two
+faults at once; :mod:`rotor_sim.dataset`),
 generated deterministically (fixed seeds, fixed start stamp, canonical CDR bytes): the real
 RotorSimNode streams each scenario in simulated time into serialising sinks
 (:func:`rotor_sim.ros.capture.capture_scenario`), and the records are written here. rclpy
@@ -15,9 +16,9 @@ from pathlib import Path
 
 import rclpy
 
-from .. import bag_io, dataset
+from .. import bag_io, dataset, wire
 from ..bag_io import BagError
-from .capture import capture_scenario
+from .capture import ParameterChange, capture_scenario
 from .runtime import limit_blas_threads, private_domain_id
 
 PROG = "rotor_make_dataset"
@@ -29,18 +30,25 @@ def generate_bag(s: dataset.Scenario, path: Path, *, context, healthy_revs: int,
     """Generate one scenario's bag at ``path`` (must not exist). Returns (CaptureResult
     without records, BagInfo, GroundTruth)."""
     params = dataset.node_parameters(s, cfg)
-    h, f = (healthy_revs, fault_revs) if s.kind else (healthy_revs + fault_revs, 0)
-    res = capture_scenario(params, h, f, s.kind, context=context, start_ns=dataset.EPOCH_NS,
+    changes, total = s.timeline(healthy_revs, fault_revs)
+    res = capture_scenario(params, [ParameterChange(r, p) for r, p in changes], total,
+                           context=context, start_ns=dataset.EPOCH_NS,
                            node_name="rotor_sim_node", start_parameter_services=False,
                            enable_rosout=False)
-    custom = {"generator": PROG, "scenario": s.name, "fault": s.kind or dataset.HEALTHY,
+    onset = next((r for r, p in changes if "faults" in p), None)
+    custom = {"generator": PROG, "scenario": s.name, "fault": s.fault_label,
               "blades": ",".join(str(b) for b in s.blades), "seed": str(s.seed),
-              "healthy_revolutions": str(healthy_revs if s.kind else healthy_revs + fault_revs),
-              "fault_revolutions": str(fault_revs if s.kind else 0)}
+              "healthy_revolutions": str(total if onset is None else onset),
+              "fault_revolutions": str(0 if onset is None else total - onset),
+              "changes": str(len(changes))}
+    offered = bag_io.sim_offered_qos()
     with bag_io.BagWriter(path, storage=storage, compression=compression,
                           custom_data=custom) as w:
         for topic in bag_io.RECORD_TOPICS:       # fixed connection order
-            w.add_topic(topic, bag_io.RECORD_TOPICS[topic])
+            q = offered.get(topic)
+            if q is None and topic in wire.DATA_TOPICS:   # the sim's data QoS
+                q = [bag_io.qos(depth=wire.DATA_QOS_DEPTH)]
+            w.add_topic(topic, bag_io.RECORD_TOPICS[topic], q)
         for t, topic, data in res.records:
             w.write(topic, data, t)
     info = bag_io.bag_info(path, require_rotor_topics=True)
@@ -109,9 +117,9 @@ def generate_dataset(out_dir, names=None, *, healthy_revs: int = dataset.HEALTHY
                     "compression": compression or ("zstd" if storage == "mcap" else "none"),
                 }
             log(f"{s.name:<24} {info.message_count:>6} messages {info.duration_s:7.3f} s "
-                f"{info.size_bytes / 1e3:7.0f} kB  truth {truth.label[0]} "
-                f"{list(truth.label[1])} from rev {truth.onset_revolution}  "
-                f"({time.perf_counter() - t0:.1f} s)")
+                f"{info.size_bytes / 1e3:7.0f} kB  truth {s.fault_label} "
+                f"{list(s.blades)} from rev {truth.onset_revolution}, "
+                f"{len(truth.segments)} configuration(s)  ({time.perf_counter() - t0:.1f} s)")
     finally:
         rclpy.try_shutdown(context=ctx)
     doc = {"settings": settings, "bags": entries}

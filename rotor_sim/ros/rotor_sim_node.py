@@ -14,6 +14,11 @@ Thin ROS 2 adapter over :mod:`rotor_sim.stream` (sampling), :mod:`rotor_sim.sim_
 * ``/rotor/blade_loads`` -- sensor_msgs/JointState efforts: per blade
   ``blade_<k>/pitch_link`` (N), ``blade_<k>/lag_damper`` (N), ``blade_<k>/flap_moment_15``
   (N m at 15 % span);
+* ``/rotor/flight_condition`` -- geometry_msgs/Vector3Stamped, once per revolution,
+  stamped with the revolution's first sample: x advance ratio (-), y C_T/sigma (-) of the
+  configuration streamed from that sample on (a flight-condition change shows at the
+  revolution boundary where it switched in), z rotor speed (rad/s, the drift included);
+  see :mod:`rotor_sim.wire`;
 * ``/diagnostics`` -- 1 Hz (stream time) and after each change: ``<node name>: ground
   truth``, ``<node name>: solver``, ``<node name>: stream`` (:mod:`rotor_sim.sim_status`);
 * ``/clock`` -- rosgraph_msgs/Clock, in simulated time only.
@@ -34,8 +39,8 @@ sample that is due (in blocks, ~50 wakes per second); in simulated time it publi
 data never come from the future) and paces to ``real_time_factor`` (0 = flat out).
 Parameter changes are validated in the set-parameters callback; flight-condition and fault
 changes are solved in a background thread and switched in at a revolution boundary.
-The data messages go out pre-serialised (CDR bytes encoded per block,
-:meth:`rotor_sim.ros.encoder.MessageEncoder.serialize`).
+The data messages and the flight condition go out pre-serialised (CDR bytes encoded per
+block, :meth:`rotor_sim.ros.encoder.MessageEncoder.serialize`).
 
 Start-up: a healthy start streams the baseline from its on-disk cache
 (:mod:`rotor_sim.baseline_cache`; validated by key and checksum, solved and cached when
@@ -55,7 +60,7 @@ import traceback
 import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
-from geometry_msgs.msg import WrenchStamped
+from geometry_msgs.msg import Vector3Stamped, WrenchStamped
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.exceptions import ParameterNotDeclaredException
 from rclpy.node import Node
@@ -240,7 +245,9 @@ class RotorSimNode(Node):
                                                   wire.STATUS_QOS_DEPTH).publish,
                 clock=(self.create_publisher(Clock, wire.CLOCK, wire.STATUS_QOS_DEPTH).publish
                        if self.sim_time else None),
-                serialized=True)         # pre-serialised CDR: ~5x cheaper than typed
+                serialized=True,         # pre-serialised CDR: ~5x cheaper than typed
+                flight=self.create_publisher(Vector3Stamped, wire.FLIGHT_CONDITION,
+                                             DATA_QOS).publish)
         self.sim_publishers = publishers  # (Node.publishers is rclpy's list)
         # initial solution (synchronous: the first sample already shows the configuration);
         # the healthy rotor from the on-disk cache when valid (the full baseline, needed by
