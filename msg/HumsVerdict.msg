@@ -20,8 +20,8 @@ std_msgs/Header header           # stamp: last sample of the newest revolution a
 string state                     # STATE_*
 uint8 level                      # diagnostic_msgs/DiagnosticStatus level: 0 OK 1 WARN 2 ERROR 3 STALE
 
-string kind                      # KIND_HEALTHY, KIND_UNKNOWN or a fault kind (rotor_sim faults)
-uint8[] blades                   # blade(s) carrying the fault, 1..Nb (empty when healthy)
+string kind                      # KIND_HEALTHY, KIND_UNKNOWN, a fault kind (rotor_sim faults), an ambiguity group "kind_a|kind_b" or several faults "kind_a:1 & kind_b:3"
+uint8[] blades                   # blade(s) carrying the fault(s), 1..Nb (empty when healthy)
 float64 magnitude                # estimated fault magnitude in unit (NaN when healthy)
 string unit                      # unit of magnitude (the fault kind's, e.g. "fraction of GJ")
 float64 confidence               # probability of kind + blades among the candidates, [0, 1]

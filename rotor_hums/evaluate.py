@@ -51,6 +51,7 @@ from rotor_sim.wire import TASK_DATA, TASK_ISOLATION
 
 from .core import HumsConfig, HumsCore
 from .records import FAULT_STATES, FeatureRecorder, label_text
+from .reports import finding_key
 
 HEALTHY = ("healthy", ())
 UNKNOWN = ("unknown", ())
@@ -59,17 +60,12 @@ UNKNOWN = ("unknown", ())
 ISOLATION_STATUS = TASK_ISOLATION
 DATA_STATUS = TASK_DATA
 DEFAULT_CHUNK = 16
-#: the fault-isolation status keys of the verdict's findings (``i`` = 1, 2, ...), as
-#: :mod:`rotor_hums.reports` writes them: their number, and per finding the candidate kinds
-#: and the blades (comma-separated) and its confidence (``Finding.probability``); the live
-#: evaluation reads them
-FINDINGS_KEY = "findings"
 
 
 def finding_keys(i: int) -> tuple:
     """``(kinds key, blades key, confidence key)`` of finding ``i`` (1-based) on the
-    fault-isolation status."""
-    return (f"finding_{i}_kinds", f"finding_{i}_blades", f"finding_{i}_confidence")
+    fault-isolation status (:func:`rotor_hums.reports.finding_key`)."""
+    return tuple(finding_key(i, f) for f in ("kinds", "blades", "confidence"))
 
 
 # ------------------------------------------------------------------------------ results

@@ -45,11 +45,21 @@ def _empty(dtype=float):
     return np.zeros(0, dtype=dtype)
 
 
-def verdict_label(state: str, isolation) -> tuple:
-    """``(kind, blades)`` of a verdict: ``('healthy', ())``, the best hypothesis when the
-    state names a fault, ``('unknown', ())`` while no verdict is possible."""
+def verdict_label(state: str, isolation, findings=()) -> tuple:
+    """``(kind, blades)`` of a verdict for the HumsVerdict record: ``('healthy', ())``;
+    when the state names faults, from its findings (``Verdict.findings``): one sure finding
+    ``(kind, blades)``, an ambiguity group ``('kind_a|kind_b', blades)``, several findings
+    ``('kind_a:1 & kind_b:3', all their blades)``; the best hypothesis for an isolation
+    without findings; ``('unknown', ())`` while no verdict is possible."""
     if state == "healthy":
         return ("healthy", ())
+    if state in FAULT_STATES and findings:
+        texts = ["|".join(f.kinds) for f in findings]
+        if len(findings) == 1:
+            return (texts[0], tuple(int(b) for b in findings[0].blades))
+        blades = sorted({int(b) for f in findings for b in f.blades})
+        return (" & ".join(f"{t}:" + "+".join(str(b) for b in f.blades)
+                           for t, f in zip(texts, findings)), tuple(blades))
     if state in FAULT_STATES and isolation is not None and isolation.best is not None:
         return (isolation.best.kind, tuple(int(b) for b in isolation.best.blades))
     return ("unknown", ())
@@ -135,7 +145,7 @@ class FeatureRecorder:
         """A HumsVerdict of the core's :class:`~rotor_hums.core.Verdict` ``v``."""
         core = self.core
         iso = v.isolation
-        kind, blades = verdict_label(v.state, iso)
+        kind, blades = verdict_label(v.state, iso, getattr(v, "findings", ()))
         best = iso.best if (iso is not None and v.state in FAULT_STATES) else None
         ru = iso.runner_up if best is not None else None
         t = int(stamp_ns if stamp_ns is not None else (v.stamp_ns or core.last_stamp_ns))

@@ -28,6 +28,14 @@ _CLASS_LEVEL = {NEGLIGIBLE: OK, MODERATE: WARN, SIGNIFICANT: ERROR}
 _CLASS_WORD = ("negligible", "moderate", "significant")
 #: input problems that only warn: the message's data are still used
 WARN_ONLY = ("unknown_joint_messages", "flight_condition_invalid")
+#: the isolation status's key of the number of findings; each finding's keys are
+#: :func:`finding_key` (``rotor_evaluate --live`` reads them back)
+FINDINGS_KEY = "findings"
+
+
+def finding_key(i: int, field: str) -> str:
+    """Key of ``field`` (kinds, blades, confidence, ...) of finding ``i`` (1-based)."""
+    return f"finding_{i}_{field}"
 
 
 def _unit_key(unit: str) -> str:
@@ -112,20 +120,18 @@ def _isolation_report(core: HumsCore, v: Verdict, stale: bool, data_unusable: bo
                              (f"{tag}_confidence", h.probability),
                              (f"{tag}_unexplained", h.relative_residual)]
             vals.append(("poor_match", bool(iso.poor_match)))
-            vals += [("findings", len(v.findings)), ("unexplained", iso.unexplained)]
+            vals += [(FINDINGS_KEY, len(v.findings)), ("unexplained", iso.unexplained)]
             for i, f in enumerate(v.findings, 1):
-                vals += [(f"finding_{i}_kinds", ",".join(f.kinds)),
-                         (f"finding_{i}_probabilities",
-                          ",".join(f"{p:.3f}" for p in f.probabilities)),
-                         (f"finding_{i}_group", f.group),
-                         (f"finding_{i}_blades", ",".join(str(b) for b in f.blades)),
-                         (f"finding_{i}_magnitude", f.magnitude),
-                         (f"finding_{i}_magnitude_sd", f.magnitude_sd),
-                         (f"finding_{i}_magnitude_unit", f.unit),
-                         (f"finding_{i}_confidence", f.probability)]
+                fields = [("kinds", ",".join(f.kinds)),
+                          ("probabilities", ",".join(f"{p:.3f}" for p in f.probabilities)),
+                          ("group", f.group),
+                          ("blades", ",".join(str(b) for b in f.blades)),
+                          ("magnitude", f.magnitude), ("magnitude_sd", f.magnitude_sd),
+                          ("magnitude_unit", f.unit), ("confidence", f.probability)]
                 if f.location is not None:
-                    vals += [(f"finding_{i}_location_x_over_R", f.location),
-                             (f"finding_{i}_location_sd", f.location_sd)]
+                    fields += [("location_x_over_R", f.location),
+                               ("location_sd", f.location_sd)]
+                vals += [(finding_key(i, k), x) for k, x in fields]
     msg = v.message
     if core.excluded_since_used:
         msg += (f" (the last {core.excluded_since_used} revolutions were not used: "

@@ -202,7 +202,8 @@ class GroundTruth:
 
     def to_dict(self) -> dict:
         return {"label": [self.label[0], list(self.label[1])] if len(self.label) == 2
-                and isinstance(self.label[0], str) else [list(x) for x in self.label],
+                and isinstance(self.label[0], str)
+                else [[k, list(b)] for k, b in self.label],
                 "onset_ns": self.onset_ns, "onset_revolution": self.onset_revolution,
                 "segments": [s.to_dict() for s in self.segments]}
 

@@ -3,7 +3,7 @@ its ``/diagnostics`` scored (the ROS half of :mod:`rotor_hums.evaluate`; offline
 results and reports live there). The replay sends the sim's data topics the bag holds
 (:data:`rotor_sim.wire.DATA_TOPICS`: the sample streams and, when recorded, the flight
 condition); the verdict's findings are read from the fault-isolation status
-(:data:`rotor_hums.evaluate.FINDINGS_KEY`, :func:`rotor_hums.evaluate.finding_keys`; a
+(:data:`rotor_hums.reports.FINDINGS_KEY`, :func:`rotor_hums.evaluate.finding_keys`; a
 status without them gives one sure finding from ``fault_kind`` / ``fault_blades``)."""
 from __future__ import annotations
 
@@ -27,7 +27,6 @@ from rotor_sim.wire import DATA_TOPICS, FLIGHT_CONDITION, TASK_DATA, TASK_ISOLAT
 
 from ..core import HumsConfig
 from ..evaluate import (
-    FINDINGS_KEY,
     BagResult,
     Evaluation,
     Step,
@@ -38,6 +37,7 @@ from ..evaluate import (
     score,
 )
 from ..records import FAULT_STATES
+from ..reports import FINDINGS_KEY
 from .hums_node import HumsNode
 
 

@@ -25,13 +25,14 @@ def qos(reliability: str = "reliable", durability: str = "volatile",
 
 
 def sim_offered_qos() -> dict[str, list[Qos]]:
-    """The rotor_sim_node publishers' QoS per topic (data: reliable keep-last
+    """The rotor_sim_node publishers' QoS per topic (data and flight condition,
+    :data:`rotor_sim.wire.DATA_TOPICS`: reliable keep-last
     :data:`rotor_sim.wire.DATA_QOS_DEPTH`; /diagnostics and /clock: reliable keep-last
     :data:`rotor_sim.wire.STATUS_QOS_DEPTH`; all volatile)."""
     data = [qos(depth=wire.DATA_QOS_DEPTH)]
     status = [qos(depth=wire.STATUS_QOS_DEPTH)]
-    return {wire.HUB_WRENCH: data, wire.TIP_STATE: data, wire.BLADE_LOADS: data,
-            wire.DIAGNOSTICS: status, wire.CLOCK: status}
+    return {**{t: data for t in wire.DATA_TOPICS}, wire.DIAGNOSTICS: status,
+            wire.CLOCK: status}
 
 
 def qos_summary(profiles: Sequence[Qos]) -> str:

@@ -124,7 +124,7 @@ class BagReader:
     and (``strict_types``) a connection whose type is neither a ROS 2 Jazzy standard type
     nor a ``sh60_rotor`` record type and is not defined in the bag, and
     (``check_rotor_types``, default: as ``require_rotor_topics``) a rotor topic recorded
-    with another type than ``ROTOR_TOPICS`` gives it. A bag whose recording did not end
+    with another type than ``DATA_TOPICS`` gives it (the flight condition included). A bag whose recording did not end
     cleanly (no ``metadata.yaml``, an MCAP file without footer) is refused with a hint to
     run ``rotor_record --reindex BAG`` (:func:`rotor_sim.bags.reindex.reindex`); it is
     not modified here.
@@ -194,7 +194,7 @@ class BagReader:
             else:
                 topics[c.topic] = TopicSummary(c.topic, prev.msgtype, prev.count + c.msgcount,
                                                prev.offered_qos or q)
-        rotor = wire.ROTOR_TOPICS
+        rotor = wire.DATA_TOPICS           # the sample streams and the flight condition
         if self.check_rotor_types:
             wrong = [f"{t} is {s.msgtype} (expected {rotor[t]})"
                      for t, s in topics.items() if t in rotor and s.msgtype != rotor[t]]

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import rclpy
 
-from .. import bag_io, dataset, wire
+from .. import bag_io, dataset
 from ..bag_io import BagError
 from .capture import ParameterChange, capture_scenario
 from .runtime import limit_blas_threads, private_domain_id
@@ -46,8 +46,6 @@ def generate_bag(s: dataset.Scenario, path: Path, *, context, healthy_revs: int,
                           custom_data=custom) as w:
         for topic in bag_io.RECORD_TOPICS:       # fixed connection order
             q = offered.get(topic)
-            if q is None and topic in wire.DATA_TOPICS:   # the sim's data QoS
-                q = [bag_io.qos(depth=wire.DATA_QOS_DEPTH)]
             w.add_topic(topic, bag_io.RECORD_TOPICS[topic], q)
         for t, topic, data in res.records:
             w.write(topic, data, t)
