@@ -69,6 +69,7 @@ from .baseline import Baseline
 from .cdr import decode_joint_states, decode_wrench_stampeds
 from .change_point import ChangePointTest, pooled_sigma
 from .channels import AZIMUTH_JOINT, LOAD_CHANNELS, TIP_CHANNELS, ChannelLayout
+from .feature_map import FeatureMap
 from .features import features_of
 from .harmonic_fit import FitResult, FitSettings, RevolutionFitter
 from .isolation import Finding, Isolation, IsolationSettings, Isolator, detect_changes
@@ -207,7 +208,7 @@ class HumsCore:
         self._learn: list = []
         self._learn_n = 0
         self.baseline: Baseline | None = None
-        self.feature_map = None
+        self.feature_map: FeatureMap | None = None
         self.atlas = None                     # FeatureAtlas when the map covers the envelope
         self._iso_key = None                  # atlas cell the isolator was built for
         self.isolator: Isolator | None = None
@@ -935,6 +936,7 @@ class HumsCore:
 
     def _model_baseline(self) -> Baseline:
         fm = self.feature_map
+        assert fm is not None                 # called once the isolator (a map) exists
         return Baseline(fm.baseline.copy(), np.zeros(fm.baseline.shape), 0, "model",
                         self.layout.names, dict(fm.flight))
 
@@ -954,6 +956,7 @@ class HumsCore:
                 self._set_baseline(b)
             return
         F = self.features
+        assert self.feature_map is not None   # the isolator was built from it
         delta = F.transform(b.phasors) - F.transform(self.feature_map.baseline)
         sigma = F.noise(pooled_sigma(b.std_error))
         iso = self.isolator.isolate(delta, sigma)

@@ -458,7 +458,7 @@ class Isolator:
         s = max(1.0, r_min / dof) * st.temperature
         p = np.exp(-(r - r_min) / s)
         p /= p.sum()
-        hyp = []
+        hyp: list[Hypothesis] = []
         for k in order:
             cnd = self.hypotheses[k]
             if hyp and (cnd.kind, cnd.blades) == (hyp[0].kind, hyp[0].blades):

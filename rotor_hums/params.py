@@ -93,6 +93,10 @@ HUMS_PARAMETERS = [
     ParamSpec("feature_map", "string", "auto",
               "'auto' (cache, else build in a child process), 'thread' (build in a thread), "
               "'none', or a path to a map .npz", read_only=True),
+    ParamSpec("feature_map_envelope", "bool", True,
+              "map the whole envelope grid (mu x C_T/sigma) after the configured condition, "
+              "so the isolation follows the flight condition; false: the configured "
+              "condition only", read_only=True),
     ParamSpec("feature_map_cache_dir", "string", "",
               "feature map cache ('' = $XDG_CACHE_HOME/sh60_rotor)", read_only=True),
     ParamSpec("publish_rate", "double", 1.0, "/diagnostics rate (Hz of ROS time)", unit="Hz",

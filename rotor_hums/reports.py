@@ -95,7 +95,7 @@ def _isolation_report(core: HumsCore, v: Verdict, stale: bool, data_unusable: bo
     vals += [("advance_ratio", core.flight[0]),
              ("thrust_coefficient_over_solidity", core.flight[1]),
              ("flight_condition_source", core.flight_source)]
-    if core.feature_map is not None and getattr(core.feature_map, "interpolation", ""):
+    if core.feature_map is not None and core.feature_map.interpolation:
         vals.append(("feature_map_condition", core.feature_map.interpolation))
     if core.baseline_note:
         vals.append(("baseline_note", core.baseline_note))

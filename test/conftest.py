@@ -70,6 +70,32 @@ def feature_map_cache_dir(request, tmp_path_factory):
         os.environ["SH60_ROTOR_CACHE"] = old
 
 
+@pytest.fixture(scope="session")
+def feature_atlas_ready(feature_map_cache_dir):
+    """The whole feature atlas (every grid condition) in the session cache, built once by
+    the installed ``hums_feature_map --atlas`` before the first node test: a ``hums_node``
+    started by a test then loads it instead of building the envelope in a child process
+    while the test runs (the product's default, ``feature_map_envelope: true``)."""
+    import subprocess
+    import time
+    t0 = time.monotonic()
+    r = subprocess.run([graph_support.executable("hums_feature_map"), "--atlas",
+                        "--cache-dir", str(feature_map_cache_dir)],
+                       capture_output=True, text=True, timeout=3600,
+                       env=dict(os.environ, OPENBLAS_NUM_THREADS="1"))
+    assert r.returncode == 0, f"hums_feature_map --atlas failed:\n{r.stdout[-3000:]}\n" \
+        f"{r.stderr[-3000:]}"
+    graph_support.record("feature_atlas_ready_s", round(time.monotonic() - t0, 2))
+    return feature_map_cache_dir
+
+
+@pytest.fixture(autouse=True)
+def _atlas_for_node_tests(request):
+    """Node tests (marker ``node``) get the prebuilt atlas (:func:`feature_atlas_ready`)."""
+    if request.node.get_closest_marker("node") is not None:
+        request.getfixturevalue("feature_atlas_ready")
+
+
 def pytest_sessionfinish(session, exitstatus):
     if graph_support.TIMINGS:
         try:

@@ -18,10 +18,12 @@ from rotor_hums.feature_map import (
     FeatureMap,
     FeatureMapError,
     content_checksum,
+    entry_id,
     rotate_blade_sets,
     rotate_phasors,
 )
 from rotor_hums.feature_map_build import (
+    MAP_LOCATIONS,
     BackgroundBuild,
     CaseResult,
     MapCase,
@@ -36,7 +38,8 @@ from rotor_hums.feature_map_build import (
     run_cases,
     solve_case,
 )
-from rotor_sim.faults import FAULT_KINDS
+from rotor_sim.api import solve_with_faults
+from rotor_sim.faults import FAULT_KINDS, FaultSpec
 
 
 @pytest.fixture(scope="module")
@@ -44,12 +47,16 @@ def fm():
     return hs.feature_map()
 
 
-def test_map_covers_every_kind_at_its_magnitudes(fm):
-    assert set(fm.entries) == set(FAULT_KINDS) and not fm.failed
-    for kind, e in fm.entries.items():
-        np.testing.assert_allclose(e.magnitudes, map_magnitudes(kind))
-        assert e.blades == FAULT_KINDS[kind].default_blades
+def test_map_covers_every_kind_at_its_magnitudes_and_locations(fm):
+    assert {e.kind for e in fm.entries.values()} == set(FAULT_KINDS) and not fm.failed
+    for eid, e in fm.entries.items():
+        assert eid == entry_id(e.kind, e.location)
+        np.testing.assert_allclose(e.magnitudes, map_magnitudes(e.kind))
+        assert e.blades == FAULT_KINDS[e.kind].default_blades
         assert e.signatures.shape == (e.magnitudes.size, L.n_channels, 9)
+    for kind, k in FAULT_KINDS.items():
+        assert fm.locations(kind) == (() if k.default_location is None else MAP_LOCATIONS)
+    assert "torsion_crack@0.80" in fm.entries and "track_split" in fm.entries
     np.testing.assert_allclose(map_magnitudes("torsion_crack"), [0.125, 0.25, 0.5])
     np.testing.assert_allclose(map_magnitudes("chordwise_imbalance"), [0.5, 1.0])  # clipped
     np.testing.assert_allclose(fm.baseline, solution_phasors(hs.baseline()), atol=1e-9)
@@ -71,6 +78,17 @@ def test_rotated_signature_equals_a_real_solve_on_another_blade(fm, kind, blades
         assert np.max(np.abs(wrong - real) / L.scale[:, None]) > 0.1 * size
 
 
+def test_located_signature_on_another_blade_equals_a_real_solve(fm):
+    """The symmetry holds at every location: bending crack at 0.8 R on blade 3."""
+    spec = FaultSpec("bending_crack", (3,), 0.5, 0.8)
+    real = solution_phasors(solve_with_faults([spec], baseline=hs.baseline())) - fm.baseline
+    rotated = fm.signature("bending_crack", (3,), location=0.8)
+    size = np.max(np.abs(real) / L.scale[:, None])
+    assert np.max(np.abs(rotated - real) / L.scale[:, None]) < 1e-6 * size
+    other = fm.signature("bending_crack", (3,), location=0.5)
+    assert np.max(np.abs(other - real) / L.scale[:, None]) > 0.1 * size
+
+
 def test_hub_phase_shift_sign_explicitly(fm):
     s1 = fm.signature("chordwise_imbalance")
     s2 = fm.signature("chordwise_imbalance", (2,))
@@ -85,9 +103,12 @@ def test_hub_phase_shift_sign_explicitly(fm):
 
 def test_hypotheses_cover_every_blade_once(fm):
     hyp = fm.candidates()
-    sets = {(h.kind, h.blades) for h in hyp}
-    assert len(hyp) == len(sets) == 11 * 4 + 2
-    assert ("track_split", (1, 3)) in sets and ("track_split", (2, 4)) in sets
+    sets = {(h.kind, h.location, h.blades) for h in hyp}
+    n_located = sum(k.default_location is not None for k in FAULT_KINDS.values())
+    assert n_located == 4
+    assert len(hyp) == len(sets) == (11 - n_located) * 4 + 2 + n_located * 6 * 4
+    assert ("track_split", None, (1, 3)) in sets and ("track_split", None, (2, 4)) in sets
+    assert ("stiffness_defect", 0.9, (4,)) in sets
     assert rotate_blade_sets((1, 3), 2) == (1, 3)
     for h in hyp:
         assert h.magnitudes[0] == 0 and not np.any(h.signatures[0])
@@ -161,7 +182,7 @@ def _nan_filled(p):
 
 def _wrong_shape(p):
     def edit(fm):
-        e = fm.entries["torsion_crack"]
+        e = fm.entries["torsion_crack@0.50"]
         e.signatures = e.signatures[:, :20]
     _resave(p, edit)
 
@@ -318,7 +339,7 @@ def test_a_failed_case_is_left_out_not_fatal():
     ok = CaseResult(MapCase(0.3, 0.0726, "track_split", 0.635), base.phasors * 1.01)
     fm = assemble_map([base, bad, ok])
     assert list(fm.entries) == ["track_split"] and fm.failed == {
-        "no_such_kind@1": bad.error, "no_such_kind": "no magnitude converged"}
+        "no_such_kind=1": bad.error, "no_such_kind": "no magnitude converged"}
     with pytest.raises(RuntimeError, match="baseline"):
         assemble_map([dataclasses.replace(base, phasors=None, error="x"), ok])
 

@@ -2,9 +2,13 @@
 
 Subscribes (reliable, keep-last ``qos_depth``: a reliable reader lets DDS repair what its
 transport dropped, which a best-effort one loses) to ``/rotor/blade_tip_state`` and
-``/rotor/blade_loads`` (sensor_msgs/JointState) and ``/rotor/hub_wrench``
-(geometry_msgs/WrenchStamped); publishes diagnostic_msgs/DiagnosticArray on
-``/diagnostics`` (reliable) at ``publish_rate`` Hz of ROS time (``use_sim_time`` works).
+``/rotor/blade_loads`` (sensor_msgs/JointState), ``/rotor/hub_wrench``
+(geometry_msgs/WrenchStamped) and ``/rotor/flight_condition`` (geometry_msgs/Vector3Stamped:
+advance ratio, C_T/sigma, rotor speed, once per revolution; :mod:`rotor_sim.wire`). Without
+a flight condition on the wire (an older sim, a bag recorded before it) the monitor
+assumes its ``advance_ratio`` / ``thrust_coefficient_over_solidity`` parameters. Publishes
+diagnostic_msgs/DiagnosticArray on ``/diagnostics`` (reliable) at ``publish_rate`` Hz of ROS
+time (``use_sim_time`` works).
 Status names follow diagnostic_updater, ``"<node name>: <task>"`` with the tasks of
 :mod:`rotor_sim.wire` (``fault isolation``, ``track and balance``, ``blade <k>``,
 ``data``), so a renamed node (``__node:=``) is told apart; ``hardware_id`` is the device:
@@ -42,7 +46,7 @@ import time
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
-from geometry_msgs.msg import WrenchStamped
+from geometry_msgs.msg import Vector3Stamped, WrenchStamped
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
@@ -58,7 +62,7 @@ from rotor_sim.wire import HUMS_NODE
 
 from ..core import HumsCore
 from ..feature_map import FeatureMap
-from ..feature_map_build import BackgroundBuild
+from ..feature_map_build import BackgroundAtlasBuild, BackgroundBuild
 from ..params import HUMS_PARAMETERS, PARAMETERS, RUNTIME, hums_config, validate_hums_parameters
 from ..reports import status_reports
 
@@ -91,11 +95,13 @@ class HumsNode(Node):
         qos = QoSProfile(reliability=ReliabilityPolicy.RELIABLE,
                          durability=qos_profile_sensor_data.durability,
                          history=HistoryPolicy.KEEP_LAST, depth=p["qos_depth"])
-        self._raw = ([], [], []) if p["raw_subscriptions"] else None
+        # tip, loads, hub, flight condition
+        self._raw = ([], [], [], []) if p["raw_subscriptions"] else None
         # always raw at the DDS level: an undecodable message must reach our code (a
         # typed subscription would raise inside the executor and end the process)
         types = ((JointState, wire.TIP_STATE), (JointState, wire.BLADE_LOADS),
-                 (WrenchStamped, wire.HUB_WRENCH))
+                 (WrenchStamped, wire.HUB_WRENCH),
+                 (Vector3Stamped, wire.FLIGHT_CONDITION))
         self._intake = None
         self._intake_subs: list = []
         if self._raw is not None:
@@ -111,7 +117,8 @@ class HumsNode(Node):
                     typ, self.resolve_topic_name(topic), _unused_callback, qos, raw=True),
                     typ))
         else:
-            for (typ, topic), cb in zip(types, (self._on_tip, self._on_loads, self._on_hub)):
+            for (typ, topic), cb in zip(types, (self._on_tip, self._on_loads, self._on_hub,
+                                                self._on_flight)):
                 self.create_subscription(typ, topic, self._typed(cb, typ), qos, raw=True)
         self.pub = self.create_publisher(DiagnosticArray, wire.DIAGNOSTICS,
                                            wire.STATUS_QOS_DEPTH)
@@ -128,6 +135,7 @@ class HumsNode(Node):
         self._start_mono = time.monotonic()
         self._clock_warning = ""
         self._map_build = None
+        self._map_installed = None
         self._last_reports: tuple | None = None       # (status reports, stamp ns)
         self.feature_log = None
         if p["feature_log"]:
@@ -178,20 +186,45 @@ class HumsNode(Node):
                 self.core.map_failed(f"cannot use {fm}: {exc}")
                 self.get_logger().error(f"feature map: {exc}")
             return
+        mode = "process" if fm == "auto" else "thread"
         try:
-            self._map_build = BackgroundBuild(p["advance_ratio"],
-                                              p["thrust_coefficient_over_solidity"],
-                                              p["feature_map_cache_dir"] or None,
-                                              "process" if fm == "auto" else "thread")
+            if p["feature_map_envelope"]:
+                # the configured condition first (usable in seconds), then the envelope grid
+                self._map_build = BackgroundAtlasBuild(
+                    p["advance_ratio"], p["thrust_coefficient_over_solidity"],
+                    p["feature_map_cache_dir"] or None, mode=mode)
+            else:
+                self._map_build = BackgroundBuild(p["advance_ratio"],
+                                                  p["thrust_coefficient_over_solidity"],
+                                                  p["feature_map_cache_dir"] or None, mode)
         except Exception as exc:                      # noqa: BLE001 - report, keep running
             self.core.map_failed(repr(exc))
             return
         self.core.map_state = "building"
+        self._map_installed = None
         self._poll_map()
 
     def _poll_map(self):
         b = self._map_build
-        if b is None or not b.done():
+        if b is None:
+            return
+        if isinstance(b, BackgroundAtlasBuild):
+            snap = b.snapshot()
+            if snap is not None and snap is not self._map_installed:
+                self._map_installed = snap
+                self.core.set_feature_map(snap)
+                self.get_logger().info(
+                    f"feature map: {len(snap.conditions)} flight condition(s) ready "
+                    f"({len(self.core.isolator.hypotheses)} fault hypotheses)")
+            if b.done():
+                self._map_build = None
+                if snap is None:
+                    self.core.map_failed(b.error or "no condition could be mapped")
+                    self.get_logger().error(f"feature map: {self.core.map_error}")
+                elif b.error:
+                    self.get_logger().warning(f"feature map: {b.error}")
+            return
+        if not b.done():
             return
         self._map_build = None
         try:
@@ -233,6 +266,12 @@ class HumsNode(Node):
         f, t = msg.wrench.force, msg.wrench.torque
         self.core.add_hub(s.sec * 1_000_000_000 + s.nanosec, f.x, f.y, f.z, t.x, t.y, t.z)
 
+    def _on_flight(self, msg):
+        self._rx_msgs += 1
+        s = msg.header.stamp
+        self.core.add_flight_condition(s.sec * 1_000_000_000 + s.nanosec, msg.vector.x,
+                                       msg.vector.y)
+
     # -- timers -------------------------------------------------------------------------
     def _take_all(self) -> int:
         """Take every message queued on the raw subscriptions (bytes) into the batches;
@@ -260,8 +299,9 @@ class HumsNode(Node):
             batches.append(lst[:k])
             del lst[:k]
             self._rx_msgs += k
+        tip, loads, hub, flight = batches
         try:
-            self.core.add_serialized(*batches)
+            self.core.add_serialized(tip, loads, hub, flight=flight)
         except Exception as exc:                      # noqa: BLE001 - bad data never kills
             self.core.count_malformed(sum(len(b) for b in batches))
             self.get_logger().error(f"undecodable messages: {exc!r}",
