@@ -98,8 +98,12 @@ MAGNITUDE_FACTORS = (0.5, 1.0, 2.0)
 #: centres x/R of the located kinds' entries (every kind's default location, 0.5, is one).
 #: All lie within rotor_sim.faults.LOCATION_RANGE (0.1-0.95), and the longest segment, the
 #: stiffness defect's 7.7 % of R, fits whole at every one: 0.1615-0.2385 R at 0.2 (outboard
-#: of the 0.15 R root cut-out) to 0.8615-0.9385 R at 0.9; nothing is clipped
-MAP_LOCATIONS = (0.2, 0.35, 0.5, 0.65, 0.8, 0.9)
+#: of the 0.15 R root cut-out) to 0.8615-0.9385 R at 0.9; nothing is clipped. Every 0.05 R:
+#: with 0.15 R steps, linear interpolation between stations left off-station faults
+#: misnamed or unexplained (noiseless at mu 0.3: a stiffness defect at 0.88 R named a
+#: compound crack, a compound crack at 0.72 R a poor match, 22 % unexplained); at 0.05 R
+#: the location is found within 0.01-0.05 R and the magnitude within 2 % (issue 10)
+MAP_LOCATIONS = tuple(round(0.2 + 0.05 * i, 2) for i in range(15))
 #: advance ratios of the map grid over the envelope (the paper's 0.3 among them) ...
 MAP_ADVANCE_RATIOS = (0.1, 0.2, DEFAULT_ADVANCE_RATIO, 0.4)
 #: ... and its C_T/sigma values (the paper's 0.0726 among them)
