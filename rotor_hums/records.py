@@ -148,6 +148,7 @@ class FeatureRecorder:
         kind, blades = verdict_label(v.state, iso, getattr(v, "findings", ()))
         best = iso.best if (iso is not None and v.state in FAULT_STATES) else None
         ru = iso.runner_up if best is not None else None
+        first = v.findings[0] if (best is not None and getattr(v, "findings", None)) else None
         t = int(stamp_ns if stamp_ns is not None else (v.stamp_ns or core.last_stamp_ns))
         base = core.baseline
         nan = float("nan")
@@ -155,8 +156,11 @@ class FeatureRecorder:
             bag_io.HUMS_VERDICT, ts=self.ts, header=self._header(t),
             state="stale" if stale else v.state, level=int(v.level), kind=kind,
             blades=np.asarray(blades, dtype=np.uint8),
-            magnitude=float(best.magnitude) if best else nan, unit=best.unit if best else "",
-            confidence=float(best.probability) if best else nan,
+            # the first finding's magnitude and its (group's) probability
+            magnitude=float(first.magnitude if first else best.magnitude) if best else nan,
+            unit=(first.unit if first else best.unit) if best else "",
+            confidence=float(first.probability if first else best.probability) if best
+            else nan,
             runner_up_kind=ru.kind if ru else "",
             runner_up_blades=np.asarray(ru.blades if ru else (), dtype=np.uint8),
             runner_up_confidence=float(ru.probability) if ru else nan,

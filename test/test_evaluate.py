@@ -30,6 +30,7 @@ from rotor_hums import evaluate as E
 from rotor_hums.cli import evaluate as cli
 from rotor_hums.feature_map_build import cache_path
 from rotor_hums.records import CSV_COLUMNS
+from rotor_hums.reports import FINDINGS_KEY
 from rotor_sim import bag_io, wire
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -212,7 +213,7 @@ def test_scoring_rule_on_findings(truth_faults, verdict, outcome):
 
 def test_live_findings_are_read_from_the_status_values():
     from rotor_hums.ros.live_evaluate import findings_from_status
-    kv = {"state": "fault", E.FINDINGS_KEY: "2"}
+    kv = {"state": "fault", FINDINGS_KEY: "2"}
     for i, (kinds, blades, c) in enumerate([("bending_crack,torsion_crack", "3", "0.97"),
                                             ("chordwise_imbalance", "2", "0.99")], 1):
         kk, bk, ck = E.finding_keys(i)
@@ -433,8 +434,9 @@ def test_live_two_bags_right_and_feature_log(tmp_path, map_file):
         verds = [m for _, m in recs[bag_io.VERDICT_TOPIC]]
         assert len(feats) == r.revolutions
         assert len(verds) >= rp["statuses"]
-        # the record names the most probable kind: within the finding's ambiguity group
+        # the record names the finding: one kind, or its ambiguity group "a|b"
         kinds = {k for ks, _ in r.findings for k in ks} or {r.truth[0]}
-        assert verds[-1].kind in kinds and tuple(verds[-1].blades) == r.truth[1], lines
+        assert set(verds[-1].kind.split("|")) <= kinds, lines
+        assert tuple(verds[-1].blades) == r.truth[1], lines
     cc = ev.results[0]
     assert cc.truth == ("compound_crack", (2,)) and cc.detection_s is not None

@@ -3,6 +3,7 @@ rosbag2_bagfile_information:
   compression_mode: ''
   custom_data:
     blades: '4'
+    changes: '1'
     fault: bending_crack
     fault_revolutions: '32'
     generator: rotor_make_dataset
@@ -14,11 +15,11 @@ rosbag2_bagfile_information:
   files:
   - duration:
       nanoseconds: 11166682756
-    message_count: 9331
+    message_count: 9379
     path: bending_crack.mcap
     starting_time:
       nanoseconds_since_epoch: 1767225600000000000
-  message_count: 9331
+  message_count: 9379
   relative_file_paths:
   - bending_crack.mcap
   ros_distro: rosbags
@@ -95,6 +96,29 @@ rosbag2_bagfile_information:
       type: sensor_msgs/msg/JointState
       type_description_hash: 
         RIHS01_a13ee3a330e346c9d87b5aa18d24e11690752bd33a0350f11c5882bc9179260e
+  - message_count: 48
+    topic_metadata:
+      name: /rotor/flight_condition
+      offered_qos_profiles:
+      - avoid_ros_namespace_conventions: false
+        deadline:
+          nsec: 0
+          sec: 0
+        depth: 3000
+        durability: volatile
+        history: keep_last
+        lifespan:
+          nsec: 0
+          sec: 0
+        liveliness: automatic
+        liveliness_lease_duration:
+          nsec: 0
+          sec: 0
+        reliability: reliable
+      serialization_format: cdr
+      type: geometry_msgs/msg/Vector3Stamped
+      type_description_hash: 
+        RIHS01_d4829622288cbb443886e7ea94ea5671a3b1be6bab4ad04224432a65f7d7887a
   - message_count: 13
     topic_metadata:
       name: /diagnostics
