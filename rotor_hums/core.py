@@ -653,6 +653,7 @@ class HumsCore:
         entry = self.fitter.last_grid
         seg, jn = self.segmenter, self.joiner
         if (entry is None or self._bad_pts or self._bad_iv or omega is None
+                or np.size(t) < 2                # one sample: no step to test
                 or np.ndim(omega) != 0 or jn._last_t is None or not seg._t.size
                 or jn._last_t != seg._t[-1] or jn._last_u != seg._u[-1]
                 or (jn.front_ns is not None and int(t[0]) <= jn.front_ns)

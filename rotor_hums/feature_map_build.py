@@ -127,16 +127,28 @@ WORKER_BLAS_THREADS = 1
 log = logging.getLogger(__name__)
 
 
+#: kinds whose signature is far from linear in the magnitude (Coulomb friction, freeplay,
+#: the track split's pitch): mapped at DENSE_FACTORS too. With 0.5 / 1 / 2 x only, a
+#: friction of 1.5 x its default was estimated 7 % low and the path's interpolation error
+#: (~0.2-1 % of its largest entry, in other harmonics) was "explained" by a spurious tiny
+#: second fault on another blade (issue 10)
+DENSE_KINDS = NONLINEAR_KINDS + ("track_split",)
+DENSE_FACTORS = (0.25, 0.5, 0.75, 1.0, 1.5, 2.0)
+
+
 def map_magnitudes(kind: str, factors=MAGNITUDE_FACTORS) -> np.ndarray:
     """Magnitudes at which ``kind`` is solved, ``(M,)`` in the kind's unit.
 
-    ``factors`` x the default magnitude; one beyond the kind's range is pulled back to the
+    ``factors`` x the default magnitude (and :data:`DENSE_FACTORS` for the kinds of
+    :data:`DENSE_KINDS`); one beyond the kind's range is pulled back to the
     middle of [default, range end] (a crack losing 99 % of its stiffness is far outside
     the near-linear range of the others); sorted, unique, no zero.
     """
     k = FAULT_KINDS[kind]
     lo, hi = k.magnitude_range
     d = k.default_magnitude
+    if kind in DENSE_KINDS:
+        factors = tuple(sorted(set(factors) | set(DENSE_FACTORS)))
     raw = [f * d if lo <= f * d <= hi else 0.5 * (d + (hi if f * d > hi else lo))
            for f in factors]
     m = np.unique(np.round(raw, 12))

@@ -25,9 +25,12 @@ greedily from the five best single hypotheses as seeds, each set refitted by alt
 closed-form fits (two rounds), up to ``max_faults``. A further fault is kept only when it
 (a) lowers the whitened residual by more than ``extra_fault_chi2``, (b) is large enough to
 be detected on its own (some entry above ``detection_threshold x scale``), (c) explains
-at least ``extra_fault_fraction`` more of the change in Table 2 units and (d) has a
-magnitude above :data:`EXTRA_FAULT_T` of its standard deviations; so noise, model error and
-the interaction of two faults through the re-trim do not become faults. The residual test
+at least ``extra_fault_fraction`` of what the set before it left unexplained (Table 2
+units: a small second fault beside a large first one counts) and (d) has a
+magnitude above :data:`EXTRA_FAULT_T` of its standard deviations, (a) and (d) judged with
+the map's relative error (:data:`MAP_RELATIVE_ERROR` of the signature already fitted) added
+to the noise; so noise, the interpolation error of a large fault and the interaction of two
+faults through the re-trim do not become faults. The residual test
 afterwards (``poor_match``) says when even the best set leaves more than
 ``poor_match_threshold`` of the change unexplained.
 
@@ -88,6 +91,18 @@ N_SEEDS = 5
 REFIT_ROUNDS = 2
 #: located candidates per interval of mapped locations (linear in the location between)
 LOCATION_STEPS = 2
+#: relative accuracy of the map's signatures (interpolation in magnitude, location and flight
+#: condition), per channel of the largest fitted harmonic, as noise when a further fault is
+#: judged: a fault between the map's magnitudes leaves a few 0.1 % of its largest entry, in
+#: other harmonics, that a tiny second fault would otherwise "explain". Measured (issue 10,
+#: noiseless, the dense magnitudes of the nonlinear kinds): 0 spurious second faults on
+#: single faults at 0.75 and 1.5 x; 9 of 10 pairs both named (at 0.03: 8 of 10)
+MAP_RELATIVE_ERROR = 0.01
+#: the same for a map interpolated between the atlas's flight conditions: the interpolated
+#: signature differs from a real solve by 2-24 % (norm) and 13-59 % (worst channel) at
+#: mu 0.25 / C_T/sigma 0.08 and mu 0.15 / 0.065 (five kinds; issue 10), so off the grid a
+#: second fault smaller than about a quarter of the first is not separated from it
+MAP_INTERPOLATED_ERROR = 0.25
 #: a further fault's magnitude must exceed this many of its standard deviations
 EXTRA_FAULT_T = 3.0
 
@@ -104,7 +119,7 @@ class IsolationSettings:
     extrapolation: float = 1.0            # segments past the largest map magnitude
     max_faults: int = 3                   # simultaneous faults the decomposition may name
     extra_fault_chi2: float = 30.0        # whitened residual a further fault must remove
-    extra_fault_fraction: float = 0.05    # ... and the fraction of the change it must explain
+    extra_fault_fraction: float = 0.25    # ... and this fraction of what the set left unexplained
     credibility: float = 0.9              # a kind below this is named with its group
     group_member_probability: float = 0.02  # kinds at or above this join the group
     temperature: float = CALIBRATION_TEMPERATURE
@@ -294,6 +309,11 @@ class Isolator:
                                  else c.location for c in self.hypotheses])
         self._nb = nb
         self._ctx_cache = None
+        self._shape = self.map.baseline.shape             # (C, H)
+        #: relative map error judging further faults: a solved map, or an interpolated one
+        how = getattr(feature_map, "interpolation", "")
+        exact = not how or how.startswith(("map solved at", "grid point"))
+        self.map_error = MAP_RELATIVE_ERROR if exact else MAP_INTERPOLATED_ERROR
         #: segment indices of each hypothesis
         self._segs = [np.flatnonzero(self._owner == k) for k in range(len(self.hypotheses))]
 
@@ -436,7 +456,7 @@ class Isolator:
         best_r = r_min
         single_rel = self._relative(x, w, best_set[0].v, ok, sigma)
         significant = r_min - noise_r > 4.0 * np.sqrt(2.0 * noise_r + 1e-12)
-        if st.max_faults > 1 and significant and single_rel > st.extra_fault_fraction:
+        if st.max_faults > 1 and significant and single_rel > 0.0:
             for k in order[:N_SEEDS]:
                 k = int(k)
                 fits = [fit_of(k, sel[k], t[sel[k]])]
@@ -493,9 +513,13 @@ class Isolator:
 
     def _grow(self, fits, ctx):
         """Add faults on other blades to ``fits`` while each passes the rules of the module
-        docstring; returns ``(fits, whitened residual)``."""
+        docstring; returns ``(fits, whitened residual)``. Rules (a) and (d) are judged with
+        the map's relative error added to the noise (:data:`MAP_RELATIVE_ERROR` of the
+        signature the set already fits): a large fault's interpolation error is not a
+        second fault."""
         st = self.settings
         S0, D, dd, x, w, ok, sigma = ctx[:7]
+        dof = ctx[8]
         scale_w = np.where(w > 0, self._scale * w, np.inf)       # Table 2 bound, whitened
         cur = fits
         r_cur = float(np.sum(np.abs(x - sum(f.v for f in cur)) ** 2))
@@ -504,7 +528,15 @@ class Isolator:
             used = 0
             for f in cur:
                 used |= int(self._blade_bits[f.k])
-            y = x - sum(f.v for f in cur)
+            fitted = sum(f.v for f in cur)
+            y = x - fitted
+            # the weights with the map error of what is fitted added to the noise: per
+            # channel MAP_RELATIVE_ERROR x the fitted signature's largest harmonic (a
+            # path's nonlinearity shows in the other harmonics of the same channel too)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                phys = np.where(w > 0, np.abs(fitted) / w, 0.0).reshape(self._shape)
+            err = self.map_error * phys.max(axis=1, keepdims=True)
+            q2 = 1.0 / (1.0 + (w.reshape(self._shape) * err) ** 2).ravel()
             r, sel, t = self._scan(y, S0, D, dd)
             r = np.where((self._blade_bits & used) == 0, r, np.inf)
             k = int(np.argmin(r))
@@ -519,36 +551,59 @@ class Isolator:
             r_new = float(np.sum(np.abs(x - total) ** 2))
             rel_new = self._relative(x, w, total, ok, sigma)
             alone = np.abs(new[-1].v) / scale_w
-            t_stat = self._t_stat(new[-1], r_new, ctx)
-            if not (r_cur - r_new > st.extra_fault_chi2
+            drop_q = float(np.sum(q2 * np.abs(x - fitted) ** 2)
+                           - np.sum(q2 * np.abs(x - total) ** 2))
+            g = new[-1].g
+            ddq = float(np.sum(q2 * np.abs(D[g]) ** 2))
+            s_q = max(1.0, float(np.sum(q2 * np.abs(x - total) ** 2)) / dof)
+            t_stat = (abs(self._m0[g] + new[-1].t * self._dm[g]) / self._dm[g]
+                      * np.sqrt(2.0 * ddq / s_q)) if ddq > 0 else 0.0
+            if not (drop_q > st.extra_fault_chi2
                     and float(np.max(alone)) > st.detection_threshold
-                    and rel_cur - rel_new > st.extra_fault_fraction
+                    and rel_cur - rel_new > st.extra_fault_fraction * rel_cur
                     and t_stat > EXTRA_FAULT_T):
                 break
             cur, r_cur, rel_cur = new, r_new, rel_new
         return cur, r_cur
 
-    def _t_stat(self, f: _Fit, r_total: float, ctx) -> float:
-        """A fit's magnitude over its standard deviation (module docstring)."""
-        dd, dof = ctx[2], ctx[8]
-        g = f.g
-        if dd[g] <= 0:
-            return 0.0
-        s = max(1.0, r_total / dof)
-        return float(abs(self._m0[g] + f.t * self._dm[g]) / self._dm[g]
-                     * np.sqrt(2.0 * dd[g] / s))
+    def _margin(self, member: _Fit, fits, ctx) -> float:
+        """How far ``member`` of the set ``fits`` passes rules (a), (b) and (d) against the
+        rest of the set, as a ratio (> 1 passes): the smallest of its whitened-residual drop
+        over ``extra_fault_chi2``, its largest entry over the detection threshold and its
+        t statistic over :data:`EXTRA_FAULT_T`, all with the map error of the rest (as in
+        :meth:`_grow`)."""
+        st = self.settings
+        D, x, w, dof = ctx[1], ctx[3], ctx[4], ctx[8]
+        rest = sum((f.v for f in fits if f is not member), np.zeros_like(x))
+        total = rest + member.v
+        with np.errstate(divide="ignore", invalid="ignore"):
+            phys = np.where(w > 0, np.abs(rest) / w, 0.0).reshape(self._shape)
+            scale_w = np.where(w > 0, self._scale * w, np.inf)
+        err = self.map_error * phys.max(axis=1, keepdims=True)
+        q2 = 1.0 / (1.0 + (w.reshape(self._shape) * err) ** 2).ravel()
+        r_q = float(np.sum(q2 * np.abs(x - total) ** 2))
+        drop = float(np.sum(q2 * np.abs(x - rest) ** 2)) - r_q
+        g = member.g
+        ddq = float(np.sum(q2 * np.abs(D[g]) ** 2))
+        t = (abs(self._m0[g] + member.t * self._dm[g]) / self._dm[g]
+             * np.sqrt(2.0 * ddq / max(1.0, r_q / dof))) if ddq > 0 else 0.0
+        alone = float(np.max(np.abs(member.v) / scale_w))
+        return min(drop / max(st.extra_fault_chi2, 1e-12),
+                   alone / max(st.detection_threshold, 1e-12), t / EXTRA_FAULT_T)
 
     def _prune(self, fits, ctx):
-        """Drop members of a set whose magnitude is not significant (a seed the refit took
-        to zero), refitting the rest; returns ``(fits, whitened residual)``."""
+        """Drop members of a set that do not pass the further-fault rules against the rest
+        (:meth:`_margin`: a seed the refit took to zero, or one that only soaks up another
+        member's map error), the weakest first, refitting the rest; returns ``(fits,
+        whitened residual)``."""
         x = ctx[3]
         while True:
             r = float(np.sum(np.abs(x - sum(f.v for f in fits)) ** 2))
             if len(fits) == 1:
                 return fits, r
-            ts = [self._t_stat(f, r, ctx) for f in fits]
-            j = int(np.argmin(ts))
-            if ts[j] > EXTRA_FAULT_T:
+            margins = [self._margin(f, fits, ctx) for f in fits]
+            j = int(np.argmin(margins))
+            if margins[j] > 1.0:
                 return fits, r
             fits = [f for i, f in enumerate(fits) if i != j]
             for _ in range(REFIT_ROUNDS):
@@ -566,8 +621,8 @@ class Isolator:
             if i != j:
                 others |= int(self._blade_bits[f.k])
         r = np.where((self._blade_bits & others) == 0, r, np.inf)
-        k_best = fits[j].k
         r_min = float(np.min(r))
+        k_best = int(np.argmin(r))            # the refit's own best: the same, bar ties
         s = max(1.0, r_min / dof) * st.temperature
         p = np.exp(-(r - r_min) / s)
         p /= p.sum()
@@ -581,7 +636,8 @@ class Isolator:
         if kinds[top] >= st.credibility * blade_p:
             members = [top]
         else:
-            members = [q for q, v in kinds.items() if v >= st.group_member_probability]
+            members = [q for q, v in kinds.items()
+                       if v >= st.group_member_probability * blade_p or q == top]
             members.sort(key=lambda q: KIND_ORDER.get(q, 99))
         # magnitude and location of the most probable kind's best hypothesis
         cand = np.flatnonzero(same & (self._kind_of == top))

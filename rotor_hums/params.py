@@ -74,7 +74,8 @@ HUMS_PARAMETERS = [
               "whitened chi-square a further fault must remove to be named", range=(0.0, 1e9),
               runtime=_CHANGES),
     ParamSpec("extra_fault_fraction", "double", _ISO.extra_fault_fraction,
-              "... and the fraction of the change (Table 2 units) it must explain",
+              "... and the fraction of what the faults before it left unexplained (Table 2 "
+              "units) it must explain",
               range=(0.0, 1.0), runtime=_CHANGES),
     ParamSpec("credibility", "double", _ISO.credibility,
               "a kind less probable than this is named with its ambiguity group",

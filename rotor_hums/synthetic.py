@@ -7,7 +7,7 @@ with Gaussian noise per quantity, dropped, duplicated and jittered samples.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -73,3 +73,134 @@ def synthetic_stream(sol, n_revs: int, samples_per_rev: int = 64, omega: float =
         dup = idx[rng.random(idx.size) < duplicate]
         idx = np.sort(np.concatenate((idx, dup)), kind="stable")
     return SampleStream(t[idx], np.mod(psi_u[idx], 2 * np.pi), vals[idx], float(omega))
+
+
+#: the sim's noise parameters (``noise.<channel>`` of :mod:`rotor_sim.sim_params`) -> the
+#: HUMS layout quantities they apply to (one hub force / moment level for all components)
+SIM_NOISE_QUANTITIES = {
+    "tip_flap": ("tip_flap",), "tip_lag": ("tip_lag",), "tip_twist": ("tip_twist",),
+    "pitch_link": ("pitch_link",), "lag_damper": ("lag_damper",),
+    "flap_moment_15": ("flap_moment_15",),
+    "hub_force": ("hub_fx", "hub_fy", "hub_fz"), "hub_moment": ("hub_mx", "hub_my", "hub_mz"),
+}
+#: sensor profiles of the package's ``config/`` directory (name -> params file)
+SENSOR_PROFILES = {"noisy_sensors": "params_noisy_sensors.yaml",
+                   "dataset_sensors": "params_dataset_sensors.yaml"}
+
+
+@dataclass(frozen=True)
+class SensorProfile:
+    """The sensor imperfections of a ``rotor_sim_node`` params file, for the synthesis:
+    ``noise`` ``{layout quantity: sigma}`` (SI, 1 sigma per sample), ``drop`` the fraction
+    of sample instants lost, ``rotor_speed_drift`` (fraction of Omega; the synthesis keeps
+    Omega fixed and reports it only), ``source`` the file name."""
+
+    noise: dict
+    drop: float
+    rotor_speed_drift: float
+    source: str
+
+
+def sensor_profile(name: str = "noisy_sensors") -> SensorProfile:
+    """The :class:`SensorProfile` of ``config/<SENSOR_PROFILES[name]>`` (read from the file,
+    so the levels are written once, there)."""
+    import yaml
+
+    from rotor_sim.baseline import config_dir
+    from rotor_sim.sim_params import params_file_parameters
+    if name not in SENSOR_PROFILES:
+        raise KeyError(f"unknown sensor profile {name!r}; known: {sorted(SENSOR_PROFILES)}")
+    path = config_dir() / SENSOR_PROFILES[name]
+    p = params_file_parameters(yaml.safe_load(path.read_text()) or {})
+    noise = {}
+    for ch, quantities in SIM_NOISE_QUANTITIES.items():
+        v = float(p.get(f"noise.{ch}", 0.0))
+        for q in quantities:
+            noise[q] = v
+    return SensorProfile(noise, float(p.get("drop_probability", 0.0)),
+                         float(p.get("rotor_speed_drift", 0.0)), path.name)
+
+
+@dataclass
+class ScheduledStream(SampleStream):
+    """A :class:`SampleStream` over a schedule of solutions, with the flight condition the
+    sim would publish on ``/rotor/flight_condition`` once per revolution (at the first
+    sample instant of each blade-1 revolution, dropped or not): ``flight_stamp_ns (R,)``,
+    ``flight_advance_ratio (R,)``, ``flight_ct_sigma (R,)``; ``piece (R,)`` the schedule
+    index of each revolution. ``next_t0_ns`` / ``next_psi0``: where a continuation starts
+    (one sample spacing after the last generated instant)."""
+
+    flight_stamp_ns: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
+    flight_advance_ratio: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    flight_ct_sigma: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    piece: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
+    next_t0_ns: int = 0
+    next_psi0: float = 0.0
+
+
+def _flight_of(sol) -> tuple:
+    f = getattr(sol, "flight", None)
+    if f is None:
+        return (np.nan, np.nan)
+    return (float(f.advance_ratio), float(f.thrust_coefficient_over_solidity))
+
+
+def schedule_stream(schedule, samples_per_rev: int = 64, omega: float = OMEGA_RAD_S,
+                    t0_ns: int = 0, psi0: float = 0.0, noise=None, drop: float = 0.0,
+                    duplicate: float = 0.0, jitter: float = 0.0, rng=None,
+                    layout: ChannelLayout = DEFAULT_LAYOUT) -> ScheduledStream:
+    """Samples of a schedule of solutions, contiguous in time and azimuth.
+
+    ``schedule``: ``[(solution, n_revs), ...]``; solution ``i`` streams from the end of
+    solution ``i - 1`` for ``n_revs`` blade-1 revolutions, switched at the revolution
+    boundary (azimuth wrap) as :meth:`rotor_sim.stream.PeriodicStream.set_solution` does.
+    Revolutions are counted from azimuth 0: with ``psi0 > 0`` the first revolution is the
+    part from ``psi0`` on. Other arguments as :func:`synthetic_stream`. Without jitter the
+    samples sit on the grid ``psi0 + 2 pi k / samples_per_rev`` and each solution is
+    evaluated once per grid point (cheap for long streams).
+    """
+    pieces = [(sol, int(n)) for sol, n in schedule]
+    if not pieces or any(n < 1 for _, n in pieces):
+        raise ValueError("schedule must hold at least one (solution, n_revs >= 1) piece")
+    if samples_per_rev < 8:
+        raise ValueError(f"samples_per_rev must be >= 8, got {samples_per_rev}")
+    psi0 = float(np.mod(psi0, 2 * np.pi))
+    rng = np.random.default_rng(rng)
+    step = 2 * np.pi / samples_per_rev
+    counts = np.array([n for _, n in pieces])
+    ends = 2 * np.pi * np.cumsum(counts)                 # unwrapped azimuth of piece ends
+    n = int(np.ceil((ends[-1] - psi0) / step - 1e-9))
+    k = np.arange(n, dtype=float)
+    if jitter:
+        k = k + rng.uniform(-jitter, jitter, n) * 0.5
+    psi_u = psi0 + step * k
+    t = t0_ns + np.round((psi_u - psi0) / omega * 1e9).astype(np.int64)
+    which = np.minimum(np.searchsorted(ends, psi_u, side="right"), len(pieces) - 1)
+    vals = np.empty((n, layout.n_channels))
+    grid = np.mod(psi0 + step * np.arange(samples_per_rev), 2 * np.pi)
+    kk = np.arange(n) % samples_per_rev
+    for i, (sol, _) in enumerate(pieces):
+        rows = np.flatnonzero(which == i)
+        if not rows.size:
+            continue
+        if jitter:
+            vals[rows] = sample_solution(sol, np.mod(psi_u[rows], 2 * np.pi), layout)
+        else:
+            vals[rows] = sample_solution(sol, grid, layout)[kk[rows]]
+    sd = noise_vector(noise, layout)
+    if sd.any():
+        vals += rng.standard_normal(vals.shape) * sd
+    keep = rng.random(n) >= drop if drop else np.ones(n, bool)
+    idx = np.flatnonzero(keep)
+    if duplicate:
+        dup = idx[rng.random(idx.size) < duplicate]
+        idx = np.sort(np.concatenate((idx, dup)), kind="stable")
+    # revolution starts: the first instant, then the first instant of every wrap
+    rev = np.floor(psi_u / (2 * np.pi)).astype(np.int64)
+    starts = np.flatnonzero(np.r_[True, rev[1:] != rev[:-1]])
+    fl = np.array([_flight_of(sol) for sol, _ in pieces])       # (P, 2)
+    pc = which[starts]
+    t_next = t0_ns + int(round(n * step / omega * 1e9))
+    return ScheduledStream(t[idx], np.mod(psi_u[idx], 2 * np.pi), vals[idx], float(omega),
+                           t[starts], fl[pc, 0], fl[pc, 1], pc, t_next,
+                           float(np.mod(psi0 + (n % samples_per_rev) * step, 2 * np.pi)))

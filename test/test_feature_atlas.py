@@ -38,6 +38,7 @@ from rotor_hums.feature_map_build import (
     load_or_build_atlas,
     map_cases,
     map_locations,
+    map_magnitudes,
 )
 from rotor_sim.api import solve_rotor, solve_with_faults
 from rotor_sim.baseline import baseline_blade
@@ -131,7 +132,9 @@ def test_cases_hold_every_location_of_the_located_kinds():
     assert len(tc) == 3 * len(MAP_LOCATIONS)
     assert {c.location for c in cases if c.kind == "track_split"} == {None}
     assert tc[0].label == "torsion_crack@0.20=0.125" and tc[0].entry == "torsion_crack@0.20"
-    assert len(map_cases()) == 1 + 8 * 3 - 1 + 4 * 6 * 3     # chordwise imbalance: 2
+    # imbalance: 2 magnitudes; the dense kinds (friction, freeplay, track split): 6
+    assert len(map_cases()) == 1 + sum(len(map_magnitudes(k)) * len(map_locations(k) or (None,))
+                                       for k in FAULT_KINDS)
     with pytest.raises(ValueError, match="unknown fault kinds"):
         map_cases(kinds=("no_such_kind",))
 
@@ -430,7 +433,8 @@ def test_atlas_build_caches_each_condition_and_copes_with_failures(fake_physics,
     atlas = load_or_build_atlas(workers=1, cache_dir=tmp_path, kinds=KINDS,
                                 progress=lambda c, fm, note: seen.append((c, note)))
     per_condition = len(map_cases(kinds=KINDS))
-    assert per_condition == 1 + 3 + 3 * len(MAP_LOCATIONS)
+    assert per_condition == 1 + sum(len(map_magnitudes(k)) * len(map_locations(k) or (None,))
+                                    for k in KINDS)
     assert len(fake_physics) == 12 * per_condition                  # one pass, all cases
     assert atlas.missing == {(0.1, 0.09): "baseline trim failed at mu 0.1, C_T/sigma 0.09: "
                                           "baseline trim did not converge"}
@@ -441,7 +445,7 @@ def test_atlas_build_caches_each_condition_and_copes_with_failures(fake_physics,
     # the atlas copes: 400 N m at mu 0.4 comes from mu 0.3; the cell without (0.1, 0.09)
     fm = atlas.at(0.4, 0.0726)
     np.testing.assert_array_equal(fm.entries["friction_pitch_control"].magnitudes,
-                                  [150, 300, 400])
+                                  map_magnitudes("friction_pitch_control"))
     assert "friction_pitch_control=400 from mu 0.3" in fm.interpolation
     assert "no map at mu 0.1, C_T/sigma 0.09" in atlas.at(0.15, 0.085).interpolation
     sources = fmb.map_sources_digest()

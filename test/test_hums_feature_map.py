@@ -106,7 +106,7 @@ def test_hypotheses_cover_every_blade_once(fm):
     sets = {(h.kind, h.location, h.blades) for h in hyp}
     n_located = sum(k.default_location is not None for k in FAULT_KINDS.values())
     assert n_located == 4
-    assert len(hyp) == len(sets) == (11 - n_located) * 4 + 2 + n_located * 6 * 4
+    assert len(hyp) == len(sets) == (11 - n_located) * 4 + 2 + n_located * len(MAP_LOCATIONS) * 4
     assert ("track_split", None, (1, 3)) in sets and ("track_split", None, (2, 4)) in sets
     assert ("stiffness_defect", 0.9, (4,)) in sets
     assert rotate_blade_sets((1, 3), 2) == (1, 3)
@@ -324,7 +324,9 @@ def test_cases_are_independent_and_small():
     kilobyte (it travels to a worker), and so does its function, by name."""
     import pickle
     cases = map_cases(**REDUCED)
-    assert [c.kind for c in cases] == [None, *(k for k in REDUCED["kinds"] for _ in range(2))]
+    # the dense kinds (friction, freeplay, track split) take DENSE_FACTORS too
+    assert [c.kind for c in cases] == [None, *(k for k in REDUCED["kinds"] for _ in
+                                              map_magnitudes(k, REDUCED["factors"]))]
     assert cases[1].magnitude == 0.5 * FAULT_KINDS["chordwise_imbalance"].default_magnitude
     assert all(len(pickle.dumps(c)) < 1000 for c in cases)
     assert pickle.loads(pickle.dumps(solve_case)) is solve_case

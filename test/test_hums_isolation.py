@@ -21,11 +21,15 @@ CRACKS = ("torsion_crack", "bending_crack", "compound_crack")
 
 
 def _check(v, kind, blades):
+    """One finding, on the right blades, naming the kind (alone, or within its ambiguity
+    group: a compound crack and a stiffness defect of equal local compliance are alike)."""
     assert v.state == "fault", v.message
     assert v.level in (WARN, ERROR)
-    b = v.isolation.best
-    assert (b.kind, b.blades) == (kind, tuple(sorted(blades))), v.message
+    assert len(v.findings) == 1, v.message
+    f = v.findings[0]
+    assert f.blades == tuple(sorted(blades)) and kind in f.kinds, v.message
     assert kind.replace("_", " ") in v.message
+    return f
 
 
 @pytest.mark.parametrize("kind", hs.KINDS)
@@ -35,10 +39,11 @@ def test_each_kind_and_blade_is_named_noiseless(kind):
     for blades, factor in cases:
         m = hs.off_grid_magnitude(kind, factor)
         _, v = hs.run_core(hs.fault_solution(kind, blades, m), seed=i)
-        _check(v, kind, blades)
-        assert v.isolation.confidence > 0.9
+        f = _check(v, kind, blades)
+        assert f.probability > 0.9
         assert not v.isolation.poor_match
-        assert v.isolation.best.magnitude == pytest.approx(m, rel=0.15)
+        if f.kind == kind:                      # the magnitude is the most probable kind's
+            assert f.magnitude == pytest.approx(m, rel=0.15)
 
 
 @pytest.mark.parametrize("seed", range(3))
@@ -55,8 +60,7 @@ def test_kind_and_blade_are_named_with_noise(kind):
     blades = hs.other_blades(kind, i)
     sol = hs.fault_solution(kind, blades, hs.off_grid_magnitude(kind, 0.75))
     _, v = hs.run_core(sol, noise=TEST_NOISE, seed=10 + i)
-    _check(v, kind, blades)
-    assert v.isolation.confidence > 0.9
+    assert _check(v, kind, blades).probability > 0.9
 
 
 @pytest.mark.parametrize("kind", CRACKS)
@@ -65,8 +69,7 @@ def test_cracks_are_named_with_noise_and_longer_averaging(kind):
     blades = hs.other_blades(kind, i)
     sol = hs.fault_solution(kind, blades, hs.off_grid_magnitude(kind, 0.75))
     _, v = hs.run_core(sol, noise=TEST_NOISE, seed=20 + i, average_revs=64, learn_revs=64)
-    _check(v, kind, blades)
-    assert v.isolation.confidence > 0.5
+    assert _check(v, kind, blades).probability > 0.5
 
 
 def test_cracks_at_default_averaging_with_noise_are_not_falsely_named():
@@ -81,8 +84,7 @@ def test_cracks_at_default_averaging_with_noise_are_not_falsely_named():
         if v.state == "healthy":
             assert v.level == OK and not v.isolation.detected, v.message
         else:
-            best = v.isolation.best
-            assert (best.kind, best.blades) == (kind, tuple(sorted(blades))), v.message
+            _check(v, kind, blades)
 
 
 def test_two_faults_on_two_blades_are_both_named():

@@ -173,6 +173,9 @@ def test_config_files_validate(path):
         kind = path.stem[len("fault_"):]
         assert [s.kind for s in cfg.faults] == [kind]
         assert cfg.faults[0].magnitude == FAULT_KINDS[kind].default_magnitude
+    elif path.name.startswith("scenario_"):          # dataset scenarios: paper magnitudes
+        assert cfg.faults and all(s.magnitude == FAULT_KINDS[s.kind].default_magnitude
+                                  for s in cfg.faults)
     else:
         assert cfg.faults == []
     if path.name == "params_noisy_sensors.yaml":

@@ -6,6 +6,11 @@ Without options: this tree's figures, human-readable (``make bench``). With ``--
 one run (child interpreters, old and new interleaved, minimum of ``--rounds``), with its
 ratio to the old commit and to its floor; a table, and with ``--json`` the document
 (:func:`rotor_hums.bench_compare.document`) on stdout or into a file.
+
+``--hums-study [--quick] [--atlas]``: instead, the HUMS decision studies of issue 10
+(:mod:`rotor_hums.hums_study`: false alarms over a healthy flight sweep and >= 1e5 noisy
+revolutions, every kind on every blade, pairs, the noisy-sensor crack, probability of
+detection, calibration), one table each.
 """
 from __future__ import annotations
 
@@ -14,7 +19,9 @@ import json
 import subprocess
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -53,6 +60,17 @@ def _parser() -> argparse.ArgumentParser:
     ap.add_argument("--skip-time-marching", action="store_true")
     ap.add_argument("--skip-tables", action="store_true")
     ap.add_argument("--skip-ros", action="store_true", help="skip the rclpy stream figures")
+    h = ap.add_argument_group("HUMS decision studies (issue 10)")
+    h.add_argument("--hums-study", action="store_true",
+                   help="print the HUMS studies' tables (rotor_hums.hums_study) and exit")
+    h.add_argument("--quick", action="store_true",
+                   help="with --hums-study: fewer cases, seeds and revolutions (2e4)")
+    h.add_argument("--atlas", action="store_true",
+                   help="with --hums-study: isolate with the feature atlas over the envelope "
+                        "(built and cached on first use) instead of the default-condition map")
+    h.add_argument("--fa-revs", type=int, default=None, metavar="N",
+                   help="with --hums-study: healthy noisy revolutions of the false-alarm "
+                        "study (default 100000, --quick 20000)")
     c = ap.add_argument_group("comparison with an old commit")
     c.add_argument("--json", nargs="?", const="-", default=None, metavar="PATH",
                    help="compare and write the JSON document to PATH (default stdout; the "
@@ -78,6 +96,8 @@ def _parser() -> argparse.ArgumentParser:
 def main(argv=None):
     limit_blas_threads(1)
     a = _parser().parse_args(argv)
+    if a.hums_study:
+        return hums_study_main(a)
     if a.json is not None or a.compare or a.against or a.old_tree:
         return compare_main(a)
     rotor, aircraft, flight = baseline_rotor(), baseline_aircraft(), FlightCondition()
@@ -180,6 +200,35 @@ def compare_main(a) -> int:
     else:
         Path(a.json).write_text(text + "\n")
         print(table)
+    return 0
+
+
+def hums_study_main(a) -> int:
+    """``--hums-study``: every study of :mod:`rotor_hums.hums_study`, a table each, with
+    its wall time."""
+    from .. import hums_study as hs
+    fm = hs.study_feature_map(atlas=a.atlas)
+    quick = a.quick
+    fa_revs = a.fa_revs or (20_000 if quick else 100_000)
+    studies: list[tuple[str, Callable[[], Any]]] = [
+        ("(a) healthy flight sweep", lambda: hs.healthy_flight_sweep(fm, quick=quick)),
+        ("(b) every kind on every blade, off-grid magnitudes and locations",
+         lambda: hs.kinds_blades_study(fm, quick=quick)),
+        ("(c) pairs of faults", lambda: hs.pairs_study(fm)),
+        ("(d) noisy-sensor compound crack", lambda: hs.noisy_crack_study(fm)),
+        ("(e) probability of detection",
+         lambda: hs.detection_study(fm, seeds=6 if quick else 20)),
+        ("(f) false alarms", lambda: hs.false_alarm_study(fm, n_revs=fa_revs)),
+        ("(g) calibration of the stated probabilities",
+         lambda: hs.reliability_table(hs.calibration_records(80 if quick else 400, 0, fm))),
+    ]
+    kind = "feature atlas" if a.atlas else "feature map at the default condition"
+    print(f"HUMS decision studies ({kind}{', quick' if quick else ''})")
+    for title, run in studies:
+        t0 = time.perf_counter()
+        r = run()
+        print(f"\n== {title} ({time.perf_counter() - t0:.1f} s)")
+        print(r.table(), flush=True)
     return 0
 
 
