@@ -43,7 +43,8 @@ calibration measured by :mod:`rotor_hums.calibration` over many noisy runs. A ki
 probability sums its locations on the finding's blades. When the most probable kind has
 less than ``credibility`` (0.9), the finding names the *group* of kinds at or above
 ``group_member_probability``, in catalogue order, with their probabilities and the
-group's name (:data:`FAULT_FAMILIES`: e.g. "local stiffness loss"); the core keeps a
+group's name (:data:`FAULT_FAMILIES`: e.g. "local stiffness loss"); a group within one
+family is widened to the whole family; the core keeps a
 group's members for as long as the rotor state lasts, so the verdict does not alternate
 between them. The magnitude's standard deviation comes from the curvature of the residual
 along the path (``sd_t = sqrt(s T / (2 |D_w|^2))``), the location's from a parabola through
@@ -638,6 +639,13 @@ class Isolator:
         else:
             members = [q for q, v in kinds.items()
                        if v >= st.group_member_probability * blade_p or q == top]
+            fams = {FAMILY_OF.get(q, "") for q in members}
+            if len(fams) == 1 and "" not in fams:
+                # one family: name all of it. At the detection limit the probabilities
+                # among alike signatures are not reliable (a whole-span 0.75 % stiffness
+                # loss under noisy sensors was named crack-or-defect at 0.99 without the
+                # manufacturing defect, 5 of 20 seeds; issue 10)
+                members = list(FAULT_FAMILIES[fams.pop()])
             members.sort(key=lambda q: KIND_ORDER.get(q, 99))
         # magnitude and location of the most probable kind's best hypothesis
         cand = np.flatnonzero(same & (self._kind_of == top))
