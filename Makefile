@@ -23,7 +23,7 @@ demo: $(VENV)/.stamp
 test: $(VENV)/.stamp
 	$(BIN)/python -m pytest -q
 
-# everyday tier (under a minute): no slow physics, no ROS graph
+# everyday tier (about 1.5 minutes): no slow physics, no ROS graph
 test-fast: $(VENV)/.stamp
 	$(BIN)/python -m pytest -q -m "not slow and not node"
 
