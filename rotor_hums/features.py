@@ -84,6 +84,23 @@ class InvariantFeatures:
         hub = len(self.hub_columns) * 2 * int(np.sum(np.arange(self.H) % nb != 0))
         return int(blade + hub)
 
+    @cached_property
+    def _contiguous(self) -> bool:
+        """Whether the blade columns are the first ``Nb Q`` columns, blade-major, and the hub
+        columns the rest (the :class:`~rotor_hums.channels.ChannelLayout` order): the
+        transform is then a reshape and a mean, no fancy indexing (the HUMS core's
+        change-point test transforms every batch)."""
+        bc = self.blade_columns
+        return bool(np.array_equal(bc, np.arange(bc.size).reshape(bc.shape))
+                    and np.array_equal(self.hub_columns,
+                                       np.arange(bc.size, self.layout.n_channels)))
+
+    @cached_property
+    def _fill(self) -> tuple:
+        """``(zero mask (C, H) float, NaN mask (C, H) complex)`` of the non-features."""
+        m = self.mask
+        return m.astype(float), np.where(m, 0.0, np.nan).astype(complex)
+
     def transform(self, Z, masked: bool = True) -> np.ndarray:
         """Features of phasors ``Z (..., C, H)`` complex, same shape.
 
@@ -92,14 +109,25 @@ class InvariantFeatures:
         NaN phasors of one blade make that channel's deviations NaN for every blade (the
         mean is unknown).
         """
-        Z = np.asarray(Z)
-        out = np.empty(Z.shape, dtype=complex)
+        Z = np.asarray(Z, dtype=complex)
         bc = self.blade_columns
-        zb = Z[..., bc, :]                                # (..., Nb, Q, H)
-        out[..., bc, :] = zb - zb.mean(axis=-3, keepdims=True)
-        fill = np.nan if masked else 0.0
-        hub = Z[..., self.hub_columns, :]
-        out[..., self.hub_columns, :] = np.where(self.mask[self.hub_columns], hub, fill)
+        nb, q = bc.shape
+        if self._contiguous:
+            out = np.array(Z, copy=True)
+            zb = out[..., :nb * q, :].reshape(Z.shape[:-2] + (nb, q, Z.shape[-1]))
+            zb -= zb.mean(axis=-3, keepdims=True)             # in place, through the view
+            # the only non-features: the hub's k Nb/rev harmonics (the last columns)
+            out[..., nb * q:, ::nb] = np.nan if masked else 0.0
+            return out
+        else:
+            out = np.empty(Z.shape, dtype=complex)
+            zb = Z[..., bc, :]
+            out[..., bc, :] = zb - zb.mean(axis=-3, keepdims=True)
+            out[..., self.hub_columns, :] = Z[..., self.hub_columns, :]
+        zero, nan = self._fill
+        out *= zero
+        if masked:
+            out += nan
         return out
 
     def noise(self, sigma) -> np.ndarray:
