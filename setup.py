@@ -11,7 +11,7 @@ setup(
     # Every new subpackage (a directory with __init__.py) MUST be added here,
     # or it will be missing from colcon/pip installs (test_package_layout checks).
     packages=['rotor_sim', 'rotor_sim.bags', 'rotor_sim.cli', 'rotor_sim.ros', 'rotor_hums',
-              'rotor_hums.cli', 'rotor_hums.ros'],
+              'rotor_hums.cli', 'rotor_hums.ros', 'rotor_hums.study'],
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
@@ -22,7 +22,8 @@ setup(
          glob('launch/*.launch.py') + glob('launch/*.launch.xml')),
     ],
     install_requires=['numpy', 'scipy', 'matplotlib', 'PyYAML', 'rosbags'],
-    extras_require={'test': ['pytest', 'mcap', 'mcap-ros2-support']},
+    extras_require={'test': ['pytest', 'mcap', 'mcap-ros2-support'],
+                    'study': ['dask', 'distributed', 'pyarrow', 'pandas', 'statsmodels']},
     zip_safe=True,
     maintainer='sh60_rotor team',
     maintainer_email='team@example.com',

@@ -1,0 +1,10 @@
+"""Detection studies at scale (issue 15): declarative designs expanded into tasks, run on
+Dask (a ``LocalCluster`` sized to the machine, or an existing scheduler), results in
+Parquet next to the study spec, resumable.
+
+* :mod:`.spec` -- the study design (grid or random) and its expansion into tasks;
+* :mod:`.task` -- one task: a (re-trimmed, possibly faulted) rotor and a noisy HUMS run,
+  through the public APIs, to a small record;
+* :mod:`.store` -- the result store (spec JSON + one Parquet part per finished batch);
+* :mod:`.runner` -- mapping the unfinished tasks over a Dask client.
+"""
