@@ -632,6 +632,28 @@ def _prune(path: Path, keep: int = 3) -> None:
                 pass
 
 
+def _join(thread: threading.Thread | None, proc: subprocess.Popen | None,
+          timeout: float | None) -> None:
+    """Wait up to ``timeout`` s for a background build's thread or child process."""
+    if thread is not None:
+        thread.join(timeout)
+    elif proc is not None:
+        try:
+            proc.wait(timeout)
+        except subprocess.TimeoutExpired:
+            pass
+
+
+def _stop_child(proc: subprocess.Popen | None) -> None:
+    """Terminate a background build's child process (killed if it lingers 5 s)."""
+    if proc is not None and proc.poll() is None:
+        proc.terminate()
+        try:
+            proc.wait(timeout=5)
+        except Exception:                         # noqa: BLE001
+            proc.kill()
+
+
 class BackgroundBuild:
     """:func:`load_or_build` off the caller's thread, for a node that must keep running.
 
@@ -706,13 +728,7 @@ class BackgroundBuild:
 
     def wait(self, timeout: float | None = None) -> bool:
         """Block until the build has ended or ``timeout`` s passed; returns :meth:`done`."""
-        if self._thread is not None:
-            self._thread.join(timeout)
-        elif self._proc is not None:
-            try:
-                self._proc.wait(timeout)
-            except subprocess.TimeoutExpired:
-                pass
+        _join(self._thread, self._proc, timeout)
         return self.done()
 
     def result(self) -> FeatureMap:
@@ -725,12 +741,7 @@ class BackgroundBuild:
 
     def cancel(self) -> None:
         """Stop a build in a child process (a thread build cannot be stopped)."""
-        if self._proc is not None and self._proc.poll() is None:
-            self._proc.terminate()
-            try:
-                self._proc.wait(timeout=5)
-            except Exception:                     # noqa: BLE001
-                self._proc.kill()
+        _stop_child(self._proc)
 
 
 # -- over the envelope ------------------------------------------------------------------
@@ -1117,13 +1128,7 @@ class BackgroundAtlasBuild:
 
     def wait(self, timeout: float | None = None) -> bool:
         """Block until the build has ended or ``timeout`` s passed; returns :meth:`done`."""
-        if self._thread is not None:
-            self._thread.join(timeout)
-        elif self._proc is not None:
-            try:
-                self._proc.wait(timeout)
-            except subprocess.TimeoutExpired:
-                pass
+        _join(self._thread, self._proc, timeout)
         return self.done()
 
     def result(self) -> FeatureAtlas:
@@ -1147,9 +1152,4 @@ class BackgroundAtlasBuild:
             self._cancelled = True
             if self._thread is not None and not self._ended:
                 self._error = "cancelled"
-        if self._proc is not None and self._proc.poll() is None:
-            self._proc.terminate()
-            try:
-                self._proc.wait(timeout=5)
-            except Exception:                     # noqa: BLE001
-                self._proc.kill()
+        _stop_child(self._proc)
