@@ -16,7 +16,8 @@ setup(
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
         ('share/' + package_name + '/config',
-         glob('config/*.yaml') + glob('config/*.json') + glob('config/*.csv')),
+         glob('config/*.yaml') + glob('config/*.json') + glob('config/*.csv')
+         + glob('config/*.md')),
         ('share/' + package_name + '/msg', glob('msg/*.msg')),
         ('share/' + package_name + '/launch',
          glob('launch/*.launch.py') + glob('launch/*.launch.xml')),

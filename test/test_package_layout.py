@@ -233,3 +233,21 @@ def test_cores_import_without_rclpy():
     assert report['imported_rclpy'] is None, (
         f"importing {report['imported_rclpy']} imports rclpy; only modules under ros/ may "
         "(CLI tools import the ros/ wing inside main())")
+
+
+def test_nothing_reads_beside_the_checkout():
+    """The checkout is self-contained: no product, test or tool file names a path beside
+    it (the project's reference folder next to the checkout is for its developers, not a
+    run-time input); the paper's stated results are read from the package's config."""
+    from rotor_sim import paper_comparison as pc
+    from rotor_sim.baseline import config_dir
+    assert pc.reference_path() == config_dir() / pc.REFERENCE_FILE
+    outside = ("../shared", "shared/reference", "parents[2]", "parent.parent.parent")
+    offenders = []
+    for folder in (*PYTHON_PACKAGES, 'test', 'tools', 'launch'):
+        for path in (ROOT / folder).rglob('*.py'):
+            if path.name == Path(__file__).name:
+                continue
+            text = path.read_text(encoding='utf-8')
+            offenders += [f"{path.relative_to(ROOT)}: {s}" for s in outside if s in text]
+    assert not offenders, offenders

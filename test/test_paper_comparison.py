@@ -6,6 +6,7 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
+from text_compare import text_differences
 
 from rotor_sim import paper_comparison as pc
 from rotor_sim import units
@@ -15,6 +16,12 @@ from rotor_sim.harmonics import harmonics
 from rotor_sim.trim import FlightCondition
 
 DOCS = Path(__file__).resolve().parents[1] / "docs"
+#: relative tolerance on the committed comparison's printed numbers. Each is a change
+#: between two trims converged to a normalised residual of 1e-6 (rotor_sim.trim); the
+#: smallest (the cracks' 0.03-0.3 lb 1/rev hub changes) are differences of loads of order
+#: 1e4 lb, and moved by up to 1 % between two BLAS builds of one thread (0.216 against
+#: 0.218 lb); 3 % keeps that margin threefold while a class or a word still must match
+COMPARISON_RTOL = 0.03
 ROW = re.compile(r"^\|\s*`([a-z_]+)`\s*\|([^|]*)\|([^|]*)\|([^|]*)\|([^|]*)\|\s*$")
 
 
@@ -215,8 +222,9 @@ def test_single_blade_1p_hub_fz_is_the_blade_difference(fault_study):
 def test_committed_comparison_matches_the_physics(fault_study):
     """docs/paper_comparison.md is what the generator writes now (rerun `rotor_tables`)."""
     committed = (DOCS / "paper_comparison.md").read_text(encoding="utf-8")
-    assert committed == pc.markdown_comparison(fault_study), (
-        "docs/paper_comparison.md is out of date: regenerate with `rotor_tables`")
+    diff = text_differences(committed, pc.markdown_comparison(fault_study), COMPARISON_RTOL)
+    assert not diff, ("docs/paper_comparison.md is out of date (regenerate with "
+                      "`rotor_tables`):\n" + "\n".join(diff[:10]))
 
 
 @pytest.mark.slow
@@ -235,4 +243,6 @@ def test_rotor_tables_writes_the_comparison(tmp_path, capsys):
     assert main(["--out", str(tmp_path), "--no-plots", "--quiet"]) == 0
     assert "paper_comparison.md" in capsys.readouterr().out
     written = (tmp_path / "paper_comparison.md").read_text(encoding="utf-8")
-    assert written == (DOCS / "paper_comparison.md").read_text(encoding="utf-8")
+    diff = text_differences((DOCS / "paper_comparison.md").read_text(encoding="utf-8"), written,
+                            COMPARISON_RTOL)
+    assert not diff, "\n".join(diff[:10])

@@ -13,7 +13,7 @@ above), i.e. ``c = a_1 - i b_1`` for ``x = a_1 cos psi + b_1 sin psi``.
 
 **Fuselage transfer: a lumped mass.** The paper (Ganguli, Chopra and Haas, J. Aircraft 1998,
 "Simulation of Helicopter Rotor-System Structural Damage, Blade Mistracking, Friction, and
-Freeplay"; ../shared/reference/paper-model-and-faults.md, section "Indicators of
+Freeplay", J. Aircraft 35(4), 1998; its section "Indicators of
 Rotor-System Damage", the paragraph before Table 2):
 "Typically, a 1/rev fuselage response of 0.15 inch per second (ips), equivalent to about
 170 lb, is representative of a well-balanced rotor" and "Moments below 2500 lb-in. are
