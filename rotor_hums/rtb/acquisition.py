@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import math
 import sys
-import time
 from collections import deque
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -94,14 +93,39 @@ MAX_GAP_RAD = float(np.deg2rad(40.0))
 #: 2026-12-22), so no cap is needed to bound it; a cap would only give away result
 #: (e.g. 1.70 instead of 1.53 in the weighted residual with 4 of the 6 adjustments)
 DEFAULT_MAX_ADJUSTMENTS = 0
-#: how long (wall s) a complete revolution waits for the flight condition of its start
-#: before the newest known one is taken (a source that sends it only on a change). The
-#: sim's arrives up to ~50 revolutions (~0.5 s wall) after the data when it streams flat
-#: out (measured here); labelling those by the older condition measured one regime's data
-#: as another's
-FLIGHT_CONDITION_WAIT_S = 2.0
-#: ... and at most this many revolutions wait (memory bound)
-MAX_WAITING_REVOLUTIONS = 10_000
+#: regime recognition tolerance on the rotor speed, relative to the rotor the influence
+#: coefficients are computed for (:func:`nominal_rotor_speed_rad_s`), applied when the flight
+#: condition carries a rotor speed (``vector.z`` > 0; 0 = not reported). 0.05: the largest
+#: rotor-speed drift the sim streams (rotor_sim.sim_params ``rotor_speed_drift`` range), so
+#: its whole drift band is one regime; a rotor turning further off (a reduced-speed ground
+#: run, say) is another condition, not this regime
+DEFAULT_ROTOR_SPEED_TOLERANCE = 0.05
+#: most samples of complete revolutions waiting for their flight condition (memory bound,
+#: 16 float64 per sample: 26 MB). A revolution is labelled only once a flight condition
+#: stamped after its last sample has arrived (the sim sends one per revolution, stamped with
+#: its first sample); beyond this the oldest waiting revolutions are dropped unlabelled and
+#: counted (``unlabelled_revolutions_dropped``). 200 000: 3125 revolutions at the sim's 64
+#: samples per revolution, 12 min of simulated time, a flight-condition lag of 73 s of wall
+#: time at the demo's 10x real time
+MAX_WAITING_SAMPLES = 200_000
+#: most flight conditions held (memory bound): those no revolution can need any more are
+#: forgotten as the data go by; beyond this (flight conditions far ahead of the data) the
+#: oldest are dropped and counted (``flight_conditions_dropped``). 100 000: about 40 min of
+#: simulated time at one per revolution, 3.2 MB
+MAX_FLIGHT_CONDITIONS = 100_000
+
+
+def nominal_rotor_speed_rad_s() -> float:
+    """Rotor speed (rad/s) of the rotor the influence coefficients are computed for: the
+    configured rotor's tip speed over radius (:func:`rotor_sim.baseline.baseline_rotor`)."""
+    global _NOMINAL_OMEGA
+    if _NOMINAL_OMEGA is None:
+        from rotor_sim.baseline import baseline_rotor
+        _NOMINAL_OMEGA = float(baseline_rotor().rotor_speed_rad_s)
+    return _NOMINAL_OMEGA
+
+
+_NOMINAL_OMEGA: float | None = None
 
 
 def rtb_parameter_specs() -> list[ParamSpec]:
@@ -122,6 +146,11 @@ def rtb_parameter_specs() -> list[ParamSpec]:
                   runtime="immediate"),
         ParamSpec("regime_tolerance_ct_sigma", "double", DEFAULT_CT_TOLERANCE,
                   "C_T/sigma tolerance of regime recognition", range=(1e-6, 0.05),
+                  runtime="immediate"),
+        ParamSpec("regime_tolerance_rotor_speed", "double", DEFAULT_ROTOR_SPEED_TOLERANCE,
+                  "rotor-speed tolerance of regime recognition, relative to the model "
+                  "rotor's speed; applied when the flight condition carries a rotor speed "
+                  "(vector.z > 0)", unit="fraction of Omega", range=(1e-6, 0.5),
                   runtime="immediate"),
         ParamSpec("vibration_limit_ips", "double", VIBRATION_LIMIT_IPS,
                   "1/rev vibration acceptance limit per channel and regime", unit="in/s",
@@ -172,6 +201,7 @@ class RtbSettings:
     settle_revolutions: int = DEFAULT_SETTLE_REVOLUTIONS
     regime_tolerance_mu: float = DEFAULT_MU_TOLERANCE
     regime_tolerance_ct_sigma: float = DEFAULT_CT_TOLERANCE
+    regime_tolerance_rotor_speed: float = DEFAULT_ROTOR_SPEED_TOLERANCE
     vibration_limit_ips: float = VIBRATION_LIMIT_IPS
     track_split_limit_in: float = TRACK_SPLIT_LIMIT_IN
     adjustments: tuple[str, ...] = tuple(ADJUSTMENT_PARAMETERS)
@@ -214,6 +244,7 @@ def rtb_settings(params: dict) -> RtbSettings:
                        settle_revolutions=int(p["settle_revolutions"]),
                        regime_tolerance_mu=float(p["regime_tolerance_mu"]),
                        regime_tolerance_ct_sigma=float(p["regime_tolerance_ct_sigma"]),
+                       regime_tolerance_rotor_speed=float(p["regime_tolerance_rotor_speed"]),
                        vibration_limit_ips=float(p["vibration_limit_ips"]),
                        track_split_limit_in=float(p["track_split_limit_in"]),
                        adjustments=kinds, no_adjust_blade=int(p["no_adjust_blade"]),
@@ -244,7 +275,8 @@ class RegimeMeasurement:
 #: data-quality counters of the acquisition (keys of the measurement status)
 QUALITY_KEYS = ("malformed_messages", "missing_joint_messages", "nonfinite_values",
                 "length_mismatch_messages", "gap_revolutions", "missing_revolutions",
-                "bad_revolutions", "measurements_restarted")
+                "bad_revolutions", "measurements_restarted", "unlabelled_revolutions_dropped",
+                "flight_conditions_dropped")
 
 
 @dataclass
@@ -262,9 +294,15 @@ class RtbAcquisition:
     Columns of the joined table: ``tip_flap`` of blades 1..B, ``tip_lag`` of blades 1..B
     (m, from ``/rotor/blade_tip_state``), then hub ``fx fy fz mx my mz`` (N, N m, from
     ``/rotor/hub_wrench``). Revolutions are cut at the wrap of the tach azimuth
-    (:class:`rotor_hums.stream.RevolutionSegmenter`, blade-1 azimuth); each is assigned the
-    regime of the newest flight condition stamped at or before its first sample (the sim
-    stamps it with that very sample). A *visit* is a run of revolutions in one regime:
+    (:class:`rotor_hums.stream.RevolutionSegmenter`, blade-1 azimuth); each is labelled by
+    the flight conditions that apply to its samples: the newest stamped at or before its
+    first sample (the sim stamps one with each revolution's first sample) and any stamped
+    up to its last; it is the regime they all match (mu, C_T/sigma and, when reported, the
+    rotor speed), else no regime. A revolution waits, in arrival order, until a flight
+    condition stamped after its last sample is in, however late that topic runs (at most
+    :data:`MAX_WAITING_SAMPLES`, the oldest then dropped and counted); nothing is labelled
+    by when it arrived, and a revolution before the first reported flight condition is
+    never measured. A *visit* is a run of consecutive revolutions in one regime:
     ``settle_revolutions`` are left out, then ``revolutions_per_regime`` clean ones are
     averaged (one measurement: :func:`rotor_hums.rtb.sensors.regime_measurement` over their
     samples). A bad revolution (a non-finite value, an azimuth gap over
@@ -294,7 +332,7 @@ class RtbAcquisition:
         self.joiner = StreamJoiner(self.n_cols, cols)
         self.segmenter = RevolutionSegmenter(self.n_cols, MAX_GAP_RAD)
         self._fc_t = np.empty(0, np.int64)
-        self._fc = np.empty((0, 2))
+        self._fc = np.empty((0, 3))                   # mu, C_T/sigma, Omega (nan: none)
         self.quality = dict.fromkeys(QUALITY_KEYS, 0)
         self.last_problem = ""
         self.measured: dict[str, RegimeMeasurement] = {}
@@ -307,14 +345,25 @@ class RtbAcquisition:
         self._problem_since_measure = False
         self._restart_ns = 0
         self._waiting: deque = deque()                # complete revolutions, regime unknown
+        self._waiting_samples = 0
+        self._dropped_since = False                  # revolutions dropped before the next
+        #: revolutions with no flight condition at or before their start (before the first
+        #: report, or its report forgotten): never measured
+        self.unreported_revolutions = 0
 
     # -- input ------------------------------------------------------------------------
-    def add_flight_conditions(self, stamps_ns, advance_ratio, ct_sigma) -> None:
-        """Flight conditions ``(M,)`` each: stamp (ns), mu (-), C_T/sigma (-)."""
+    def add_flight_conditions(self, stamps_ns, advance_ratio, ct_sigma,
+                              rotor_speed=None) -> None:
+        """Flight conditions ``(M,)`` each: stamp (ns), mu (-), C_T/sigma (-) and, optional,
+        the rotor speed (rad/s; 0 or None: not reported), in any order and at any lead or
+        lag on the data (each labels the revolutions from its stamp on)."""
         t = np.asarray(stamps_ns, dtype=np.int64).ravel()
+        w = np.full(t.size, np.nan) if rotor_speed is None else \
+            np.asarray(rotor_speed, float).ravel().copy()
+        w[w == 0.0] = np.nan                          # a Vector3's z left unset
         v = np.stack([np.asarray(advance_ratio, float).ravel(),
-                      np.asarray(ct_sigma, float).ravel()], axis=1)
-        ok = np.all(np.isfinite(v), axis=1)
+                      np.asarray(ct_sigma, float).ravel(), w], axis=1)
+        ok = np.all(np.isfinite(v[:, :2]), axis=1) & ~np.isinf(v[:, 2])
         if not ok.all():
             self._problem("nonfinite_values", int((~ok).sum()), "non-finite flight condition")
         if not ok.any():
@@ -323,6 +372,11 @@ class RtbAcquisition:
         order = np.argsort(np.r_[self._fc_t, t], kind="stable")
         self._fc_t = np.r_[self._fc_t, t][order]
         self._fc = np.concatenate([self._fc, v])[order]
+        extra = self._fc_t.size - MAX_FLIGHT_CONDITIONS
+        if extra > 0:
+            self._fc_t, self._fc = self._fc_t[extra:], self._fc[extra:]
+            self._problem("flight_conditions_dropped", extra, "flight conditions far ahead "
+                          "of the data dropped (memory bound)")
         self.flight = (float(self._fc[-1, 0]), float(self._fc[-1, 1]))
 
     def add_tip_states(self, stamps_ns, names, position, velocity=None) -> None:
@@ -375,7 +429,7 @@ class RtbAcquisition:
         if flight:
             st, xyz = decode_vector3_stampeds(flight, problems)
             if st.size:
-                self.add_flight_conditions(st, xyz[:, 0], xyz[:, 1])
+                self.add_flight_conditions(st, xyz[:, 0], xyz[:, 1], xyz[:, 2])
         if tip:
             for st, names, pos, vel in decode_joint_states(tip, "position", problems):
                 self.add_tip_states(st, names, pos, vel)
@@ -415,9 +469,14 @@ class RtbAcquisition:
         v.settle = self.settings.settle_revolutions
         v.done = v.regime is None
 
-    def regime_of(self, mu: float, ct: float) -> Regime | None:
-        """The schedule regime within the tolerances of ``(mu, C_T/sigma)`` (None: none)."""
+    def regime_of(self, mu: float, ct: float, rotor_speed: float = math.nan) -> Regime | None:
+        """The schedule regime within the tolerances of ``(mu, C_T/sigma)`` and, when given
+        (finite), of the rotor speed (rad/s) against :func:`nominal_rotor_speed_rad_s`
+        (None: none)."""
         s = self.settings
+        if math.isfinite(rotor_speed) and abs(rotor_speed / nominal_rotor_speed_rad_s() - 1.0) \
+                > s.regime_tolerance_rotor_speed:
+            return None
         best, dist = None, math.inf
         for r in s.regimes:
             dm, dc = abs(mu - r.advance_ratio), abs(ct - r.ct_sigma)
@@ -427,11 +486,31 @@ class RtbAcquisition:
                     best, dist = r, d
         return best
 
-    def _regime_at(self, stamp_ns: int) -> Regime | None:
-        i = int(np.searchsorted(self._fc_t, stamp_ns, side="right")) - 1
+    def _regime_over(self, t0: int, t1: int) -> Regime | None:
+        """The regime of a revolution from its first to its last sample stamp (ns): that of
+        every flight condition that applies to it (the newest stamped at or before ``t0``
+        and any stamped up to ``t1``), None when they disagree, match no schedule regime
+        or none was reported at or before its start."""
+        i = int(np.searchsorted(self._fc_t, t0, side="right")) - 1
         if i < 0:
+            self.unreported_revolutions += 1
             return None
-        return self.regime_of(float(self._fc[i, 0]), float(self._fc[i, 1]))
+        j = int(np.searchsorted(self._fc_t, t1, side="right"))
+        regs = {self.regime_of(*map(float, self._fc[k])) for k in range(i, j)}
+        return regs.pop() if len(regs) == 1 else None
+
+    def _labelled(self, t1: int) -> bool:
+        """Whether every flight condition of a revolution ending at ``t1`` (ns) is in: one
+        stamped after it has arrived (the flight condition comes in stamp order on its
+        topic, whatever its lag on the data)."""
+        return bool(self._fc_t.size) and int(self._fc_t[-1]) > t1
+
+    def _forget_flight_conditions(self, t1: int) -> None:
+        """Drop the flight conditions no revolution after ``t1`` (ns) can need: all before
+        the newest stamped at or before ``t1``."""
+        i = int(np.searchsorted(self._fc_t, t1, side="right")) - 1
+        if i > 0:
+            self._fc_t, self._fc = self._fc_t[i:], self._fc[i:]
 
     # -- processing -------------------------------------------------------------------
     def process(self, final: bool = False) -> dict[str, RegimeMeasurement] | None:
@@ -441,41 +520,56 @@ class RtbAcquisition:
         st, az, vals, psi = self.joiner.join(self.tach.drain(), self._no_loads,
                                              self.hub.drain(), (True, False, True), final,
                                              with_psi=True)
-        if st.size == 0 and not final:
+        if st.size == 0 and not final and not self._waiting:
             return None
         p, v, offsets, _revs, t = self.segmenter.push(st, az, vals, final, psi=psi)
         for i in range(len(offsets) - 1):
             a, b = int(offsets[i]), int(offsets[i + 1])
-            self._waiting.append((p[a:b], v[a:b], t[a:b], self.segmenter.missing,
-                                  time.monotonic()))
+            self._waiting.append((p[a:b], v[a:b], t[a:b], self.segmenter.missing))
+            self._waiting_samples += b - a
+        while self._waiting_samples > MAX_WAITING_SAMPLES:   # memory bound: oldest out
+            _p, _v, st_d, missing_total = self._waiting.popleft()
+            self._waiting_samples -= st_d.size
+            self.revolutions += 1
+            self.quality["missing_revolutions"] += missing_total - self._missing_seen
+            self._missing_seen = missing_total
+            self._dropped_since = True
+            self._problem("unlabelled_revolutions_dropped", 1, "revolutions dropped waiting "
+                          "for their flight condition (memory bound)")
         completed = None
-        # a revolution is assigned its regime once the flight condition of its start is
-        # known: one stamped at its first sample (the sim's), or a later one; the flight
-        # condition travels on its own topic and may arrive after the data
-        while self._waiting:
-            t0 = int(self._waiting[0][2][0])
-            known = self._fc_t.size and (int(self._fc_t[-1]) > t0 or
-                                         bool(np.any(self._fc_t == t0)))
-            waited = time.monotonic() - self._waiting[0][4]
-            if not (known or final or waited > FLIGHT_CONDITION_WAIT_S
-                    or len(self._waiting) > MAX_WAITING_REVOLUTIONS):
-                break
-            done = self._revolution(*self._waiting.popleft()[:4])
+        # a revolution is labelled by its flight conditions (the regime the aircraft
+        # reported for its samples), never by when it arrived: it waits until a flight
+        # condition stamped after its last sample is in (the flight condition travels on
+        # its own topic and may lag or lead the data by any number of revolutions)
+        while self._waiting and (final or self._labelled(int(self._waiting[0][2][-1]))):
+            psi, vals, st_r, missing_total = self._waiting.popleft()
+            self._waiting_samples -= st_r.size
+            t0, t1 = int(st_r[0]), int(st_r[-1])
+            done = self._revolution(psi, vals, st_r, missing_total, self._regime_over(t0, t1))
+            self._forget_flight_conditions(t1)
             completed = done or completed
         return completed
 
-    def _revolution(self, psi, values, stamps, missing_total) -> dict | None:
+    @property
+    def waiting_revolutions(self) -> int:
+        """Complete revolutions waiting for their flight condition."""
+        return len(self._waiting)
+
+    def _revolution(self, psi, values, stamps, missing_total,
+                    reg: Regime | None) -> dict | None:
         self.revolutions += 1
         missing = missing_total - self._missing_seen
         self._missing_seen = missing_total
+        dropped, self._dropped_since = self._dropped_since, False
         if int(stamps[0]) < self._restart_ns:         # data from before a restart
             return None
-        reg = self._regime_at(int(stamps[0]))
         v = self.visit
         if v is None or v.regime != reg:
             v = self.visit = _Visit(reg, self.settings.settle_revolutions, deque(), reg is None)
         bad = ""
-        if missing > 0:
+        if dropped:
+            bad = "revolutions before it dropped unlabelled"
+        elif missing > 0:
             self.quality["missing_revolutions"] += missing
             bad = f"{missing} revolution(s) never arrived"
         elif not np.all(np.isfinite(values)):
@@ -727,6 +821,8 @@ def measurement_report(node_name: str, acq: RtbAcquisition, *, stale: bool = Fal
                    ("regimes_to_measure", ",".join(todo) or "none"),
                    ("sets_completed", acq.sets_completed),
                    ("revolutions_seen", acq.revolutions),
+                  ("revolutions_waiting_for_flight_condition", acq.waiting_revolutions),
+                  ("unreported_revolutions", acq.unreported_revolutions),
                    ("coefficients", coefficients)]
     if acq.flight is not None:
         pairs += [("advance_ratio", acq.flight[0]),
