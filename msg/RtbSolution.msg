@@ -42,6 +42,8 @@ string[] adjustment_kinds        # T: rotor_sim.adjustments kinds (pitch_link, t
 string[] adjustment_units        # T: flat, deg, lb
 float64[] adjustments            # T*B: recommended change of each blade, in the kind's unit
 int32[] adjustment_steps         # T*B: the same in the kind's discrete steps
+float64[] installed              # T*B: totals installed on the rotor when the set was
+                                 # measured (the per-blade limits apply to installed + adjustments)
 
 float64 vibration_limit_ips      # acceptance limits the solution is judged by
 float64 track_split_limit_in

@@ -9,6 +9,14 @@ Subcommands:
   revolutions, then solved with the model's influence coefficients;
 * ``rotor_rtb live`` -- listens to a running sim (its topics), measures the regimes as they
   are flown and prints each solution (until ``--count`` solutions or SIGINT);
+* both take what is on the rotor from earlier flights: ``--previous BAG``, the earlier
+  flight's ``RtbSolution`` record (``rtb_node``'s ``solution_log`` or ``rotor_rtb bag
+  --output``), whose installed totals plus its recommendation (applied as given) are the
+  installed totals now, and ``--installed.<kind>`` per kind (``rtb_node``'s
+  ``installed.*`` parameters, the same names and checks) to enter them instead; the
+  per-blade limits apply to installed + new, and with ``--previous`` a change of the
+  installed totals refines the coefficients from the before/after pair first (the learned
+  update, as in ``rtb_node``);
 * ``rotor_rtb demo`` -- the closed loop as processes: starts (or uses) ``rotor_sim_node``,
   ``hums_node`` and ``rtb_node``, injects an imbalance and a mistrack through the sim's
   parameters, prints the HUMS verdict, flies the regime schedule, applies the RTB solution
@@ -36,10 +44,14 @@ from ..rtb.acquisition import (
     DEMO_MISTRACK_DEG,
     DEMO_RATE,
     REGIME_NAMES,
+    PreviousSet,
     RtbAcquisition,
     RtbSettings,
     coefficients_for,
+    installed_parameter,
+    previous_from_record,
     print_result,
+    rtb_parameter_specs,
     rtb_settings,
     solution_record,
     solve_set,
@@ -47,6 +59,9 @@ from ..rtb.acquisition import (
 
 # ------------------------------------------------------------------ CLI
 EXIT_OK, EXIT_FAIL, EXIT_USAGE = 0, 1, 2
+#: kind -> rtb_node's ``installed.*`` parameter spec: the ``--installed.*`` flags
+INSTALLED_SPECS = {k: s for k in ADJUSTMENT_PARAMETERS for s in rtb_parameter_specs()
+                   if s.name == installed_parameter(k)}
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -70,17 +85,33 @@ def _parser() -> argparse.ArgumentParser:
                        help=f"most (kind, blade) adjustments (default "
                             f"{DEFAULT_MAX_ADJUSTMENTS}; 0: no limit)")
 
+    def installed(p):
+        p.add_argument("--previous", default="", metavar="BAG",
+                       help="the earlier flight's RtbSolution record (rtb_node solution_log, "
+                            "rotor_rtb bag --output; its last record): its installed totals "
+                            "+ its recommendation are the installed totals now unless "
+                            "--installed.* says otherwise, and a change refines the "
+                            "coefficients (learned update)")
+        for kind in ADJUSTMENT_PARAMETERS:
+            spec = INSTALLED_SPECS[kind]
+            p.add_argument(f"--{spec.name}", dest=spec.name, default=None,
+                           metavar=",".join(["X"] * N_BLADES),
+                           help=f"{kind} totals installed now, blade 1..{N_BLADES}, "
+                                f"comma-separated ({spec.unit}; rtb_node's {spec.name})")
+
     b = sub.add_parser("bag", help="solution from a recorded bag",
                        description="The RTB solution of a recorded bag: every schedule regime "
                        "it flies, over its last --revolutions clean revolutions.")
     b.add_argument("path", help="bag directory (or .mcap / .db3 file)")
     common(b)
+    installed(b)
     b.add_argument("--output", default="",
                    help="also write the solution as an RtbSolution record to this new bag")
     lv = sub.add_parser("live", help="listen to a running sim and print solutions",
                         description="Measure the regimes flown by a running rotor_sim_node "
                         "(its topics) and print each RTB solution.")
     common(lv)
+    installed(lv)
     lv.add_argument("--count", type=int, default=1,
                     help="solutions to print before exiting (default 1; 0: until SIGINT)")
     lv.add_argument("--timeout", type=float, default=0.0,
@@ -112,15 +143,51 @@ def _parser() -> argparse.ArgumentParser:
     return ap
 
 
-def _settings_from_args(a, ap) -> RtbSettings:
+def _settings_from_args(a, ap, installed: dict | None = None) -> RtbSettings:
     try:
         return rtb_settings({"regimes": [x for x in a.regimes.split(",") if x],
                              "revolutions_per_regime": a.revolutions,
                              "adjustments": [x for x in a.adjustments.split(",") if x],
                              "no_adjust_blade": a.no_adjust_blade,
-                             "max_adjustments": a.max_adjustments})
+                             "max_adjustments": a.max_adjustments, **(installed or {})})
     except ValueError as e:
         ap.error(str(e))
+        raise   # unreachable (ap.error exits 2)
+
+
+def _installed_from_args(a, ap):
+    """``({installed.* parameter: [B floats]}, PreviousSet or None)`` of ``--previous`` and
+    ``--installed.*`` (a flag wins over the record, kind by kind). Exits 2 with a reason on
+    a bad value or an unreadable record."""
+    previous = None
+    out: dict = {}
+    if a.previous:
+        previous = _read_previous(a.previous, ap)
+        out = {installed_parameter(k): [float(x) for x in v]
+               for k, v in previous.installed_after().items()}
+    for kind in ADJUSTMENT_PARAMETERS:
+        name = installed_parameter(kind)
+        text = getattr(a, name, None)
+        if text is None:
+            continue
+        try:
+            out[name] = [float(x) for x in text.split(",")]
+        except ValueError:
+            ap.error(f"--{name}: {text!r} is not {N_BLADES} comma-separated numbers")
+    return out, previous
+
+
+def _read_previous(path: str, ap):
+    from rotor_sim import bag_io
+    from rotor_sim.bags.types import RTB_SOLUTION_TOPIC
+    try:
+        recs = [m.msg for m in bag_io.read_bag(path, (RTB_SOLUTION_TOPIC,),
+                                               require_rotor_topics=False)]
+        if not recs:
+            raise ValueError(f"no {RTB_SOLUTION_TOPIC} record")
+        return previous_from_record(recs[-1])
+    except (bag_io.BagError, OSError, ValueError) as e:
+        ap.error(f"--previous {path}: {e}")
         raise   # unreachable (ap.error exits 2)
 
 
@@ -128,15 +195,17 @@ def main(argv=None) -> int:
     """Console script ``rotor_rtb`` (see the module docstring)."""
     ap = _parser()
     a = ap.parse_args(argv)
-    settings = _settings_from_args(a, ap)
+    installed, previous = _installed_from_args(a, ap) if a.command in ("bag", "live") \
+        else ({}, None)
+    settings = _settings_from_args(a, ap, installed)
     if a.command == "bag":
-        return run_bag(a.path, settings, a.output)
+        return run_bag(a.path, settings, a.output, previous)
     if a.command == "live":
         if a.count < 0 or a.timeout < 0:
             ap.error("--count and --timeout must be >= 0")
         from ..ros.rtb_node import run_live
         return run_live(settings, count=a.count, timeout_s=a.timeout,
-                        use_sim_time=a.use_sim_time)
+                        use_sim_time=a.use_sim_time, previous=previous)
     if a.flights < 1 or a.rate < 0 or a.timeout <= 0:
         ap.error("--flights must be >= 1, --rate >= 0, --timeout > 0")
     if not 1 <= a.imbalance_blade <= N_BLADES:
@@ -159,8 +228,10 @@ def main(argv=None) -> int:
                     use_running=a.use_running, hums=not a.no_hums, timeout_s=a.timeout)
 
 
-def run_bag(path: str, settings: RtbSettings, output: str = "") -> int:
-    """``rotor_rtb bag``: the solution of a recorded bag (exit status)."""
+def run_bag(path: str, settings: RtbSettings, output: str = "",
+            previous: PreviousSet | None = None) -> int:
+    """``rotor_rtb bag``: the solution of a recorded bag (exit status). ``previous``: the
+    earlier flight's set (learned update when the installed totals changed since)."""
     from rotor_sim import bag_io
     acq = RtbAcquisition(settings, freeze=False)
     topics = (bag_io.TIP_STATE, bag_io.HUB_WRENCH, bag_io.FLIGHT_CONDITION)
@@ -193,7 +264,14 @@ def run_bag(path: str, settings: RtbSettings, output: str = "") -> int:
         return EXIT_FAIL
     regimes = [m.regime for m in measured.values()]
     coeffs = coefficients_for(regimes, settings.adjustments)
-    res = solve_set(measured, coeffs, settings)
+    res = solve_set(measured, coeffs, settings, previous.number + 1 if previous else 1,
+                    previous=previous)
+    if previous is not None and not res.learned:
+        print("coefficients not refined: " + (
+            "the installed totals did not change since the previous set"
+            if previous.measurements.regimes == res.measurements.regimes
+            else "the previous set measured other regimes ("
+            + ", ".join(previous.measurements.regimes) + ")"))
     print_result(res)
     print(f"({time.process_time() - t0:.1f} s CPU)")
     if output:

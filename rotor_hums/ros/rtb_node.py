@@ -57,6 +57,7 @@ from ..rtb.acquisition import (
     RtbResult,
     RtbSettings,
     coefficients_for,
+    installed_parameter,
     measurement_report,
     print_result,
     rtb_parameter_specs,
@@ -90,8 +91,12 @@ class RtbNode(Node):
     PROCESS_S = 0.1
     TAKE_LIMIT = 100_000
 
-    def __init__(self, node_name: str = RTB_NODE, on_solution=None, **kwargs):
+    def __init__(self, node_name: str = RTB_NODE, on_solution=None, previous=None,
+                 **kwargs):
         super().__init__(node_name, **kwargs)
+        #: an earlier flight's set (rotor_rtb live --previous): the learned update's "before"
+        #: until this node has solved a set of its own
+        self._previous = previous
         self.params = {k: _plain(v) for k, v in
                        declare_schema(self, rtb_parameter_specs()).items()}
         self.settings: RtbSettings = rtb_settings(self.params)
@@ -226,7 +231,8 @@ class RtbNode(Node):
         if self._solving is None and self._pending and self.coefficients is not None:
             measured, settings = self._pending.pop(0)
             self._solving = self._pool.submit(solve_set, measured, self.coefficients,
-                                              settings, self.solutions + 1, self.result)
+                                              settings, self.solutions + 1,
+                                              self.result or self._previous)
 
     def _write_log(self, res: RtbResult):
         if self.log.active:
@@ -285,14 +291,19 @@ def _overrides(settings: RtbSettings, use_sim_time: bool = False) -> list:
             Parameter("revolutions_per_regime", value=settings.revolutions_per_regime),
             Parameter("adjustments", value=list(settings.adjustments)),
             Parameter("no_adjust_blade", value=settings.no_adjust_blade),
-            Parameter("max_adjustments", value=settings.max_adjustments)]
+            Parameter("max_adjustments", value=settings.max_adjustments),
+            *[Parameter(installed_parameter(k), value=[float(x) for x in v])
+              for k, v in settings.installed_arrays().items()]]
 
 
 # ------------------------------------------------------------------ rotor_rtb live
 def run_live(settings: RtbSettings, count: int = 1, timeout_s: float = 0.0,
-             use_sim_time: bool = False) -> int:
+             use_sim_time: bool = False, previous=None) -> int:
     """``rotor_rtb live``: an RTB node in this process, printing progress and solutions;
-    exit 0 after ``count`` solutions (0: until SIGINT), 1 on ``timeout_s`` without them."""
+    exit 0 after ``count`` solutions (0: until SIGINT), 1 on ``timeout_s`` without them.
+    ``settings.installed``: the totals on the rotor (the node's ``installed.*``);
+    ``previous``: an earlier flight's :class:`~rotor_hums.rtb.acquisition.PreviousSet`
+    (the learned update's "before" for the first set)."""
     got: list = []
     t0 = time.monotonic()
     last = [""]
@@ -303,7 +314,7 @@ def run_live(settings: RtbSettings, count: int = 1, timeout_s: float = 0.0,
         print_result(res)
 
     def make(_stop):
-        n = RtbNode("rotor_rtb_live", on_solution=on_solution,
+        n = RtbNode("rotor_rtb_live", on_solution=on_solution, previous=previous,
                     parameter_overrides=_overrides(settings, use_sim_time))
         node_box.append(n)
         return n

@@ -677,6 +677,10 @@ class RtbResult:
             return "within_limits"
         return "adjust" if self.predicted_ok().all() else "out_of_reach"
 
+    def installed_arrays(self) -> dict[str, np.ndarray]:
+        """``{kind: (B,)}`` totals installed when the set was measured."""
+        return self.settings.installed_arrays()
+
     def amounts(self) -> dict[str, np.ndarray]:
         """Recommended change per kind, ``(B,)`` in the kind's unit."""
         a = np.asarray(self.solution.amounts, dtype=float)
@@ -690,6 +694,67 @@ class RtbResult:
                 if x != 0:
                     out.append(f"blade {b} {kind.replace('_', ' ')} {x:+g} {unit}")
         return ", ".join(out) or "no adjustment"
+
+
+@dataclass(frozen=True)
+class PreviousSet:
+    """An earlier solved set as its record keeps it (:func:`previous_from_record`): what
+    :func:`solve_set` needs of it for the learned update.
+
+    ``measurements``: its :class:`Measurements`; ``installed``: ``{kind: (B,)}`` totals
+    installed when it was measured; ``recommended``: ``{kind: (B,)}`` its recommended
+    changes (the kind's unit); ``number``: its solution number.
+    """
+
+    measurements: Measurements
+    installed: dict
+    recommended: dict
+    number: int = 0
+
+    def installed_arrays(self) -> dict[str, np.ndarray]:
+        return {k: np.asarray(self.installed.get(k, np.zeros(self.measurements.n_blades)),
+                              dtype=float) for k in ADJUSTMENT_PARAMETERS}
+
+    def installed_after(self) -> dict[str, np.ndarray]:
+        """The totals once its recommendation is applied as given: installed + recommended
+        (``{kind: (B,)}``)."""
+        inst = self.installed_arrays()
+        return {k: inst[k] + np.asarray(self.recommended.get(k, 0.0), dtype=float)
+                for k in ADJUSTMENT_PARAMETERS}
+
+
+def previous_from_record(rec) -> PreviousSet:
+    """A :class:`PreviousSet` from an ``sh60_rotor/msg/RtbSolution`` record (the
+    ``solution_log`` of ``rtb_node`` or ``rotor_rtb --output``).
+
+    Raises
+    ------
+    ValueError
+        When the record's tables do not fit its sizes (a damaged or foreign record).
+    """
+    regs, chans = tuple(rec.regimes), tuple(rec.vibration_channels)
+    R, V, B = len(regs), len(chans), int(rec.n_blades)
+    kinds = list(rec.adjustment_kinds)
+    T = len(kinds)
+
+    def table(x, shape, what):
+        a = np.asarray(x, dtype=float)
+        if a.size != int(np.prod(shape)):
+            raise ValueError(f"RtbSolution record: {what} has {a.size} values, expected "
+                             f"{int(np.prod(shape))}")
+        return a.reshape(shape)
+    vib = table(rec.vibration_measured_ips, (R, V), "vibration_measured_ips") * np.exp(
+        1j * table(rec.vibration_measured_phase_rad, (R, V), "vibration_measured_phase_rad"))
+    m = Measurements(regs, vib, table(rec.track_measured_in, (R, B), "track_measured_in"),
+                     table(rec.lead_lag_measured_in, (R, B), "lead_lag_measured_in"), chans)
+    adj = table(rec.adjustments, (T, B), "adjustments")
+    inst_raw = np.asarray(getattr(rec, "installed", ()), dtype=float)
+    inst = table(inst_raw, (T, B), "installed") if inst_raw.size else np.zeros((T, B))
+    bad = [k for k in kinds if k not in ADJUSTMENT_PARAMETERS]
+    if bad:
+        raise ValueError(f"RtbSolution record: unknown adjustment kinds {bad}")
+    return PreviousSet(m, {k: inst[i] for i, k in enumerate(kinds)},
+                       {k: adj[i] for i, k in enumerate(kinds)}, int(rec.solution_number))
 
 
 def measurements_of(measured: dict[str, RegimeMeasurement]) -> Measurements:
@@ -712,14 +777,15 @@ def coefficients_for(regimes: Sequence[Regime], kinds: Sequence[str], cache_dir=
 
 
 def solve_set(measured: dict[str, RegimeMeasurement], coefficients, settings: RtbSettings,
-              number: int = 1, previous: RtbResult | None = None) -> RtbResult:
+              number: int = 1, previous: RtbResult | PreviousSet | None = None) -> RtbResult:
     """The RTB solution of a measurement set with ``coefficients`` (same regimes):
     :func:`rotor_hums.rtb.closed_loop.recommend` (no adjustment when every regime is within
     the limits already; the per-blade limits apply to ``settings.installed`` + new).
 
-    ``previous``: the last solved set; when the installed totals changed since it (an
-    adjustment was made between the two sets) and the regimes are the same, the
-    coefficients are first refined from the before/after pair
+    ``previous``: the last solved set (an :class:`RtbResult` of this run, or a
+    :class:`PreviousSet` from an earlier flight's record); when the installed totals changed
+    since it (an adjustment was made between the two sets) and the regimes are the same,
+    the coefficients are first refined from the before/after pair
     (:func:`rotor_hums.rtb.solver.update_coefficients`), as fielded systems learn theirs.
     """
     from ..rtb.closed_loop import recommend
@@ -729,7 +795,7 @@ def solve_set(measured: dict[str, RegimeMeasurement], coefficients, settings: Rt
     now = settings.installed_arrays()
     learned = False
     if previous is not None and previous.measurements.regimes == m.regimes:
-        before = previous.settings.installed_arrays()
+        before = previous.installed_arrays()
         applied = np.stack([now[k] - before[k] for k in kinds])
         if np.any(applied != 0):
             coefficients = update_coefficients(coefficients, previous.measurements, m, applied)
@@ -873,6 +939,7 @@ def solution_record(res: RtbResult, ts=None):
         adjustment_kinds=list(res.kinds), adjustment_units=list(res.units),
         adjustments=np.asarray(res.solution.amounts, dtype=float).ravel(),
         adjustment_steps=np.asarray(res.solution.steps).ravel(),
+        installed=np.stack([res.installed_arrays()[k] for k in res.kinds]).ravel(),
         vibration_limit_ips=res.settings.vibration_limit_ips,
         track_split_limit_in=res.settings.track_split_limit_in,
         within_limits_measured=bool(res.measured_ok().all()),
@@ -914,6 +981,14 @@ DEMO_RATE = 10.0
 def print_result(res: RtbResult, out=sys.stdout) -> None:
     """The solution as a table: measured and predicted per regime, then the adjustments."""
     out.write(f"RTB solution {res.number}: {solution_summary(res)}\n")
+    inst = res.installed_arrays()
+    parts = [f"{installed_parameter(k)} {[round(float(x), 4) for x in inst[k]]}"
+             for k in res.kinds if np.any(inst[k])]
+    out.write("installed before it (the limits apply to installed + new): "
+              + ("; ".join(parts) or "nothing") + "\n")
+    if res.learned:
+        out.write("coefficients refined from the previous set and this one (learned "
+                  "update)\n")
     out.write("measured:\n" + "\n".join(regime_table(res, "measured")) + "\n")
     out.write("predicted after the adjustments:\n"
               + "\n".join(regime_table(res, "predicted")) + "\n")
