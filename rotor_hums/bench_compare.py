@@ -48,8 +48,8 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
-#: the commit the speed figures of issue 13 are ratios to: main before that issue's work
-#: ("Review: one ignore_stop_signals ..."), whose figures the issue quotes
+#: the commit the speed figures are ratios to: main before the solver's speed work
+#: ("Review: one ignore_stop_signals ..."), whose figures docs/performance.md quotes
 OLD_COMMIT = "412f73b"
 #: version of the ``--json`` document
 SCHEMA = "rotor_benchmark/1"

@@ -102,7 +102,7 @@ MAGNITUDE_FACTORS = (0.5, 1.0, 2.0)
 #: with 0.15 R steps, linear interpolation between stations left off-station faults
 #: misnamed or unexplained (noiseless at mu 0.3: a stiffness defect at 0.88 R named a
 #: compound crack, a compound crack at 0.72 R a poor match, 22 % unexplained); at 0.05 R
-#: the location is found within 0.01-0.05 R and the magnitude within 2 % (issue 10)
+#: the location is found within 0.01-0.05 R and the magnitude within 2 %
 MAP_LOCATIONS = tuple(round(0.2 + 0.05 * i, 2) for i in range(15))
 #: advance ratios of the map grid over the envelope (the paper's 0.3 among them) ...
 MAP_ADVANCE_RATIOS = (0.1, 0.2, DEFAULT_ADVANCE_RATIO, 0.4)
@@ -131,7 +131,7 @@ log = logging.getLogger(__name__)
 #: the track split's pitch): mapped at DENSE_FACTORS too. With 0.5 / 1 / 2 x only, a
 #: friction of 1.5 x its default was estimated 7 % low and the path's interpolation error
 #: (~0.2-1 % of its largest entry, in other harmonics) was "explained" by a spurious tiny
-#: second fault on another blade (issue 10)
+#: second fault on another blade
 DENSE_KINDS = NONLINEAR_KINDS + ("track_split",)
 DENSE_FACTORS = (0.25, 0.5, 0.75, 1.0, 1.5, 2.0)
 

@@ -2,7 +2,7 @@
 
 The HUMS decides on two kinds of quantity that are *zero for identical blades at every
 flight condition*, so a change of speed, weight, density or rotor speed cancels by
-construction (issue 10):
+construction:
 
 * **blade-to-blade dissimilarity**: per blade channel (tip flap, lag, twist, pitch link,
   lag damper, 15 % flap moment) and harmonic, each blade's own-azimuth phasor minus the

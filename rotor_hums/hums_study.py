@@ -1,4 +1,4 @@
-"""Offline studies of the HUMS decisions (issue 10, item 7), ROS-free.
+"""Offline studies of the HUMS decisions, ROS-free.
 
 Each study drives :class:`~rotor_hums.core.HumsCore` through its public API (``feed``,
 ``add_flight_conditions``, ``evaluate``) with streams synthesised from the physics
@@ -20,7 +20,7 @@ with a ``.table()`` text:
 * :func:`calibration_records` / :func:`reliability_table` -- stated probability of each
   finding against whether it was right.
 
-Scoring (the design note of issue 10): a verdict is *right* when every true fault (kind,
+Scoring: a verdict is *right* when every true fault (kind,
 blades) is matched by one finding on the same blades whose ``kinds`` contains the true
 kind and there is no further finding; *right, ambiguous* when a matching finding names
 more than one kind; *healthy* when it names nothing; else *wrong*.

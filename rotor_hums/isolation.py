@@ -95,13 +95,13 @@ LOCATION_STEPS = 2
 #: relative accuracy of the map's signatures (interpolation in magnitude, location and flight
 #: condition), per channel of the largest fitted harmonic, as noise when a further fault is
 #: judged: a fault between the map's magnitudes leaves a few 0.1 % of its largest entry, in
-#: other harmonics, that a tiny second fault would otherwise "explain". Measured (issue 10,
-#: noiseless, the dense magnitudes of the nonlinear kinds): 0 spurious second faults on
+#: other harmonics, that a tiny second fault would otherwise "explain". Measured (noiseless,
+#: the dense magnitudes of the nonlinear kinds): 0 spurious second faults on
 #: single faults at 0.75 and 1.5 x; 9 of 10 pairs both named (at 0.03: 8 of 10)
 MAP_RELATIVE_ERROR = 0.01
 #: the same for a map interpolated between the atlas's flight conditions: the interpolated
 #: signature differs from a real solve by 2-24 % (norm) and 13-59 % (worst channel) at
-#: mu 0.25 / C_T/sigma 0.08 and mu 0.15 / 0.065 (five kinds; issue 10), so off the grid a
+#: mu 0.25 / C_T/sigma 0.08 and mu 0.15 / 0.065 (five kinds), so off the grid a
 #: second fault smaller than about a quarter of the first is not separated from it
 MAP_INTERPOLATED_ERROR = 0.25
 #: a further fault's magnitude must exceed this many of its standard deviations
@@ -644,7 +644,7 @@ class Isolator:
                 # one family: name all of it. At the detection limit the probabilities
                 # among alike signatures are not reliable (a whole-span 0.75 % stiffness
                 # loss under noisy sensors was named crack-or-defect at 0.99 without the
-                # manufacturing defect, 5 of 20 seeds; issue 10)
+                # manufacturing defect, 5 of 20 seeds)
                 members = list(FAULT_FAMILIES[fams.pop()])
             members.sort(key=lambda q: KIND_ORDER.get(q, 99))
         # magnitude and location of the most probable kind's best hypothesis

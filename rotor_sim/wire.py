@@ -48,8 +48,7 @@ RECORD_TOPICS = {**DATA_TOPICS, DIAGNOSTICS: DIAGNOSTIC_ARRAY_TYPE, CLOCK: CLOCK
 #: keep-last depth of the sim's data topics (:data:`DATA_TOPICS`). 3000 samples are 0.11 s
 #: of stream at 100x real time (27 500 instants/s at 64 samples/rev) and 11 s at 1x: enough
 #: for a reliable reader in another process to ride out a scheduling pause. With 100
-#: (3.6 ms at 100x) a separate-process HUMS lost samples from 5x up on this 2-core machine
-#: (issue 13).
+#: (3.6 ms at 100x) a separate-process HUMS lost samples from 5x up on a 2-core machine.
 DATA_QOS_DEPTH = 3000
 #: keep-last depth of /diagnostics and /clock
 STATUS_QOS_DEPTH = 10

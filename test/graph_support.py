@@ -1,4 +1,4 @@
-"""Multi-process ROS graph harness for the tests (issue 9, point 2).
+"""Multi-process ROS graph harness for the tests.
 
 The nodes run as the *installed console scripts* (``<venv>/bin/rotor_sim_node``,
 ``<venv>/bin/hums_node``), each its own OS process in its own process group, on a private

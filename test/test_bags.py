@@ -455,7 +455,7 @@ def test_dataset_is_deterministic(tmp_path):
     """Regenerating a scenario twice gives byte-identical bags, and the same content as
     the committed one: the same messages, names and stamps, and values within the physics'
     own solution tolerance. The trim stops at 1e-6 of the normalised balance residual, so a
-    change of the solver's iteration path (issue 13's faster trim) or another CPU's BLAS
+    change of the solver's iteration path (a faster trim) or another CPU's BLAS
     moves the values by up to ~1e-7 relative; 1e-6 of each column's largest value bounds
     that and still fails on any change of the model or the stream."""
     from rotor_sim.ros.dataset_capture import generate_dataset

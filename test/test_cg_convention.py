@@ -1,4 +1,4 @@
-"""The chordwise c.g. convention of the UH-60A property set (issue 14): the model carries
+"""The chordwise c.g. convention of the UH-60A property set: the model carries
 the deck's offsets with the deck's sign (positive toward the leading edge), checked
 against the independent Davis (1981) tabulation of the same c.g. (docs/model.md, "The c.g.
 convention"), and the sign drives the steady twist as documented there."""

@@ -1,4 +1,4 @@
-"""``/rotor/flight_condition`` (issue 10): the sim tells the HUMS its flight condition.
+"""``/rotor/flight_condition``: the sim tells the HUMS its flight condition.
 
 * the encoder (no DDS): one ``Vector3Stamped`` per revolution, stamped with the
   revolution's first sample (kept or dropped), sent just before the first data instant at

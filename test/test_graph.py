@@ -1,6 +1,5 @@
 """The ROS graph as users run it: ``rotor_sim_node`` and ``hums_node`` as separate OS
-processes (the installed console scripts), observed from a third process (issue 9,
-points 1-3).
+processes (the installed console scripts), observed from a third process.
 
 Everything goes through the graph: ``/diagnostics`` for what the HUMS concludes, the
 standard ``SetParameters`` / ``GetParameters`` services of the sim for setting and
@@ -269,7 +268,7 @@ SIGNALS = {                     # name: (signals, gap between them in s)
 }
 
 
-#: how long both nodes run with data before the signal (the deadlock of issue 9 showed only
+#: how long both nodes run with data before the signal (a shutdown deadlock showed only
 #: after start-up: a signal within ~3 s of start was handled)
 RUN_BEFORE_SIGNAL_S = 12.0
 

@@ -1,4 +1,4 @@
-"""Bad input is a data problem, never a fault (issue 9, point 5), in process and fast.
+"""Bad input is a data problem, never a fault, in process and fast.
 
 A ``HumsCore`` with the fault feature map learns a healthy rotor from serialised (CDR)
 messages, exactly as ``hums_node``'s raw subscriptions deliver them, then gets one kind of

@@ -1,4 +1,4 @@
-"""The HUMS does not alarm when the flight condition changes (issue 10).
+"""The HUMS does not alarm when the flight condition changes.
 
 A healthy rotor is learned at mu 0.3, C_T/sigma 0.0726, then flown through slow ramps
 (0.005 of mu / 0.001 of C_T/sigma per revolution: the quick schedules) and steps over

@@ -1,4 +1,4 @@
-"""The HUMS that flies, as users run it (issue 10): ``rotor_sim_node`` and ``hums_node``
+"""The HUMS that flies, as users run it: ``rotor_sim_node`` and ``hums_node``
 as separate processes (installed console scripts) on a private domain, the sim's flight
 condition changed through its SetParameters service while both run, observed on
 ``/diagnostics`` from a third process.

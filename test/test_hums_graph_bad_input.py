@@ -1,4 +1,4 @@
-"""Bad input across processes (issue 9, points 2, 5, 6): the installed ``hums_node`` as its
+"""Bad input across processes: the installed ``hums_node`` as its
 own OS process, fed by this test process over DDS on a private domain.
 
 The test publishes a healthy rotor (physics-synthesised JointState/WrenchStamped), then one

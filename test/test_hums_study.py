@@ -1,4 +1,4 @@
-"""The HUMS decision studies of issue 10 (item 7) as checks (rotor_hums.hums_study).
+"""The HUMS decision studies as checks (rotor_hums.hums_study).
 
 * every kind on every blade at off-grid magnitudes (0.75 x, 1.5 x default) and, for the
   located kinds, off-grid locations (0.25, 0.42, 0.8 x/R), noiseless with dropped,

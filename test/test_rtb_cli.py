@@ -1,4 +1,4 @@
-"""``rotor_rtb`` (issue 11) as the installed console script, run as a process.
+"""``rotor_rtb`` as the installed console script, run as a process.
 
 * ``--help`` documents the three subcommands; bad arguments and unreadable bags exit 2
   with a one-line reason (no traceback).

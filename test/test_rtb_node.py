@@ -1,4 +1,4 @@
-"""``rtb_node`` (issue 11) as the installed console script, on a private ROS domain.
+"""``rtb_node`` as the installed console script, on a private ROS domain.
 
 * With ``rotor_sim_node`` as a process: a mistrack injected through the sim's
   ``rtb.pitch_link_flats`` (blade 2 three flats long) is measured and answered on

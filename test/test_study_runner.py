@@ -1,4 +1,4 @@
-"""The Dask study runner (issue 15): a tiny study on a LocalCluster of 2 workers gives the
+"""The Dask study runner: a tiny study on a LocalCluster of 2 workers gives the
 same records as a serial run; a re-run computes nothing; a killed run resumes; bad specs
 and a store of another study are refused."""
 import numpy as np

@@ -7,7 +7,7 @@ one run (child interpreters, old and new interleaved, minimum of ``--rounds``), 
 ratio to the old commit and to its floor; a table, and with ``--json`` the document
 (:func:`rotor_hums.bench_compare.document`) on stdout or into a file.
 
-``--hums-study [--quick] [--atlas]``: instead, the HUMS decision studies of issue 10
+``--hums-study [--quick] [--atlas]``: instead, the HUMS decision studies
 (:mod:`rotor_hums.hums_study`: false alarms over a healthy flight sweep and >= 1e5 noisy
 revolutions, every kind on every blade, pairs, the noisy-sensor crack, probability of
 detection, calibration), one table each.
@@ -60,7 +60,7 @@ def _parser() -> argparse.ArgumentParser:
     ap.add_argument("--skip-time-marching", action="store_true")
     ap.add_argument("--skip-tables", action="store_true")
     ap.add_argument("--skip-ros", action="store_true", help="skip the rclpy stream figures")
-    h = ap.add_argument_group("HUMS decision studies (issue 10)")
+    h = ap.add_argument_group("HUMS decision studies")
     h.add_argument("--hums-study", action="store_true",
                    help="print the HUMS studies' tables (rotor_hums.hums_study) and exit")
     h.add_argument("--quick", action="store_true",
@@ -73,8 +73,8 @@ def _parser() -> argparse.ArgumentParser:
                         "study (default 100000, --quick 20000)")
     h.add_argument("--study-scaling", action="store_true",
                    help="the Dask study runner on 1 and 2 workers against an in-process run "
-                        "(issue 15) and exit")
-    r = ap.add_argument_group("rotor track and balance (issue 11)")
+                        "and exit")
+    r = ap.add_argument_group("rotor track and balance")
     r.add_argument("--rtb-monte-carlo", action="store_true",
                    help="the RTB influence coefficients with their linearity and the "
                         "closed-loop Monte Carlo through the physics, and exit")
@@ -89,7 +89,7 @@ def _parser() -> argparse.ArgumentParser:
     c.add_argument("--compare", action="store_true", help="compare, print the table")
     c.add_argument("--against", default=None, metavar="COMMIT",
                    help=f"old commit (default {bench_compare.OLD_COMMIT}: main before the "
-                        "speed work of issue 13); a clean worktree at it is reused or added")
+                        "speed work); a clean worktree at it is reused or added")
     c.add_argument("--old-tree", type=Path, default=None, metavar="PATH",
                    help="checkout of the old code to use as it is (instead of --against)")
     c.add_argument("--worktree-dir", type=Path, default=None, metavar="DIR",

@@ -1,4 +1,4 @@
-"""Rotor track and balance (issue 11): from the measured 1/rev vibration and blade track to
+"""Rotor track and balance: from the measured 1/rev vibration and blade track to
 the pitch-link, trim-tab and balance-weight adjustments that fix them.
 
 ROS-free. Modules:

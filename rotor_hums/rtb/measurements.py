@@ -30,15 +30,16 @@ __all__ = ["VIBRATION_LIMIT_IPS", "TRACK_SPLIT_LIMIT_IN", "LEAD_LAG_WEIGHT_PER_I
            "DEFAULT_RELATIVE_UNCERTAINTY", "AdjustmentType", "Measurements",
            "InfluenceCoefficients", "Weights", "within_limits", "passes_limits", "track_split_in"]
 
-#: 1/rev vibration acceptance limit per channel and regime, in/s: issue 11 ("typically about
-#: 0.2 in/s vibration ... before a solution is offered"), the order of the fielded RTB
-#: acceptance levels; a vibration phasor passes when its magnitude is at most this.
+#: 1/rev vibration acceptance limit per channel and regime, in/s: the product's RTB
+#: requirement ("typically about 0.2 in/s vibration before a solution is offered"), the
+#: order of the fielded RTB acceptance levels; a vibration phasor passes when its magnitude
+#: is at most this.
 VIBRATION_LIMIT_IPS = 0.2
 #: blade track split acceptance limit (highest minus lowest blade tip height) per regime, in:
-#: issue 11 ("0.25 in track split").
+#: the product's RTB requirement ("0.25 in track split").
 TRACK_SPLIT_LIMIT_IN = 0.25
 #: default least-squares weight of lead/lag per inch (assumption, no fielded source here:
-#: half the track weight, since lead/lag has no acceptance limit in issue 11 but a lead/lag
+#: half the track weight, since lead/lag has no acceptance limit in that requirement but a lead/lag
 #: spread is still worth reducing).
 LEAD_LAG_WEIGHT_PER_IN = 0.5 / TRACK_SPLIT_LIMIT_IN
 #: default cost of the adjustments in the least squares: a move of one whole per-blade limit

@@ -1,4 +1,4 @@
-"""Detection studies at scale (issue 15): declarative designs expanded into tasks, run on
+"""Detection studies at scale: declarative designs expanded into tasks, run on
 Dask (a ``LocalCluster`` sized to the machine, or an existing scheduler), results in
 Parquet next to the study spec, resumable.
 

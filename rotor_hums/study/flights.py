@@ -3,7 +3,7 @@ one flight through the HUMS core, counting its decisions and alarms.
 
 A profile turns a start condition ``(mu, C_T/sigma)`` and a length in revolutions into a
 schedule ``[(mu, C_T/sigma, n_revs), ...]`` (the learning at the start condition is not
-part of it). The ramps reuse the healthy flight sweep's steps of issue 10
+part of it). The ramps reuse the healthy flight sweep's steps
 (:data:`rotor_hums.hums_study.SWEEP_MU_STEP` per one to two revolutions, between
 :data:`~rotor_hums.hums_study.SWEEP_ADVANCE_RATIO`), the steps its envelope corners, so a
 study's "alarms per flight hour" is measured on the same manoeuvres the acceptance sweep
@@ -28,7 +28,7 @@ from ..hums_study import (
 RAMP_HOLD_REVS = (1, 2)
 #: revolutions each corner of the envelope steps is held
 STEP_HOLD_REVS = 24
-#: the corners the envelope-steps profile visits, as in issue 10's healthy sweep
+#: the corners the envelope-steps profile visits, as in the healthy flight sweep
 ENVELOPE_CORNERS = ((SWEEP_ADVANCE_RATIO[0], SWEEP_CT_SIGMA[0]),
                     (SWEEP_ADVANCE_RATIO[1], SWEEP_CT_SIGMA[1]), (0.2, 0.08),
                     (SWEEP_ADVANCE_RATIO[1], SWEEP_CT_SIGMA[0]),
