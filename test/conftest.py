@@ -49,6 +49,13 @@ def module_ros_domain_id(request):
     graph_support.release_domain(key)
 
 
+@pytest.fixture
+def busy_machine():
+    """A loaded machine for the test: :data:`graph_support.BUSY_LOOPS` busy loops."""
+    with graph_support.busy_loops() as procs:
+        yield procs
+
+
 # ---------------------------------------------------------------- feature-map cache
 @pytest.fixture(scope="session", autouse=True)
 def feature_map_cache_dir(request, tmp_path_factory):

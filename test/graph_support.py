@@ -26,6 +26,7 @@ No rclpy import at module level: ``conftest.py`` imports this module for the dom
 """
 from __future__ import annotations
 
+import contextlib
 import os
 import shutil
 import signal
@@ -49,6 +50,30 @@ def record(key: str, value) -> None:
 # ------------------------------------------------------------------------ ROS domains
 _RESERVED: dict = {}           # key -> (domain_coordinator context manager, id)
 _RESERVED_LOCK = threading.Lock()
+
+
+#: busy loops of :func:`busy_loops` by default: one per core of the 2-core machines the
+#: project runs on, the load under which an audit found the regime and shutdown defects
+BUSY_LOOPS = 2
+
+
+@contextlib.contextmanager
+def busy_loops(n: int = BUSY_LOOPS):
+    """``n`` processes spinning ``python -c "while True: pass"`` for the ``with`` block (a
+    loaded machine), each in its own session, killed at the end."""
+    procs = [subprocess.Popen([sys.executable, "-c", "while True: pass"],
+                              stdin=subprocess.DEVNULL, start_new_session=True)
+             for _ in range(n)]
+    try:
+        yield procs
+    finally:
+        for p in procs:
+            try:
+                os.killpg(p.pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+        for p in procs:
+            p.wait(timeout=30)
 
 
 def reserve_domain(key: str, env: str | None = None) -> int:

@@ -13,10 +13,7 @@ against the physics of that regime with the same faults and adjustments
 """
 from __future__ import annotations
 
-import os
-import signal
 import subprocess
-import sys
 from pathlib import Path
 
 import graph_support as gs
@@ -48,22 +45,6 @@ LAG_S = 3.0
 #: absolute plus 2 % of the value; the regimes differ from one another by far more
 #: (checked: the nearest other regime is outside the bound)
 TOL_IPS, TOL_IN, TOL_REL = 0.01, 0.02, 0.02
-
-
-@pytest.fixture
-def busy_machine():
-    """Two busy loops, one per core of a 2-core machine, for the duration of a test."""
-    procs = [subprocess.Popen([sys.executable, "-c", "while True: pass"],
-                              start_new_session=True) for _ in range(2)]
-    try:
-        yield procs
-    finally:
-        for p in procs:
-            try:
-                os.killpg(p.pid, signal.SIGKILL)
-            except ProcessLookupError:
-                pass
-            p.wait(timeout=10)
 
 
 def _solutions(client) -> dict:
