@@ -62,7 +62,7 @@ from rotor_sim.flight import (
     DEFAULT_ADVANCE_RATIO,
     DEFAULT_CT_SIGMA,
 )
-from rotor_sim.status import ERROR, OK, WARN
+from rotor_sim.status import ERROR, LEVEL_NAMES, OK, STALE, WARN
 
 from .averaging import PhasorWindow
 from .baseline import Baseline
@@ -100,10 +100,37 @@ COUNT_HISTORY = 8
 #: revolutions fitted but not used (key -> reason)
 EXCLUDED = {
     "excluded_bad_input": "bad input",
+    "excluded_stream_missing": "a stream missing",
     "excluded_incomplete": "channels missing",
     "excluded_few_samples": "too few samples",
     "excluded_outlier": "outlier against the average",
 }
+
+
+#: the three data streams in joiner order (tach and tip state, loads, hub): the data
+#: status's per-stream keys are the topic's last name (``hub_wrench_level`` ...)
+STREAMS = (wire.TIP_STATE, wire.BLADE_LOADS, wire.HUB_WRENCH)
+STREAM_KEYS = tuple(t.rsplit("/", 1)[-1] for t in STREAMS)
+#: a stream whose recent late samples reach this fraction of what it delivered is an
+#: ERROR (most of it cannot be used), fewer a WARN
+LATE_ERROR_FRACTION = 0.5
+
+
+@dataclass
+class StreamHealth:
+    """One stream's presence and lateness on the data status (:meth:`HumsCore.stream_health`).
+
+    ``level`` is a :mod:`rotor_sim.status` level: OK on time, WARN late samples dropped or
+    arriving later than the join waits for, ERROR absent from recent revolutions (those are
+    not judged) or most samples late, STALE no message for longer than the join waits
+    (or none yet). ``values``: ``(key, value)`` pairs of the data status.
+    """
+
+    topic: str
+    key: str
+    level: int
+    reason: str
+    values: list
 
 
 #: the baseline choices besides a file path (docs/hums.md "Baselines" says what each sees)
@@ -233,6 +260,14 @@ class HumsCore:
         #: fell behind: numbers absent from the sequence of revolutions)
         self.skipped = {"samples": 0, "gap": 0, "nan": 0, "missing": 0}
         self.channel_fits_dropped = 0
+        #: per stream (:data:`STREAMS`): fitted revolutions it delivered to / was absent from
+        self.stream_revs = [0, 0, 0]
+        self.stream_missing_revs = [0, 0, 0]
+        #: a revolution lacked a stream the baseline has, and none with every one has been
+        #: used since (the window restarted once for it)
+        self._streams_short = False
+        #: wall-clock view of the streams from the node (:meth:`note_stream_timing`)
+        self.stream_wall: tuple | None = None
         self.last_stamp_ns = 0
         self._restarts_seen = 0
         self._rate_hist: deque = deque(maxlen=64)      # (stamp_ns, tach rows so far)
@@ -489,7 +524,9 @@ class HumsCore:
 
     def _ingest_hub(self, stamps, values) -> None:
         st, ok = self._check_stamps("hub", stamps)
-        v = np.asarray(values, dtype=float).reshape(st.size, -1)
+        v = np.asarray(values, dtype=float)
+        if v.ndim != 2:                        # (a batch of none is already (0, 6))
+            v = v.reshape(st.size, -1)
         st, v = st[ok], v[ok]
         if st.size == 0:
             return
@@ -772,20 +809,44 @@ class HumsCore:
             pos = np.searchsorted(rev_all, res.rev)
             missing = np.isnan(Z).any(axis=2)                        # (R, C)
             incomplete = np.zeros(Z.shape[0], dtype=bool)
+            short = np.zeros(Z.shape[0], dtype=bool)
+            required = self.required_streams()
             for i, cols in enumerate(self._stream_cols):
-                incomplete |= present[i, pos] & missing[:, cols].any(axis=1)
-            self._use(res, Z, incomplete)
+                here = present[i, pos]
+                incomplete |= here & missing[:, cols].any(axis=1)
+                n_here = int(here.sum())
+                self.stream_revs[i] += n_here
+                self.stream_missing_revs[i] += int(here.size - n_here)
+                if required[i]:
+                    short |= ~here
+            self._use(res, Z, incomplete, short)
         self.last_batch = res
         return res
 
-    def _use(self, res: FitResult, Z, incomplete) -> None:
-        """Fitted revolutions ``Z (R, C, H)`` of ``res``: the bad-input, incomplete
+    def required_streams(self) -> tuple:
+        """Streams (:data:`STREAMS` order) a revolution must carry to be used: those with a
+        channel in the baseline (all three while learning, and for the model's)."""
+        b = self.baseline
+        if b is None:
+            return (True, True, True)
+        finite = np.isfinite(b.phasors).any(axis=1)                 # (C,)
+        return tuple(bool(finite[cols].any()) for cols in self._stream_cols)
+
+    def _use(self, res: FitResult, Z, incomplete, short=None) -> None:
+        """Fitted revolutions ``Z (R, C, H)`` of ``res``: the bad-input, stream-missing
+        (``short (R,)`` bool: a stream of :meth:`required_streams` absent), incomplete
         (``incomplete (R,)`` bool, None for none) and few-samples exclusions, then
-        :meth:`_admit` of the clean ones."""
+        :meth:`_admit` of the clean ones. A revolution without a stream the baseline has
+        is never judged, and the window restarts at the first one, so no average mixes
+        revolutions from before and after an outage."""
         self.revolutions += Z.shape[0]
+        if incomplete is None:                 # every channel fitted: every stream there
+            for i in range(3):
+                self.stream_revs[i] += Z.shape[0]
         ends = res.stamp_end_ns if res.stamp_end_ns is not None else res.stamp_ns
         if (not self._bad_pts and not self._bad_iv
                 and (incomplete is None or not incomplete.any())
+                and (short is None or not short.any())
                 and int(res.n_samples.min()) >= (1.0 - self.config.max_sample_loss)
                 * self.reference_samples):
             # the common case: nothing to exclude
@@ -796,17 +857,33 @@ class HumsCore:
             return
         if incomplete is None:                 # (None: no revolution incomplete)
             incomplete = np.zeros(Z.shape[0], dtype=bool)
+        if short is None:
+            short = np.zeros(Z.shape[0], dtype=bool)
         bad = self._bad_in(res.stamp_ns, ends)
         self._prev_rev_end_ns = int(ends[-1])
         few = (self.reference_samples > 0) & (
             res.n_samples < (1.0 - self.config.max_sample_loss) * self.reference_samples)
-        incomplete = incomplete & ~bad
-        few &= ~bad & ~incomplete
-        if bad.any() or incomplete.any() or few.any():
-            for key, m in (("excluded_bad_input", bad), ("excluded_incomplete", incomplete),
+        short = short & ~bad
+        incomplete = incomplete & ~bad & ~short
+        few &= ~bad & ~incomplete & ~short
+        if bad.any() or short.any() or incomplete.any() or few.any():
+            for key, m in (("excluded_bad_input", bad), ("excluded_stream_missing", short),
+                           ("excluded_incomplete", incomplete),
                            ("excluded_few_samples", few)):
                 self._count(key, int(m.sum()))
-            clean = ~(bad | incomplete | few)
+            clean = ~(bad | short | incomplete | few)
+            if short.any():
+                # the clean ones before the first short revolution belong to the window
+                # as it was; the window restarts there (once an outage), the rest refill it
+                first = int(np.flatnonzero(short)[0])
+                before = np.flatnonzero(clean[:first])
+                if before.size:
+                    self._admit(Z[before], res.rev[before], res.n_samples[before])
+                    self._streams_short = False
+                if not self._streams_short:
+                    self._streams_short = True
+                    self.restart_averaging(self._short_reason(res, Z, first))
+                clean[:first] = False
             if not clean.any():
                 self.excluded_since_used += int(clean.size)
                 self.last_batch = res
@@ -816,8 +893,16 @@ class HumsCore:
         else:
             self.excluded_since_used = 0
             revs, ns = res.rev, res.n_samples
+        self._streams_short = False
         self._admit(Z, revs, ns)
         self.last_batch = res
+
+    def _short_reason(self, res: FitResult, Z, r: int) -> str:
+        """Why the window restarts at revolution ``r`` of ``res``: the streams it lacked."""
+        lacking = [STREAMS[i] for i, cols in enumerate(self._stream_cols)
+                   if self.required_streams()[i] and np.isnan(Z[r][cols]).all()]
+        return (f"{' and '.join(lacking) or 'a stream'} missing from revolution "
+                f"{int(res.rev[r])}")
 
     # -- using clean revolutions ----------------------------------------------------------
     def _agree(self, Zb, ref) -> np.ndarray:
@@ -1116,6 +1201,92 @@ class HumsCore:
         now = dict(self.quality)
         now["revolutions_used"] = self.revolutions_used
         now["skipped"] = sum(self.skipped.values())
+        late = self.joiner.stats.late_by_stream
+        for i, (key, buf) in enumerate(zip(STREAM_KEYS, (self.tach, self.loads, self.hub))):
+            now[f"{key}_revolutions"] = self.stream_revs[i]
+            now[f"{key}_missing_revolutions"] = self.stream_missing_revs[i]
+            now[f"{key}_late_samples"] = late[i]
+            now[f"{key}_messages"] = buf.total
         then = self._quality_snaps[0] if self._quality_snaps else dict.fromkeys(now, 0)
         self._quality_snaps.append(now)
         return {k: now[k] - then.get(k, 0) for k in now}
+
+    # -- stream presence and lateness ---------------------------------------------------
+    def stream_fronts(self) -> tuple:
+        """Newest accepted stamp of each stream (:data:`STREAMS` order), ns (0: none)."""
+        return tuple(self._stream_front.get(k, 0) for k in ("tip", "loads", "hub"))
+
+    def note_stream_timing(self, silent_s, lag_s, timeout_s: float) -> None:
+        """The caller's wall-clock view of the streams (the node's; offline there is none).
+
+        Parameters
+        ----------
+        silent_s : sequence of float or None
+            ``(3,)`` seconds since each stream last delivered a message, None: never.
+        lag_s : sequence of float
+            ``(3,)`` seconds each stream's newest instant arrived after the first stream
+            that delivered the same instant (0: on time or first).
+        timeout_s : float
+            How long the join waits for a silent stream (the node's ``stream_timeout``),
+            s: silence beyond it is STALE, a lag beyond it a WARN.
+        """
+        self.stream_wall = (tuple(silent_s), tuple(lag_s), float(timeout_s))
+
+    def stream_health(self, recent: dict) -> list:
+        """Presence and lateness of each stream: ``(3,)`` :class:`StreamHealth`.
+
+        ``recent``: :meth:`recent_quality` of this report (the counts of the hold). From
+        the revolutions a stream was absent from and its samples that arrived after their
+        revolution was processed (``late``, left out), plus :attr:`stream_wall` when the
+        caller has a wall clock.
+        """
+        out = []
+        wall = self.stream_wall
+        any_data = any(self.stream_revs) or any(
+            b.total for b in (self.tach, self.loads, self.hub))
+        required = self.required_streams()
+        for i, (topic, key) in enumerate(zip(STREAMS, STREAM_KEYS)):
+            missing = recent.get(f"{key}_missing_revolutions", 0)
+            there = recent.get(f"{key}_revolutions", 0)
+            late = recent.get(f"{key}_late_samples", 0)
+            msgs = recent.get(f"{key}_messages", 0)
+            level = OK
+            why: list = []
+            silent = lag = None
+            if wall is not None:
+                silent, lag = wall[0][i], wall[1][i]
+            if wall is not None and silent is None and any_data:
+                level = STALE
+                why.append("no message received")
+            elif wall is not None and silent is not None and silent > wall[2]:
+                level = STALE
+                why.append(f"no message for {silent:.1f} s")
+            if missing and required[i]:
+                if not there:
+                    level = max(level, STALE)
+                    why.append(f"absent from the last {missing} revolutions (not judged)")
+                else:
+                    level = max(level, ERROR) if level != STALE else level
+                    why.append(f"absent from {missing} of the last {missing + there} "
+                               "revolutions (not judged)")
+            if late:
+                frac = late / max(msgs, late, 1)  # (late ones were received too)
+                if level != STALE:
+                    level = max(level, ERROR if frac >= LATE_ERROR_FRACTION else WARN)
+                why.append(f"{late} samples arrived after their revolution was processed "
+                           "(left out)")
+            if wall is not None and lag is not None and lag > wall[2]:
+                if level == OK:
+                    level = WARN
+                why.append(f"arriving {lag:.1f} s after the same instant on the other "
+                           "streams")
+            reason = "; ".join(why) or "on time"
+            vals = [(f"{key}_level", LEVEL_NAMES[level]), (f"{key}_reason", reason),
+                    (f"{key}_late_samples", self.joiner.stats.late_by_stream[i]),
+                    (f"{key}_missing_revolutions", self.stream_missing_revs[i])]
+            if silent is not None:
+                vals.append((f"{key}_silent_s", silent))
+            if lag is not None:
+                vals.append((f"{key}_lag_s", lag))
+            out.append(StreamHealth(topic, key, level, reason, vals))
+        return out

@@ -16,7 +16,15 @@ from typing import NamedTuple
 import numpy as np
 
 from rotor_sim import units, wire
-from rotor_sim.status import ERROR, OK, STALE, WARN, StatusReport, value_pairs
+from rotor_sim.status import (
+    ERROR,
+    LEVEL_NAMES,
+    OK,
+    STALE,
+    WARN,
+    StatusReport,
+    value_pairs,
+)
 
 from .channels import LOAD_CHANNELS, TIP_CHANNELS
 from .core import EXCLUDED, INPUT_PROBLEMS, HumsCore, Verdict
@@ -256,6 +264,7 @@ def _data_report(core: HumsCore, stale: bool, stale_for_s: float, clock_warning:
     skipped = sum(core.skipped.values())
     excluded = sum(core.quality[k] for k in EXCLUDED)
     recent = core.recent_quality()
+    health = core.stream_health(recent)
     vals: list = [("sample_rate_hz", rate), ("samples_per_rev", spr),
                   ("reference_samples_per_rev", core.reference_samples or None),
                   ("rotor_speed_rad_s", w),
@@ -281,6 +290,8 @@ def _data_report(core: HumsCore, stale: bool, stale_for_s: float, clock_warning:
              ("stream_restarts", core.joiner.restarts),
              ("averaging_restarts", core.averaging_restarts),
              ("last_stamp_s", core.last_stamp_ns * 1e-9 if core.last_stamp_ns else None)]
+    for h in health:
+        vals += h.values
     if clock_warning:
         vals.append(("clock_warning", clock_warning))
     name = status_name(core, wire.TASK_DATA)
@@ -296,11 +307,17 @@ def _data_report(core: HumsCore, stale: bool, stale_for_s: float, clock_warning:
     hard = sum(recent[k] for k in INPUT_PROBLEMS if k not in WARN_ONLY)
     used = recent["revolutions_used"]
     lost = recent["skipped"] + sum(recent[k] for k in EXCLUDED)
+    # a stream that is absent (STALE) or mostly unusable leaves revolutions unjudged:
+    # ERROR for the data as a whole; a late one degrades them
+    streams = [h for h in health if h.level != OK]
+    stream_level = max((min(h.level, ERROR) for h in streams), default=OK)
     if (hard or lost) and used == 0:
         level, head = ERROR, "rotor data unusable"
     elif lost > used:
         level, head = ERROR, "most rotor data unusable"
-    elif problems or lost > 0.1 * (used + lost) or clock_warning:
+    elif stream_level == ERROR:
+        level, head = ERROR, "a rotor stream unusable"
+    elif problems or lost > 0.1 * (used + lost) or clock_warning or stream_level:
         level, head = WARN, "rotor data degraded"
     else:
         level, head = OK, ""
@@ -309,7 +326,8 @@ def _data_report(core: HumsCore, stale: bool, stale_for_s: float, clock_warning:
     if level == OK:
         msg = stats + f", {js.nan_values} NaN values"
     else:
-        parts = [f"{n} {what}" for n, what in problems]
+        parts = [f"{h.topic} {LEVEL_NAMES[h.level]}: {h.reason}" for h in streams]
+        parts += [f"{n} {what}" for n, what in problems]
         if lost:
             parts.append(f"{lost} of the last {lost + used} revolutions not used")
         if clock_warning:

@@ -19,7 +19,7 @@ Shapes: ``M`` rows, ``C`` HUMS channels (:class:`rotor_hums.channels.ChannelLayo
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -104,6 +104,8 @@ class JoinStats:
     nan_rows: int = 0         # rows with at least one NaN value
     bad_tach: int = 0         # tach rows with a non-finite azimuth
     tach_backwards: int = 0   # tach rows whose azimuth went back (rejected)
+    #: ``late`` by stream (tach, loads, hub)
+    late_by_stream: list = field(default_factory=lambda: [0, 0, 0])
 
 
 def _sort_unique(stamp, rows):
@@ -299,7 +301,9 @@ class StreamJoiner:
                 self.restart()                   # time went back: a new recording/loop
             if self.front_ns is not None:
                 late = s <= self.front_ns
-                st.late += int(late.sum())
+                n_late = int(late.sum())
+                st.late += n_late
+                st.late_by_stream[i] += n_late
                 s, r = s[~late], r[~late]
             blk = r[:, 2:] if i == 0 else r
             bad = ~np.isfinite(blk)

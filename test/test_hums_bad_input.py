@@ -303,3 +303,161 @@ def test_a_lone_outlier_revolution_is_dropped_not_a_restart(learned):
     assert core.quality["excluded_outlier"] == 1
     assert core.revolutions_used - used0 >= 4
     assert core.evaluate().state == "healthy"
+
+
+# ---------------------------------------------------------------- missing, late, garbled streams
+STREAM_INDEX = {wire.TIP_STATE: 0, wire.BLADE_LOADS: 1, wire.HUB_WRENCH: 2}
+
+
+def feed_streams(core, s, absent=(), delay_batches=None, chunk=SPR, held=None):
+    """Feed ``s`` as :func:`feed` does, with the streams named in ``absent`` (topics) not
+    delivered and marked inactive for the join (as the node does after ``stream_timeout``),
+    or with ``delay_batches = (topic, k)``: that stream's messages delivered ``k`` batches
+    after the others' (``held``: a list carrying the delayed messages across calls)."""
+    msgs = list(messages(s))
+    active = tuple(t not in absent for t in STREAM_INDEX)
+    for t in absent:
+        msgs[STREAM_INDEX[t]] = []
+    held = [] if held is None else held
+    for i in range(0, len(msgs[0]), chunk):
+        batch = [m[i:i + chunk] for m in msgs]
+        if delay_batches is not None:
+            j, k = STREAM_INDEX[delay_batches[0]], delay_batches[1]
+            held.append(batch[j])
+            batch[j] = held.pop(0) if len(held) > k else []
+        core.add_serialized(*batch)
+        core.process(active=active)
+    return held
+
+
+def _data_and_iso(core):
+    reps = by_task(status_reports(core))
+    return reps[wire.TASK_DATA], reps[wire.TASK_ISOLATION]
+
+
+@pytest.mark.parametrize("topic", [wire.HUB_WRENCH, wire.BLADE_LOADS])
+def test_an_absent_stream_is_a_data_problem_and_no_revolution_is_judged_without_it(learned,
+                                                                                   topic):
+    """A healthy rotor whose ``topic`` stops for 30 revolutions (7 s of stream time, 14 x
+    the node's 0.5 s ``stream_timeout`` after which the join goes on without it): the data
+    status is ERROR with that stream STALE, no revolution is averaged, the isolation names
+    nothing; when the stream returns the window refills with whole revolutions only and
+    the rotor is healthy again, the data status OK."""
+    core, rotor = learned
+    key = topic.rsplit("/", 1)[-1]
+    used0, restarts0 = core.revolutions_used, core.averaging_restarts
+    for _ in range(30):
+        feed_streams(core, rotor.revs(hs.baseline(), 1), absent=(topic,))
+        data, iso = _data_and_iso(core)
+        _no_fault_named(iso)
+        assert dict(iso.values)["state"] in ("healthy", "averaging"), iso.message
+    vals = dict(data.values)
+    assert data.level == ERROR and topic in data.message, data.message
+    assert vals[f"{key}_level"] == "STALE", data.message
+    assert int(vals["revolutions_excluded_stream_missing"]) >= 29
+    # nothing judged without it: at most the revolution in progress when it stopped
+    assert core.revolutions_used <= used0 + 1
+    assert core.averaging_restarts == restarts0 + 1       # once, at the outage
+    assert "missing from revolution" in core.restart_reason and topic in core.restart_reason
+    assert dict(iso.values)["state"] == "averaging" and iso.level == WARN
+    states = []
+    for _ in range(core.window.length + core.config.quality_hold_reports + 2):
+        feed_streams(core, rotor.revs(hs.baseline(), 1))
+        data, iso = _data_and_iso(core)
+        _no_fault_named(iso)
+        states.append(dict(iso.values)["state"])
+    assert states[-1] == "healthy" and "averaging" in states, states
+    assert data.level == OK and dict(data.values)[f"{key}_level"] == "OK", data.message
+    # the window holds only revolutions with every stream
+    assert np.isfinite(core.window.contents()).all()
+
+
+def test_a_late_stream_is_reported_and_its_late_samples_raise_the_data_level(learned):
+    """The loads delivered 2 batches (2 revolutions) after the others, while the join goes
+    on without them at first (inactive, as the node does before the first loads arrive):
+    their late samples are dropped, counted per stream and make the data status WARN or
+    ERROR; no revolution without loads is averaged; no fault is named."""
+    core, rotor = learned
+    used0 = core.revolutions_used
+    feed_streams(core, rotor.revs(hs.baseline(), 3), absent=(wire.BLADE_LOADS,))
+    held: list = []
+    tip, loads, hub = messages(rotor.revs(hs.baseline(), 7))
+    # the loads of 4 revolutions come in with the 7th, while the others went on without
+    for i in range(0, 6 * SPR, SPR):
+        core.add_serialized(tip[i:i + SPR], [], hub[i:i + SPR])
+        core.process(active=(True, False, True))
+    core.add_serialized(tip[6 * SPR:], loads[3 * SPR:], hub[6 * SPR:])
+    core.process()
+    data, iso = _data_and_iso(core)
+    vals = dict(data.values)
+    assert int(vals["blade_loads_late_samples"]) > 0 and int(vals["late_samples"]) > 0
+    assert data.level in (WARN, ERROR) and wire.BLADE_LOADS in data.message, data.message
+    assert vals["blade_loads_level"] in ("WARN", "ERROR"), data.message
+    assert "arrived after their revolution was processed" in vals["blade_loads_reason"]
+    assert core.revolutions_used <= used0 + 1          # the one in progress at the start
+    _no_fault_named(iso)
+    # delivered late from now on, but in time for the join: used, rotor healthy
+    for _ in range(core.window.length + core.config.quality_hold_reports + 2):
+        held = feed_streams(core, rotor.revs(hs.baseline(), 1),
+                            delay_batches=(wire.BLADE_LOADS, 1), held=held)
+        data, iso = _data_and_iso(core)
+        _no_fault_named(iso)
+    assert dict(iso.values)["state"] == "healthy", iso.message
+    assert core.revolutions_used > used0
+
+
+def test_wall_clock_silence_and_lag_of_a_stream_on_the_data_status(learned):
+    """The node's wall-clock view (:meth:`HumsCore.note_stream_timing`): a stream silent
+    past the join's timeout is STALE, one arriving later than it waits is WARN."""
+    core, rotor = learned
+    feed(core, rotor.revs(hs.baseline(), 2))
+    core.note_stream_timing([0.01, 0.02, 3.5], [0.0, 2.0, 0.0], 0.5)
+    data, _ = _data_and_iso(core)
+    vals = dict(data.values)
+    assert vals["hub_wrench_level"] == "STALE" and "no message for 3.5 s" in \
+        vals["hub_wrench_reason"]
+    assert vals["blade_loads_level"] == "WARN" and "2.0 s after" in vals["blade_loads_reason"]
+    assert float(vals["blade_loads_lag_s"]) == pytest.approx(2.0)
+    assert vals["blade_tip_state_level"] == "OK"
+    assert data.level == ERROR, data.message
+    core.note_stream_timing([0.01, 0.02, 0.03], [0.0, 0.1, 0.0], 0.5)
+    for _ in range(core.config.quality_hold_reports + 1):
+        feed(core, rotor.revs(hs.baseline(), 1))
+        data, _ = _data_and_iso(core)
+    assert data.level == OK, data.message
+    core.note_stream_timing([0.01, None, 0.03], [0.0, 0.0, 0.0], 0.5)
+    data, _ = _data_and_iso(core)
+    assert dict(data.values)["blade_loads_reason"] == "no message received"
+
+
+def test_a_batch_whose_hub_messages_are_all_garbage_keeps_its_good_neighbours(learned):
+    """Every hub message of a batch undecodable: counted, and the tip and loads messages of
+    the same batch are used (nothing else of the batch is lost)."""
+    core, rotor = learned
+    tip, loads, hub = messages(rotor.revs(hs.baseline(), 1))
+    n_tach, n_loads, bad0 = core.tach.total, core.loads.total, core.quality[
+        "malformed_messages"]
+    core.add_serialized(tip, loads, [b"\x00\x01\x00\x00" + bytes(range(60))] * len(hub))
+    assert core.quality["malformed_messages"] - bad0 == len(hub)
+    assert core.tach.total - n_tach == len(tip) and core.loads.total - n_loads == len(loads)
+    core.process(active=(True, True, False))
+    _no_fault_named(by_task(status_reports(core))[wire.TASK_ISOLATION])
+
+
+def test_five_percent_garbage_on_every_stream_never_becomes_a_verdict(learned):
+    """5 % of the messages of every topic replaced by garbage, for 40 revolutions: counted
+    as undecodable, the revolutions they touch left out, never a fault or poor match."""
+    core, rotor = learned
+    rng = np.random.default_rng(21)
+
+    def garble(j, msgs):
+        for k in range(3):
+            if rng.random() < 0.05:
+                msgs[k] = bytes(rng.integers(0, 256, int(rng.integers(1, 300)),
+                                             dtype=np.uint8))
+    for _ in range(40):
+        feed(core, rotor.revs(hs.baseline(), 1), garble)
+        data, iso = _data_and_iso(core)
+        _no_fault_named(iso)
+    assert core.quality["malformed_messages"] > 0
+    assert data.level in (WARN, ERROR) and "undecodable" in data.message, data.message

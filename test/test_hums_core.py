@@ -168,10 +168,14 @@ def test_a_silent_stream_does_not_block_the_others():
                            [s.omega] + [0.0] * 12)
         core.add_hub(t, *s.values[j, L.hub_columns])
     core.process(active=(True, False, True))
-    assert core.revolutions == core.revolutions_used == 4
-    z = core.window.contents()[-1]
-    assert np.isnan(z[L.index["blade_1/pitch_link"]]).all()
-    assert np.isfinite(z[L.index["hub_fz"]]).all()
+    # fitted, but never judged without the loads: a partial channel set is a data problem
+    assert core.revolutions == 4 and core.revolutions_used == 0
+    assert core.quality["excluded_stream_missing"] == 4 and core.window.count == 0
+    assert core.stream_missing_revs == [0, 4, 0]
+    data = {task_of(r.name): r for r in status_reports(core)}[TASK_DATA]
+    vals = dict(data.values)
+    assert data.level == ERROR and wire.BLADE_LOADS in data.message, data.message
+    assert vals["blade_loads_level"] == "STALE" and vals["hub_wrench_level"] == "OK"
 
 
 def test_reports_carry_the_verdict_track_and_balance_blades_and_data():

@@ -42,6 +42,7 @@ sim stopped publishing ``/clock``). With ``use_sim_time`` and no ``/clock`` with
 """
 from __future__ import annotations
 
+import bisect
 import time
 
 import rclpy
@@ -83,6 +84,10 @@ class HumsNode(Node):
     TAKE_S = 0.02
     #: messages taken per topic and call at most
     TAKE_LIMIT = 100_000
+    #: entries of each stream's (arrival, newest stamp) history for its lag; at the
+    #: processing timer's 20 Hz and more, half of it is a few tens of seconds, far beyond
+    #: any lag the join waits for (``stream_timeout``)
+    FRONT_HISTORY = 4096
 
     def __init__(self, **kwargs):
         super().__init__(HUMS_NODE, **kwargs)
@@ -126,6 +131,9 @@ class HumsNode(Node):
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._rx_total = [0, 0, 0]
         self._rx_time = [None, None, None]        # monotonic time of the last new rows
+        # per stream: monotonic times at which its newest stamp grew, and those stamps
+        self._front_t: tuple = ([], [], [])
+        self._front_ns: tuple = ([], [], [])
         self._rx_msgs = 0                         # messages received (any, bad ones too)
         self._rx_msgs_seen = 0
         self._last_data_mono = None
@@ -312,6 +320,10 @@ class HumsNode(Node):
             self._last_data_ros = self.get_clock().now().nanoseconds
         tmo = self.params["stream_timeout"]
         active = tuple(t is not None and now - t < tmo for t in self._rx_time)
+        self._note_fronts(now)
+        self.core.note_stream_timing(
+            [None if t is None else now - t for t in self._rx_time],
+            [self._lag(i) for i in range(3)], tmo)
         try:
             batch = self.core.process(active)
             if self.feature_log.active and batch is not None and batch.rev.size:
@@ -319,6 +331,33 @@ class HumsNode(Node):
         except Exception as exc:                      # noqa: BLE001 - never die on data
             self.get_logger().error(f"processing failed: {exc!r}", throttle_duration_sec=5.0)
         self._poll_map()
+
+    def _note_fronts(self, now: float) -> None:
+        """Record when each stream's newest stamp grew (for :meth:`_lag`)."""
+        for i, f in enumerate(self.core.stream_fronts()):
+            ts, fs = self._front_t[i], self._front_ns[i]
+            if f and (not fs or f > fs[-1]):
+                ts.append(now)
+                fs.append(f)
+                if len(fs) > self.FRONT_HISTORY:
+                    del ts[:len(ts) // 2]
+                    del fs[:len(fs) // 2]
+
+    def _lag(self, i: int) -> float:
+        """Wall seconds between another stream delivering the newest instant of stream
+        ``i`` and stream ``i`` delivering it (0: it was first; the other streams' history
+        bounds it from below)."""
+        ts, fs = self._front_t[i], self._front_ns[i]
+        if not fs:
+            return 0.0
+        lag = 0.0
+        for j in range(3):
+            tj, fj = self._front_t[j], self._front_ns[j]
+            if j == i or not fj or fj[-1] < fs[-1]:
+                continue
+            k = bisect.bisect_left(fj, fs[-1])
+            lag = max(lag, ts[-1] - tj[k])
+        return lag
 
     def _stale(self):
         if self._last_data_mono is None:
