@@ -27,11 +27,18 @@ when a Table 2 *significant* magnitude change is present, or the monitor cannot 
 values, a tach azimuth outside [0, 2 pi) or running backwards, an undecodable message);
 what fails is counted (:data:`INPUT_PROBLEMS`) and the stamps it touches are marked bad.
 A fitted revolution is *used* (learned, averaged) only when it is clean: no bad mark in
-it, every channel fitted unless its whole stream is absent from the revolution, and at
-least ``1 - max_sample_loss`` of the reference sample count (the median count of recent
-used revolutions, never lowered by a lossy stretch). Excluded revolutions are counted by
-reason (:data:`EXCLUDED`). The data status is WARN/ERROR from the problems of the last
-``quality_hold_reports`` reports, so it clears when the input is clean again.
+it, every stream the baseline has (:meth:`HumsCore.required_streams`: all three while
+learning) present and every channel of it fitted, and at least ``1 - max_sample_loss`` of
+the reference sample count (the median count of recent used revolutions, never lowered by
+a lossy stretch). Excluded revolutions are counted by reason (:data:`EXCLUDED`). A stream
+silent past the caller's timeout no longer holds back the join, so revolutions go on being
+fitted without it; they are never judged on that partial channel set, and the averaging
+window restarts at the first one, so no window mixes channel sets or spans an outage.
+Each stream's presence and lateness (revolutions it was absent from, samples that arrived
+after their revolution was processed, and the caller's wall-clock silence and lag:
+:meth:`HumsCore.note_stream_timing`) is a :class:`StreamHealth` on the data status
+(:meth:`HumsCore.stream_health`). The data status is WARN/ERROR from the problems of the
+last ``quality_hold_reports`` reports, so it clears when the input is clean again.
 
 **Change-point restart of the averaging window.** Each clean revolution is tested against
 the mean of the window (whitened chi-square of the difference over every channel and
@@ -1233,12 +1240,22 @@ class HumsCore:
         self.stream_wall = (tuple(silent_s), tuple(lag_s), float(timeout_s))
 
     def stream_health(self, recent: dict) -> list:
-        """Presence and lateness of each stream: ``(3,)`` :class:`StreamHealth`.
+        """Presence and lateness of each stream.
 
-        ``recent``: :meth:`recent_quality` of this report (the counts of the hold). From
-        the revolutions a stream was absent from and its samples that arrived after their
-        revolution was processed (``late``, left out), plus :attr:`stream_wall` when the
-        caller has a wall clock.
+        From the revolutions a stream was absent from and its samples that arrived after
+        their revolution was processed (``late``, left out), plus :attr:`stream_wall` when
+        the caller has a wall clock. A stream the baseline has no channel of
+        (:meth:`required_streams`) is reported but never raises the level by its silence.
+
+        Parameters
+        ----------
+        recent : dict
+            :meth:`recent_quality` of this report (the counts of the hold).
+
+        Returns
+        -------
+        list of StreamHealth
+            One per stream, in :data:`STREAMS` order.
         """
         out = []
         wall = self.stream_wall
@@ -1255,12 +1272,15 @@ class HumsCore:
             silent = lag = None
             if wall is not None:
                 silent, lag = wall[0][i], wall[1][i]
+            # a silent stream the baseline has no channel of holds back no judgement:
+            # reported, at level OK
+            quiet = "" if required[i] else " (not in the baseline)"
             if wall is not None and silent is None and any_data:
-                level = STALE
-                why.append("no message received")
+                level = STALE if required[i] else OK
+                why.append("no message received" + quiet)
             elif wall is not None and silent is not None and silent > wall[2]:
-                level = STALE
-                why.append(f"no message for {silent:.1f} s")
+                level = STALE if required[i] else OK
+                why.append(f"no message for {silent:.1f} s" + quiet)
             if missing and required[i]:
                 if not there:
                     level = max(level, STALE)

@@ -120,7 +120,9 @@ HUMS_PARAMETERS = [
               "a gap in the data stamps longer than this (s) restarts the averaging", unit="s",
               range=(0.0, 3600.0), read_only=True),
     ParamSpec("stream_timeout", "double", 0.5,
-              "wall seconds after which a silent stream no longer holds back the others",
+              "wall seconds after which a silent stream no longer holds back the others (it is "
+              "then STALE on the data status and revolutions without it are not judged); a "
+              "stream arriving later than this is a WARN",
               unit="s", range=(0.01, 60.0), read_only=True),
     ParamSpec("qos_depth", "integer", DATA_QOS_DEPTH,
               "keep-last depth of the reliable data subscriptions (default: the depth the "
