@@ -160,6 +160,8 @@ def test_hub_wrench_absent(graph):
     hits = _episode(client, procs, "hub_wrench_absent", {"drop": [wire.HUB_WRENCH]},
                     OUTAGE_S, _absent("hub_wrench"))
     assert any(wire.HUB_WRENCH in s.message for s in hits)
+    # its revolutions were fitted and left out, not judged
+    assert int(gs.status_values(hits[-1])["revolutions_excluded_stream_missing"]) > 0
 
 
 def test_blade_loads_absent(graph):
@@ -167,6 +169,8 @@ def test_blade_loads_absent(graph):
     hits = _episode(client, procs, "blade_loads_absent", {"drop": [wire.BLADE_LOADS]},
                     OUTAGE_S, _absent("blade_loads"))
     assert any(wire.BLADE_LOADS in s.message for s in hits)
+    # its revolutions were fitted and left out, not judged
+    assert int(gs.status_values(hits[-1])["revolutions_excluded_stream_missing"]) > 0
 
 
 def test_blade_loads_late(graph):
@@ -203,4 +207,7 @@ def test_five_percent_garbage(graph):
               int(last["malformed_messages"]) - bad0)
     for p in procs:
         assert p.running(), p.tail()
-    assert "undecodable messages: ValueError" not in procs[2].stderr()
+    # garbage is counted by the decoder, never an exception of the node's intake
+    hums_err = procs[2].stderr()
+    assert "undecodable messages:" not in hums_err and "processing failed" not in hums_err, \
+        procs[2].tail()

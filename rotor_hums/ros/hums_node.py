@@ -34,9 +34,10 @@ another stream delivered the same instant it arrived) go to the core
 (:meth:`~rotor_hums.core.HumsCore.note_stream_timing`): a stream silent past
 ``stream_timeout`` stops holding back the join and is STALE on the ``data`` status, its
 revolutions are not judged; one arriving later than ``stream_timeout`` is a WARN. A
-steady-clock tick (10 Hz) watches the input: the ``data`` status turns STALE ``stale_timeout`` after the last message, in wall time or ROS time,
-whichever is first, and is published at once (also when ROS time has stopped because the
-sim stopped publishing ``/clock``). With ``use_sim_time`` and no ``/clock`` within
+steady-clock tick (10 Hz) watches the input: the ``data`` status turns STALE
+``stale_timeout`` after the last message, in wall time or ROS time, whichever is first,
+and is published at once (also when ROS time has stopped because the sim stopped
+publishing ``/clock``). With ``use_sim_time`` and no ``/clock`` within
 ``clock_timeout`` s a warning is logged and reported on the ``data`` status.
 
 ``feature_log:=<path>`` records the monitor's features and verdicts to a bag
