@@ -856,9 +856,10 @@ class HumsCore:
                 and (short is None or not short.any())
                 and int(res.n_samples.min()) >= (1.0 - self.config.max_sample_loss)
                 * self.reference_samples):
-            # the common case: nothing to exclude
+            # the common case: nothing to exclude (every stream there: an outage is over)
             self._prev_rev_end_ns = int(ends[-1])
             self.excluded_since_used = 0
+            self._streams_short = False
             self._admit(Z, res.rev, res.n_samples)
             self.last_batch = res
             return
@@ -881,8 +882,11 @@ class HumsCore:
             clean = ~(bad | short | incomplete | few)
             if short.any():
                 # the clean ones before the first short revolution belong to the window
-                # as it was; the window restarts there (once an outage), the rest refill it
-                first = int(np.flatnonzero(short)[0])
+                # as it was; the window restarts there (once an outage), and only the
+                # clean ones after the last short one refill it (a stream that flickers
+                # within the batch leaves nothing between its outages in the window)
+                k = np.flatnonzero(short)
+                first, last = int(k[0]), int(k[-1])
                 before = np.flatnonzero(clean[:first])
                 if before.size:
                     self._admit(Z[before], res.rev[before], res.n_samples[before])
@@ -890,7 +894,9 @@ class HumsCore:
                 if not self._streams_short:
                     self._streams_short = True
                     self.restart_averaging(self._short_reason(res, Z, first))
-                clean[:first] = False
+                between = clean[first:last + 1]
+                self._count("excluded_stream_missing", int(between.sum()))
+                clean[:last + 1] = False
             if not clean.any():
                 self.excluded_since_used += int(clean.size)
                 self.last_batch = res

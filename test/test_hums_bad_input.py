@@ -372,6 +372,37 @@ def test_an_absent_stream_is_a_data_problem_and_no_revolution_is_judged_without_
     assert np.isfinite(core.window.contents()).all()
 
 
+def test_every_outage_restarts_the_window_and_a_flicker_leaves_nothing_between(learned):
+    """The hub absent for 5 revolutions, back for a full window, then the loads absent:
+    the window restarts at each outage (the recovery in between went through the common,
+    nothing-excluded path). Then, in one batch, the loads absent, present one revolution,
+    absent again: the revolution between the two outages is left out, counted."""
+    core, rotor = learned
+    restarts0 = core.averaging_restarts
+    for topic in (wire.HUB_WRENCH, wire.BLADE_LOADS):
+        for _ in range(5):
+            feed_streams(core, rotor.revs(hs.baseline(), 1), absent=(topic,))
+        assert core.averaging_restarts == restarts0 + 1, core.restart_reason
+        assert topic in core.restart_reason
+        restarts0 = core.averaging_restarts
+        for _ in range(core.window.length + 1):
+            feed_streams(core, rotor.revs(hs.baseline(), 1))
+        assert core.evaluate().state == "healthy"
+    # one batch of five revolutions: loads in the 1st, 3rd and 5th only
+    tip, loads, hub = messages(rotor.revs(hs.baseline(), 5))
+    kept = [m for r in (0, 2, 4) for m in loads[r * SPR:(r + 1) * SPR]]
+    used0, excl0 = core.revolutions_used, core.quality["excluded_stream_missing"]
+    core.add_serialized(tip, kept, hub)
+    core.process()
+    core.add_serialized(*(m[:0] for m in (tip, loads, hub)))
+    core.process()
+    assert core.averaging_restarts == restarts0 + 1
+    # at most the revolutions before the first gap and after the last are used
+    assert core.quality["excluded_stream_missing"] - excl0 >= 3
+    assert core.revolutions_used - used0 <= 2
+    _no_fault_named(by_task(status_reports(core))[wire.TASK_ISOLATION])
+
+
 def test_a_late_stream_is_reported_and_its_late_samples_raise_the_data_level(learned):
     """The loads delivered 2 batches (2 revolutions) after the others, while the join goes
     on without them at first (inactive, as the node does before the first loads arrive):

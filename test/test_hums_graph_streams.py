@@ -54,7 +54,10 @@ CLEAN = {"drop": [""], "delay_topic": "", "delay_s": 0.0, "garbage_fraction": 0.
 
 
 @pytest.fixture(scope="module")
-def graph(tmp_path_factory, feature_map_cache_dir, module_ros_domain_id):
+def graph(tmp_path_factory, feature_atlas_ready, module_ros_domain_id):
+    """(client, [relay, sim, hums]); the HUMS starts once the atlas is in the cache (a
+    module fixture is set up before the per-test one that would otherwise build it)."""
+    feature_map_cache_dir = feature_atlas_ready
     env = gs.graph_env(module_ros_domain_id)
     logs = tmp_path_factory.mktemp("hums_streams_logs")
     client = gs.GraphClient(module_ros_domain_id, name="hums_streams_client")
@@ -115,8 +118,9 @@ def _no_verdict(client, since):
 
 def _episode(client, procs, name, damage, hold_s, reported):
     """Healthy first; then ``damage`` (relay parameters) for ``hold_s``; then clean again.
-    Returns the data statuses during the damage and recovery that ``reported`` accepts,
-    after checking that no verdict was given and that the HUMS recovered."""
+    Returns the data statuses during the damage and recovery that ``reported`` accepts
+    and the isolation states seen meanwhile, after checking that no verdict was given and
+    that the HUMS recovered."""
     _healthy_and_clean(client, procs, time.monotonic() - 1.0,
                        f"a healthy rotor and clean data before {name}", T_HEALTHY)
     t0 = time.monotonic()
@@ -133,12 +137,12 @@ def _episode(client, procs, name, damage, hold_s, reported):
     hits = [s for t, s in client.statuses(wire.TASK_DATA, since=t0) if reported(s)]
     levels = sorted({gs.level_of(s) for _, s in client.statuses(wire.TASK_DATA, since=t0)})
     gs.record(f"hums_streams.{name}.data_levels", levels)
-    gs.record(f"hums_streams.{name}.isolation_states", sorted(
-        {gs.status_values(s).get("state") for _, s in client.statuses(wire.TASK_ISOLATION,
-                                                                        since=t0)}))
+    states = sorted({gs.status_values(s).get("state")
+                     for _, s in client.statuses(wire.TASK_ISOLATION, since=t0)})
+    gs.record(f"hums_streams.{name}.isolation_states", states)
     assert hits, f"{name}: no data status reported it\n{_describe(client, procs)}"
     gs.record(f"hums_streams.{name}.example", hits[len(hits) // 2].message)
-    return hits
+    return hits, states
 
 
 def test_start_to_healthy(graph):
@@ -157,18 +161,22 @@ def _absent(key):
 
 def test_hub_wrench_absent(graph):
     client, procs = graph
-    hits = _episode(client, procs, "hub_wrench_absent", {"drop": [wire.HUB_WRENCH]},
-                    OUTAGE_S, _absent("hub_wrench"))
+    hits, states = _episode(client, procs, "hub_wrench_absent", {"drop": [wire.HUB_WRENCH]},
+                            OUTAGE_S, _absent("hub_wrench"))
     assert any(wire.HUB_WRENCH in s.message for s in hits)
+    # the averaging window restarted at the outage (nothing before it is judged after it)
+    assert "averaging" in states, states
     # its revolutions were fitted and left out, not judged
     assert int(gs.status_values(hits[-1])["revolutions_excluded_stream_missing"]) > 0
 
 
 def test_blade_loads_absent(graph):
     client, procs = graph
-    hits = _episode(client, procs, "blade_loads_absent", {"drop": [wire.BLADE_LOADS]},
-                    OUTAGE_S, _absent("blade_loads"))
+    hits, states = _episode(client, procs, "blade_loads_absent", {"drop": [wire.BLADE_LOADS]},
+                            OUTAGE_S, _absent("blade_loads"))
     assert any(wire.BLADE_LOADS in s.message for s in hits)
+    # the averaging window restarted at the outage (nothing before it is judged after it)
+    assert "averaging" in states, states
     # its revolutions were fitted and left out, not judged
     assert int(gs.status_values(hits[-1])["revolutions_excluded_stream_missing"]) > 0
 
@@ -180,7 +188,7 @@ def test_blade_loads_late(graph):
         v = gs.status_values(s)
         return (gs.level_of(s) in (1, 2) and v.get("blade_loads_level") in ("WARN", "ERROR")
                 and float(v.get("blade_loads_lag_s", 0.0)) > 0.75 * DELAY_S)
-    hits = _episode(client, procs, "blade_loads_late",
+    hits, _ = _episode(client, procs, "blade_loads_late",
                     {"delay_topic": wire.BLADE_LOADS, "delay_s": DELAY_S}, DELAYED_FOR_S,
                     lagging)
     lags = [float(gs.status_values(s)["blade_loads_lag_s"]) for s in hits]
