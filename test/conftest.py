@@ -96,10 +96,13 @@ def feature_atlas_ready(feature_map_cache_dir):
     return feature_map_cache_dir
 
 
-@pytest.fixture(autouse=True)
+@pytest.fixture(scope="session", autouse=True)
 def _atlas_for_node_tests(request):
-    """Node tests (marker ``node``) get the prebuilt atlas (:func:`feature_atlas_ready`)."""
-    if request.node.get_closest_marker("node") is not None:
+    """A session with node tests (marker ``node``) builds the atlas
+    (:func:`feature_atlas_ready`) before its first test, so that no module-scoped fixture
+    starts a ``hums_node`` before the atlas is there (a node started without it builds its
+    own in a child process while the test runs)."""
+    if any(item.get_closest_marker("node") is not None for item in request.session.items):
         request.getfixturevalue("feature_atlas_ready")
 
 
