@@ -16,6 +16,7 @@ from rosbags.typesys.store import Typestore
 from .. import wire
 from .cdr import deserialize_cdr
 from .errors import BagError, one_line
+from .integrity import McapCheck, check_mcap
 from .qos import qos_summary
 from .types import CUSTOM_TYPE_NAMES, PACKAGE, typestore
 
@@ -55,6 +56,17 @@ class BagInfo:
     custom_data: dict = field(default_factory=dict)
     files: tuple = ()
     size_bytes: int = 0
+    checks: tuple[McapCheck, ...] = ()   # each MCAP file's CRC and chunk check
+
+    @property
+    def chunk_crcs(self) -> str:
+        """``all`` (every chunk carries a CRC, all checked), ``none``, ``some`` or ``n/a``
+        (no MCAP chunks: sqlite3 or empty)."""
+        total = sum(c.chunks for c in self.checks)
+        with_crc = sum(c.with_crc for c in self.checks)
+        if not total:
+            return "n/a"
+        return "all" if with_crc == total else "none" if not with_crc else "some"
 
     @property
     def duration_s(self) -> float:
@@ -124,10 +136,17 @@ class BagReader:
     and (``strict_types``) a connection whose type is neither a ROS 2 Jazzy standard type
     nor a ``sh60_rotor`` record type and is not defined in the bag, and
     (``check_rotor_types``, default: as ``require_rotor_topics``) a rotor topic recorded
-    with another type than ``DATA_TOPICS`` gives it (the flight condition included). A bag whose recording did not end
-    cleanly (no ``metadata.yaml``, an MCAP file without footer) is refused with a hint to
-    run ``rotor_record --reindex BAG`` (:func:`rotor_sim.bags.reindex.reindex`); it is
-    not modified here.
+    with another type than ``DATA_TOPICS`` gives it (the flight condition included). A
+    bag whose recording did not end cleanly (no ``metadata.yaml``, an MCAP file without
+    footer) is refused with a hint to run ``rotor_record --reindex BAG``
+    (:func:`rotor_sim.bags.reindex.reindex`); it is not modified here.
+
+    Damage: before any message is read, every MCAP file is checked
+    (:func:`rotor_sim.bags.integrity.check_mcap`: the summary's CRC; each chunk decoded
+    and its CRC compared). A bag with a damaged chunk or summary is refused with a
+    :class:`BagError` naming the file, each damaged chunk (position, offset, bag-time
+    range) and why; nothing of it is read as data. A bag whose chunks carry no CRC (written
+    by another tool) is read as before; ``info.chunk_crcs`` says so.
     """
 
     def __init__(self, path: PathLike, *, require_rotor_topics: bool = True,
@@ -159,7 +178,8 @@ class BagReader:
                            f"{one_line(e)}{hint}") from None
         self._reader = r
         try:
-            self.info = self._check(r)
+            checks = self._check_files()
+            self.info = self._check(r, checks)
         except BaseException:
             self.close()
             raise
@@ -173,7 +193,27 @@ class BagReader:
                 pass
             self._reader = None
 
-    def _check(self, r: Reader) -> BagInfo:
+    def _check_files(self) -> tuple[McapCheck, ...]:
+        """The CRC and chunk check of each MCAP file; BagError naming the damage."""
+        files = storage_files(self.path) if self.path.is_dir() else [self.path]
+        checks = []
+        for f in files:
+            if f.suffix != ".mcap":
+                continue
+            try:
+                c = check_mcap(f)
+            except OSError as e:
+                raise BagError(f"{self.path}: cannot read {f.name}: {one_line(e)}") from None
+            if not c.ok:
+                raise BagError(
+                    f"{self.path}: damaged, refused (nothing read from it): "
+                    + "; ".join(c.problems())
+                    + "; `rotor_record --reindex` on a copy of the bag keeps every "
+                      "undamaged chunk")
+            checks.append(c)
+        return tuple(checks)
+
+    def _check(self, r: Reader, checks: tuple[McapCheck, ...] = ()) -> BagInfo:
         """Check the bag's types and rotor topics (BagError); its summary."""
         conns = r.connections
         for c in conns:
@@ -215,7 +255,8 @@ class BagReader:
         size = sum(f.stat().st_size for f in entries if f.is_file())
         meta = getattr(r.storage, "metadata", None)
         custom = dict(getattr(meta, "custom", None) or {}) if meta is not None else {}
-        return BagInfo(self.path, storage, topics, count, start, end, custom, files, size)
+        return BagInfo(self.path, storage, topics, count, start, end, custom, files, size,
+                       checks)
 
     @property
     def topics(self) -> dict[str, TopicSummary]:

@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from rosbags.interfaces import Connection
-from rosbags.rosbag2 import StoragePlugin, Writer
+from rosbags.rosbag2 import StoragePlugin
 from rosbags.rosbag2.enums import CompressionFormat, CompressionMode
 from rosbags.rosbag2.metadata import dump_qos_v9, parse_qos
 from rosbags.rosbag2.storage_mcap import decompress, get_qos
@@ -23,6 +23,7 @@ from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from ruamel.yaml import YAML
 
 from .errors import BagError, one_line
+from .integrity import CrcWriter
 from .reader import PathLike, storage_files
 from .types import typestore
 
@@ -41,6 +42,7 @@ class ReindexResult:
     rewritten: bool                   # the storage file was rebuilt from its records
     dropped_bytes: int = 0            # incomplete tail (or unreadable records) left out
     bad_chunks: int = 0               # complete chunk records that failed to decode
+    bad_chunk_lines: tuple = ()       # each: position, offset, bag-time range, why
     was_complete: bool = False        # the storage file had its summary and footer
 
     @property
@@ -52,7 +54,8 @@ class ReindexResult:
                 if self.rewritten else "storage file kept")
         tail = (f", {self.dropped_bytes} bytes of an incomplete tail dropped"
                 if self.dropped_bytes else "")
-        bad = f", {self.bad_chunks} unreadable chunk(s) skipped" if self.bad_chunks else ""
+        bad = (f", {self.bad_chunks} damaged chunk(s) left out ("
+               + "; ".join(self.bad_chunk_lines) + ")") if self.bad_chunks else ""
         return (f"{self.path}: reindexed ({self.storage}): {self.message_count} messages on "
                 f"{len(self.counts)} topic(s); {what}{tail}{bad}; metadata.yaml written")
 
@@ -109,13 +112,16 @@ def scan_mcap(path: PathLike, on_schema: Callable[[int, str, str, str], None],
 
     Calls ``on_schema(id, name, encoding, data)``, ``on_channel(id, schema_id, topic,
     message_encoding, metadata_bytes)`` and ``on_message(channel_id, log_time, data)`` in
-    file order (a schema and a channel come before their messages). Returns ``{'footer':
+    file order (a schema and a channel come before their messages). A chunk whose CRC
+    does not match (or that does not decode) is left out whole. Returns ``{'footer':
     bool, 'end': offset after the last complete record, 'size': file size, 'bad_chunks':
-    n, 'metadata': {name: {key: value}}}``."""
+    n, 'bad_chunk_lines': [position, offset, bag-time range and why of each],
+    'metadata': {name: {key: value}}}``."""
     path = Path(path)
     size = path.stat().st_size
     out: dict[str, Any] = {"footer": False, "end": 0, "size": size, "bad_chunks": 0,
-                           "metadata": {}}
+                           "bad_chunk_lines": [], "metadata": {}}
+    chunk_no = 0
 
     def inner(op: int, body: Buffer) -> None:
         if op == 0x03:
@@ -164,14 +170,19 @@ def scan_mcap(path: PathLike, on_schema: Callable[[int, str, str, str], None],
                 pos = size if out["footer"] else pos
                 break
             if op == 0x06:
+                chunk_no += 1
+                start = end = 0
                 try:
                     start, end, usize, crc = struct.unpack_from("<QQQI", body, 0)
                     comp, o = _mcap_string(body, 28)
                     csize = _u64(body, o)
                     raw = decompress(bytes(body[o + 8:o + 8 + csize]), comp, usize, crc)
                     recs = list(_mcap_records(raw))
-                except Exception:  # noqa: BLE001 - a damaged chunk: skip it
+                except Exception as e:  # noqa: BLE001 - a damaged chunk: skip it
                     out["bad_chunks"] += 1
+                    out["bad_chunk_lines"].append(
+                        f"chunk {chunk_no} at offset {pos}, bag time {start * 1e-9:.6f}-"
+                        f"{end * 1e-9:.6f} s: {one_line(e)}")
                 else:
                     for rop, rbody in recs:
                         inner(rop, rbody)
@@ -269,7 +280,7 @@ def reindex(path: PathLike, *, log: Callable[[str], object] | None = None) -> Re
     shutil.rmtree(tmp_parent, ignore_errors=True)
     tmp_parent.mkdir()
     tmp = tmp_parent / src.stem
-    w = Writer(tmp, version=9, storage_plugin=StoragePlugin.MCAP)
+    w = CrcWriter(tmp, version=9, storage_plugin=StoragePlugin.MCAP)
     w.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
     schemas: dict[int, tuple[str, str, str]] = {}
     conns: dict[int, Connection] = {}
@@ -319,7 +330,7 @@ def reindex(path: PathLike, *, log: Callable[[str], object] | None = None) -> Re
     finally:
         shutil.rmtree(tmp_parent, ignore_errors=True)
     res = ReindexResult(bag, "mcap", counts, True, max(0, scan["size"] - scan["end"]),
-                        scan["bad_chunks"], scan["footer"])
+                        scan["bad_chunks"], tuple(scan["bad_chunk_lines"]), scan["footer"])
     if log:
         log(res.line())
     return res

@@ -7,12 +7,13 @@ from pathlib import Path
 from typing import Any, Literal
 
 from rosbags.interfaces import Connection, Qos
-from rosbags.rosbag2 import StoragePlugin, Writer
+from rosbags.rosbag2 import StoragePlugin
 from rosbags.rosbag2.enums import CompressionFormat, CompressionMode
 
 from .. import wire
 from .cdr import cdr_stamp_ns, leading_time, stamp_ns
 from .errors import BagError
+from .integrity import CrcWriter
 from .qos import qos, sim_offered_qos
 from .types import typestore
 
@@ -25,10 +26,12 @@ class BagWriter:
 
     ``storage``: ``mcap`` (default) or ``sqlite3``; ``compression``: ``zstd`` (MCAP chunk
     compression, the default for MCAP; for sqlite3 per-message zstd) or ``none``.
-    :meth:`write` takes CDR bytes (e.g. ``rclpy.serialization.serialize_message``) or a
-    rosbags message object; the bag time defaults to the message's stamp. The bag is
-    always closed (index, summary, metadata.yaml) when the ``with`` block ends, also on
-    an exception, so nothing written is lost.
+    MCAP files carry CRC-32s of every chunk, of the data section and of the summary
+    (:mod:`.integrity`), which every reader checks. :meth:`write` takes CDR bytes (e.g.
+    ``rclpy.serialization.serialize_message``) or a rosbags message object; the bag time
+    defaults to the message's stamp. The bag is always closed (index, summary,
+    metadata.yaml) when the ``with`` block ends, also on an exception, so nothing written
+    is lost.
     """
 
     def __init__(self, path: str | os.PathLike[str], *, storage: str = "mcap",
@@ -48,7 +51,7 @@ class BagWriter:
         self.compression = compression
         self.ts = typestore()
         plugin = StoragePlugin.MCAP if storage == "mcap" else StoragePlugin.SQLITE3
-        self._w = Writer(self.path, version=9, storage_plugin=plugin)
+        self._w = CrcWriter(self.path, version=9, storage_plugin=plugin)
         if compression == "zstd":
             mode = CompressionMode.STORAGE if storage == "mcap" else CompressionMode.MESSAGE
             self._w.set_compression(mode, CompressionFormat.ZSTD)
