@@ -206,7 +206,7 @@ class BagReader:
                 raise BagError(f"{self.path}: cannot read {f.name}: {one_line(e)}") from None
             if not c.ok:
                 raise BagError(
-                    f"{self.path}: damaged, refused (nothing read from it): "
+                    f"{self.path}: bag is corrupt, refused (nothing read from it): "
                     + "; ".join(c.problems())
                     + "; `rotor_record --reindex` on a copy of the bag keeps every "
                       "undamaged chunk")
