@@ -11,7 +11,8 @@ the budget) to ``/rotor/blade_tip_state`` (tach azimuth, tip flap and lag),
 over ``revolutions_per_regime`` complete clean revolutions after ``settle_revolutions``;
 when every regime of the schedule is measured the set is solved (model influence
 coefficients of :mod:`rotor_hums.rtb.influence`, computed or loaded from their cache in a
-background thread at start; the discrete solver in a worker thread) and a new set starts.
+background daemon thread at start, abandoned when the node stops; the discrete solver in
+another) and a new set starts.
 A regime is measured again on its next visit; the service ``~/restart_measurement``
 (std_srvs/srv/Trigger) starts a new set at once (after an adjustment, say).
 
@@ -119,12 +120,13 @@ class RtbNode(Node):
         self.solutions = 0
         self._pending: list = []                 # measurement sets waiting for coefficients
         self._solving: concurrent.futures.Future | None = None
-        self._pool = concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix="rtb solve")
         self.coefficients = None
         self.coefficient_state = "computing"
-        self._coef_future = self._pool.submit(
+        # daemon threads (runtime.abandonable): a signal during a cold-cache computation
+        # (minutes) ends the node at once instead of waiting for it
+        self._coef_future: concurrent.futures.Future | None = runtime.abandonable(
             coefficients_for, self.settings.regimes, self.settings.adjustments,
-            self.params["coefficient_cache_dir"] or None)
+            self.params["coefficient_cache_dir"] or None, name="rtb coefficients")
         writer = None
         if self.params["solution_log"]:
             from rotor_sim import bag_io
@@ -225,8 +227,9 @@ class RtbNode(Node):
                     self._on_solution(res)
         if self._solving is None and self._pending and self.coefficients is not None:
             measured, settings = self._pending.pop(0)
-            self._solving = self._pool.submit(solve_set, measured, self.coefficients,
-                                              settings, self.solutions + 1, self.result)
+            self._solving = runtime.abandonable(solve_set, measured, self.coefficients,
+                                                settings, self.solutions + 1, self.result,
+                                                name="rtb solve")
 
     def _write_log(self, res: RtbResult):
         if self.log.active:
@@ -263,7 +266,6 @@ class RtbNode(Node):
             self._publish()
 
     def destroy_node(self):
-        self._pool.shutdown(wait=False, cancel_futures=True)
         self.log.close()
         if self._intake is not None:
             self._intake.destroy_node()

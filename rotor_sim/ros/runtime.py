@@ -14,6 +14,10 @@ One function, :func:`run`, is the body of each console script's ``main(args=None
   thread ends the process with :data:`EXIT_FORCED` if shutdown takes longer than
   ``shutdown_timeout_s`` (a stuck DDS call or thread must not leave a process that only
   SIGKILL stops).
+* Background work a node starts (a long computation: influence coefficients, a solve) runs
+  in :func:`abandonable` daemon threads, never in a ``concurrent.futures`` pool: the
+  interpreter joins a pool's worker threads at exit, so a stopped node would wait for the
+  computation; a daemon thread is abandoned when the process ends.
 * Exit status: 0 on a signal or a normal end, 2 with a one-line reason on an invalid
   start-up configuration (``ValueError``, ``OSError``, rclpy's parameter exceptions),
   :data:`EXIT_FORCED` when the shutdown watchdog fired.
@@ -23,6 +27,7 @@ One function, :func:`run`, is the body of each console script's ``main(args=None
 from __future__ import annotations
 
 import atexit
+import concurrent.futures
 import os
 import signal
 import sys
@@ -72,6 +77,45 @@ def take_raw_messages(subscriptions, batches, limit: int) -> int:
                 lst.append(m[0])
                 n += 1
     return n
+
+
+def abandonable(fn: Callable, *args, name: str) -> concurrent.futures.Future:
+    """``fn(*args)`` in a new daemon thread; its result or exception in the returned future.
+
+    What a node computes in the background goes here rather than to a
+    ``concurrent.futures`` executor: the interpreter joins an executor's worker threads at
+    exit (``concurrent.futures.thread``'s exit hook, whatever ``shutdown(wait=False)`` was
+    asked), so a node stopped during a long computation would exit only when it ends. A
+    daemon thread is abandoned at exit; the computation must therefore keep nothing that
+    needs finishing (files are written atomically, as the caches are).
+
+    Parameters
+    ----------
+    fn : callable
+        The computation.
+    *args
+        Its arguments.
+    name : str
+        The thread's name (shown by debuggers and ``threading.enumerate``).
+
+    Returns
+    -------
+    concurrent.futures.Future
+        Done when ``fn`` returned (``result()``) or raised (``exception()``).
+    """
+    future: concurrent.futures.Future = concurrent.futures.Future()
+    future.set_running_or_notify_cancel()
+
+    def work():
+        try:
+            out = fn(*args)
+        except BaseException as exc:            # noqa: BLE001 - handed to the future
+            future.set_exception(exc)
+        else:
+            future.set_result(out)
+
+    threading.Thread(target=work, name=name, daemon=True).start()
+    return future
 
 
 class GuardedLog:
