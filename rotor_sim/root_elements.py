@@ -41,10 +41,19 @@ def dead_band(x, width, smoothing=0.0):
 
 
 class RootElements:
-    """Nonlinear root elements of every blade, evaluated on modal coordinates."""
+    """Nonlinear root elements of every blade, evaluated on modal coordinates.
+
+    ``model``: the :class:`~rotor_sim.rotor_model.RotorModel` of ``blades`` (its
+    ``root_twist``, ``root_slope_lag`` and ``root_slope_flap`` are set). Only those three
+    root shapes are kept, never the model itself: the model holds its root elements
+    (``model.root``), and a reference back would make every model a reference cycle,
+    whose arrays (several MB: operators, the collocation Jacobian) only the cyclic garbage
+    collector frees -- a re-trimming sim then grows by megabytes per solve.
+    """
 
     def __init__(self, blades, model):
-        self.model = model
+        self._shapes = {"pitch": model.root_twist, "lag": model.root_slope_lag,
+                        "flap": model.root_slope_flap}
         self.items = []   # (blade index, RootNonlinearity)
         for b, blade in enumerate(blades):
             for nl in blade.root_nonlinearities:
@@ -59,8 +68,7 @@ class RootElements:
         return not self.items
 
     def _shape(self, dof):
-        m = self.model
-        return {"pitch": m.root_twist, "lag": m.root_slope_lag, "flap": m.root_slope_flap}[dof]
+        return self._shapes[dof]
 
     def coordinates(self, q, qd):
         """Root twist, lag and flap hinge angles and rates, each ``(Nb, N)``."""
