@@ -23,7 +23,8 @@ solution's own spectral rates (``RotorLoads.tip_*_rate``) at the grid points.
   functions of azimuth, the rates scale with ``Omega(t)/Omega_0``); random drops of whole
   instants (all channels of a sample) with a given probability;
 * :meth:`PeriodicStream.set_solution` queues a new solution; it is switched in at the next
-  revolution boundary (azimuth wrap), the azimuth itself running on continuously.
+  revolution boundary (azimuth wrap), the azimuth itself running on continuously; the
+  newest :data:`SWITCH_HISTORY` switches are kept (:class:`SwitchLog`).
 * each block lists the revolution starts it generated (``SampleBlock.revolution_start_*``:
   sample number, rotor speed and solution tag of each revolution's first sample, kept or
   dropped), from which the sim sends its flight condition once per revolution.
@@ -37,7 +38,8 @@ Blade channels of blade ``k`` are the values of that blade at the instant blade 
 from __future__ import annotations
 
 import threading
-from collections.abc import Mapping
+from collections import deque
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from types import MappingProxyType
 
@@ -56,6 +58,10 @@ _LOADS_ATTR = {"tip_flap": "tip_flap_m", "tip_lag": "tip_lag_m", "tip_twist": "t
                "pitch_link": "pitch_link_n", "lag_damper": "lag_damper_n",
                "flap_moment_15": "flap_moment_15_n_m"}
 MIN_SAMPLES_PER_REV = 48
+#: solution switches a stream remembers (the newest): a sim re-trimmed every minute for a
+#: year must not grow with them; readers want the latest one (the ground-truth status) or
+#: the few of one capture, read while it runs
+SWITCH_HISTORY = 256
 
 
 # ------------------------------------------------------------------------------ synthesis
@@ -218,6 +224,53 @@ class Switch:
     time_s: float
 
 
+class SwitchLog(Sequence):
+    """The stream's solution switches, numbered 0, 1, ... in order, of which the newest
+    ``maxlen`` are kept.
+
+    ``len()`` counts every switch ever made, and an index or slice counts from switch 0, so
+    ``log[len_before:]`` is what switched in since ``len_before = len(log)``, and
+    ``log[-1]`` the latest. A slice leaves out what was dropped; an index of a dropped
+    switch raises ``IndexError``.
+
+    Parameters
+    ----------
+    first : Switch
+        Switch 0 (the initial solution).
+    maxlen : int
+        How many of the newest switches are kept (default :data:`SWITCH_HISTORY`).
+    """
+
+    def __init__(self, first: Switch, maxlen: int = SWITCH_HISTORY):
+        self._kept: deque = deque([first], maxlen=maxlen)
+        self._count = 1
+
+    def append(self, switch: Switch) -> None:
+        """Record the next switch (the oldest kept one is dropped when full)."""
+        self._kept.append(switch)
+        self._count += 1
+
+    def __len__(self) -> int:
+        return self._count
+
+    def __iter__(self):
+        """The kept switches, oldest first."""
+        return iter(list(self._kept))
+
+    def __reversed__(self):
+        return iter(list(self._kept)[::-1])
+
+    def __getitem__(self, i):
+        dropped = self._count - len(self._kept)
+        if isinstance(i, slice):
+            return [self._kept[k - dropped] for k in range(*i.indices(self._count))
+                    if k >= dropped]
+        k = i + self._count if i < 0 else i
+        if not dropped <= k < self._count:
+            raise IndexError(f"switch {i} is not kept (switches {dropped}..{self._count - 1})")
+        return self._kept[k - dropped]
+
+
 class PeriodicStream:
     """Samples a periodic solution in time, block by block (see the module docstring).
 
@@ -246,7 +299,7 @@ class PeriodicStream:
         self._pending = None
         self.active_tag = tag
         self.active_solution = solution
-        self.switches = [Switch(tag, 0, 0, 0.0)]
+        self.switches = SwitchLog(Switch(tag, 0, 0, 0.0))
         self._next_index = 0
         self._last_rev = -1                  # revolution of the last sample generated
         self.samples_dropped = 0

@@ -142,21 +142,40 @@ def _finite_solution(sol) -> bool:
 
 
 
-_BASELINES: dict = {}
+#: undamaged solutions kept in memory, the most recently used (an LRU): every flight
+#: condition the sim is flown at has one (about 4 MB each, measured with tracemalloc), so
+#: a sim driven through many conditions must not keep them all. Eight: twice the four
+#: flight conditions of the track-and-balance regime schedule
+#: (``rotor_hums.rtb.regimes.REGIMES``), so a sweep through them re-solves none; an evicted
+#: one is solved again (about a second) when its condition returns
+BASELINES_KEPT = 8
+_BASELINES: dict = {}            # FlightCondition -> solution, least recently used first
 _BASELINES_LOCK = threading.Lock()
+
+
+def _recent_baseline(flight):
+    """The kept solution at ``flight`` (made the most recently used), or None; call with
+    :data:`_BASELINES_LOCK` held."""
+    base = _BASELINES.pop(flight, None)
+    if base is not None:
+        _BASELINES[flight] = base
+    return base
 
 
 def baseline_solution(flight: FlightCondition = FlightCondition()):
     """The undamaged trimmed solution at ``flight``, solved once per process and shared
-    (by every sim node of the process, e.g. the in-process demo and tests); its streamed
-    parts are cached on disk (:mod:`rotor_sim.baseline_cache`) for the next start."""
+    (by every sim node of the process, e.g. the in-process demo and tests) while it is
+    among the :data:`BASELINES_KEPT` most recently used; its streamed parts are cached on
+    disk (:mod:`rotor_sim.baseline_cache`) for the next start."""
     with _BASELINES_LOCK:
-        base = _BASELINES.get(flight)
+        base = _recent_baseline(flight)
         if base is None:
             base = _api().solve_rotor(flight=flight)
             if not base.converged or not _finite_solution(base):
                 raise RuntimeError(f"baseline trim did not converge at {flight}")
             _BASELINES[flight] = base
+            while len(_BASELINES) > BASELINES_KEPT:
+                del _BASELINES[next(iter(_BASELINES))]
             cached = baseline_cache.load(flight)
             if cached is None or not cached.same_stream(base):
                 if cached is not None:
