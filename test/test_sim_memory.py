@@ -1,0 +1,111 @@
+"""The sim's memory stays flat over re-trims.
+
+A fault change re-trims the rotor (``rotor_sim_node``'s solver thread, the path of
+``set_parameters`` and of the parameter services) and switches the new solution in; the
+one it replaces must be freed. Each solution holds its rotor model (operators, modal
+bases: about 4 MB measured with tracemalloc). Were a solution part of a reference cycle,
+only Python's cyclic garbage collector would free it, in its own time (it runs on object
+counts, not bytes): the soak that found this saw the node grow stepwise by about 1.6 MB a
+re-trim (112 MB, then 176 MB after 40 fault changes, 219 MB after 120), freed memory
+kept by the allocator.
+
+In-process, with the cyclic collector off (:func:`gc.disable`) so that reference counting
+alone frees what it can: the memory traced by :mod:`tracemalloc` over :data:`N_RETRIMS`
+re-trims, each to a fault magnitude not solved before, must stay below
+:data:`GROWTH_BOUND_B`, far below one retained model; and the replaced solutions' models
+must be gone (weak references).
+"""
+from __future__ import annotations
+
+import gc
+import time
+import tracemalloc
+import weakref
+
+import pytest
+
+rclpy = pytest.importorskip("rclpy")
+from rotor_sim.ros.encoder import SimPublishers  # noqa: E402
+from rotor_sim.ros.params import to_parameters  # noqa: E402
+from rotor_sim.ros.rotor_sim_node import RotorSimNode  # noqa: E402
+
+# in-process rclpy, but no HUMS node: ``slow`` rather than ``node`` (whose tests wait for
+# the session's feature atlas)
+pytestmark = pytest.mark.slow
+
+#: re-trims measured (the test takes about 25 s on a loaded 2-core machine; a minute is
+#: the budget)
+N_RETRIMS = 24
+#: re-trims before the measurement: the baseline solve, lazy imports, the first blocks
+WARM_UP_RETRIMS = 4
+#: traced growth allowed over :data:`N_RETRIMS` re-trims (bytes): 2 MB, half of one
+#: retained rotor model (about 4 MB), so that even a single kept solution fails. Measured
+#: with the collector off: about 13 kB a re-trim (small cycles of rclpy and threading, the
+#: bounded switch log); 13.7 MB a re-trim when each solved model was a reference cycle
+GROWTH_BOUND_B = 2 * 1024 * 1024
+#: hang limit for one re-trim to switch in (s): a re-trim takes about 0.3 s unloaded
+RETRIM_HANG_S = 120.0
+#: samples per revolution of the stream (the node's default)
+N = 64
+
+
+def _fault(i: int) -> dict:
+    """Re-trim ``i``: a bending crack and a torsion crack in turn, each at a magnitude not
+    used before (fraction of the stiffness lost, within both kinds' range [0, 0.99])."""
+    kind = "bending_crack" if i % 2 == 0 else "torsion_crack"
+    return {"faults": [kind], f"{kind}.magnitude": 0.2 + 0.005 * i}
+
+
+@pytest.fixture
+def sim(ros_domain_id):
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, args=[], domain_id=ros_domain_id)
+    sink = lambda m: None  # noqa: E731
+    pubs = SimPublishers(wrench=sink, tip=sink, loads=sink, diagnostics=sink, clock=sink,
+                         serialized=True)
+    node = RotorSimNode({"publish_clock": True}, context=ctx, autostart=False,
+                        publishers=pubs, start_ns=0)
+    try:
+        yield node
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown(context=ctx)
+
+
+def _retrim(sim: RotorSimNode, i: int) -> None:
+    """Request re-trim ``i`` and stream until it is switched in."""
+    before = len(sim.stream.switches)
+    res = sim.set_parameters_atomically(to_parameters(_fault(i)))
+    assert res.successful, res.reason
+    t_end = time.monotonic() + RETRIM_HANG_S
+    while len(sim.stream.switches) <= before or sim.solving:
+        assert time.monotonic() < t_end, f"re-trim {i} not switched in"
+        assert not sim._last_failed, sim._last_error
+        sim.publish_block(N)
+        time.sleep(0.005)
+
+
+def test_memory_flat_over_distinct_retrims(sim):
+    # traced from the start: the active solution at the first reading is then counted, as
+    # its replacement is at the last
+    tracemalloc.start(1)
+    try:
+        for i in range(WARM_UP_RETRIMS):
+            _retrim(sim, i)
+        gc.collect()
+        gc.disable()
+        traced0 = tracemalloc.get_traced_memory()[0]
+        replaced = []
+        for i in range(WARM_UP_RETRIMS, WARM_UP_RETRIMS + N_RETRIMS):
+            replaced.append(weakref.ref(sim.stream.active_solution.model))
+            _retrim(sim, i)
+        growth = tracemalloc.get_traced_memory()[0] - traced0
+        alive = sum(r() is not None for r in replaced)
+    finally:
+        tracemalloc.stop()
+        gc.enable()
+    print(f"traced growth over {N_RETRIMS} re-trims: {growth / 1024:.0f} kB "
+          f"({growth / N_RETRIMS / 1024:.1f} kB each)")
+    # the active solution's own model is the one not replaced yet
+    assert alive == 0, f"{alive} of {N_RETRIMS} replaced rotor models still alive"
+    assert growth < GROWTH_BOUND_B, f"{growth / 2**20:.1f} MB over {N_RETRIMS} re-trims"
