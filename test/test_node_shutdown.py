@@ -149,7 +149,7 @@ def test_rotor_sim_node_stopped_during_a_retrim(how, ros_domain_id, tmp_path, bu
                                                "bending_crack.blade": 2})
         assert all(r.successful for r in res), res
         status, _ = gs.wait_for(
-            lambda: next((s for s in c.statuses(wire.TASK_SOLVER, since=t_set)
+            lambda: next((s for _, s in c.statuses(wire.TASK_SOLVER, since=t_set)
                           if gs.status_values(s).get("state") == "solving"), None),
             START_S, "a solver status while solving", describe=sim.tail)
         _stop(sim, SIGNALS[how], f"rotor_sim_node re-trim, {how}")

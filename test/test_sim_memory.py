@@ -18,13 +18,16 @@ must be gone (weak references).
 from __future__ import annotations
 
 import gc
+import os
 import time
 import tracemalloc
 import weakref
 
+import graph_support as gs
 import pytest
 
 rclpy = pytest.importorskip("rclpy")
+from rotor_sim import wire  # noqa: E402
 from rotor_sim.ros.encoder import SimPublishers  # noqa: E402
 from rotor_sim.ros.params import to_parameters  # noqa: E402
 from rotor_sim.ros.rotor_sim_node import RotorSimNode  # noqa: E402
@@ -45,15 +48,25 @@ WARM_UP_RETRIMS = 4
 GROWTH_BOUND_B = 2 * 1024 * 1024
 #: hang limit for one re-trim to switch in (s): a re-trim takes about 0.3 s unloaded
 RETRIM_HANG_S = 120.0
+#: re-trims of the installed node measured by its resident set size (RSS);
+#: ``$SH60_SOAK_RETRIMS`` asks for more (docs/verification.md quotes a 500 re-trim soak)
+PROCESS_RETRIMS = int(os.environ.get("SH60_SOAK_RETRIMS", "40"))
+#: RSS growth allowed over them (bytes): 24 MB. The allocator keeps some freed memory, so
+#: RSS is no exact measure; the node that kept its models grew 64 MB over 40 fault changes
+PROCESS_GROWTH_BOUND_B = 24 * 1024 * 1024
+#: start-up hang limit (s): the node starts in seconds; generous for a loaded machine
+START_S = 120.0
 #: samples per revolution of the stream (the node's default)
 N = 64
 
 
 def _fault(i: int) -> dict:
-    """Re-trim ``i``: a bending crack and a torsion crack in turn, each at a magnitude not
-    used before (fraction of the stiffness lost, within both kinds' range [0, 0.99])."""
+    """Parameters of re-trim ``i``: a bending crack and a torsion crack in turn, each at a
+    magnitude not used before: fraction of the stiffness lost in [0.2, 0.9] (within both
+    kinds' range [0, 0.99]), stepped by the golden ratio's fractional part (an irrational
+    step never repeats a value)."""
     kind = "bending_crack" if i % 2 == 0 else "torsion_crack"
-    return {"faults": [kind], f"{kind}.magnitude": 0.2 + 0.005 * i}
+    return {"faults": [kind], f"{kind}.magnitude": 0.2 + 0.7 * ((i * 0.6180339887) % 1.0)}
 
 
 @pytest.fixture
@@ -109,3 +122,65 @@ def test_memory_flat_over_distinct_retrims(sim):
     # the active solution's own model is the one not replaced yet
     assert alive == 0, f"{alive} of {N_RETRIMS} replaced rotor models still alive"
     assert growth < GROWTH_BOUND_B, f"{growth / 2**20:.1f} MB over {N_RETRIMS} re-trims"
+
+
+def _rss_b(pid: int) -> int:
+    """Resident set size of process ``pid`` (bytes; ``VmRSS`` of ``/proc/<pid>/status``)."""
+    with open(f"/proc/{pid}/status") as f:
+        for line in f:
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1]) * 1024          # the kernel reports kB
+    raise RuntimeError(f"no VmRSS for process {pid}")
+
+
+def test_node_process_rss_flat_over_retrims(ros_domain_id, tmp_path):
+    """The installed ``rotor_sim_node``, re-trimmed :data:`PROCESS_RETRIMS` times through
+    its parameter service, each change streaming (ground truth not pending, the new
+    configuration) before the next: its RSS grows by less than
+    :data:`PROCESS_GROWTH_BOUND_B`."""
+    env = gs.graph_env(ros_domain_id)
+    sim = gs.NodeProcess(wire.SIM_NODE, [], env=env, log_dir=tmp_path)
+    c = gs.GraphClient(ros_domain_id)
+
+    def retrim(i: int, configuration: int) -> int:
+        t_set = time.monotonic()
+        values = _fault(i)
+        res = c.set_parameters(wire.SIM_NODE, values)
+        assert all(r.successful for r in res), res
+
+        def switched():
+            for _, st in reversed(c.statuses(wire.TASK_TRUTH, since=t_set)):
+                v = gs.status_values(st)
+                if (v.get("faults") == values["faults"][0] and v.get("change_pending") == "false"
+                        and int(v.get("configuration", -1)) > configuration):
+                    return int(v["configuration"])
+            return None
+        got, _ = gs.wait_for(switched, RETRIM_HANG_S, f"re-trim {i} streaming",
+                             describe=sim.tail)
+        return got
+
+    try:
+        gs.wait_for(lambda: c.latest(wire.TASK_TRUTH), START_S, "the sim's ground truth",
+                    describe=sim.tail)
+        c.wait_for_parameter_services(wire.SIM_NODE)
+        configuration = 0
+        for i in range(WARM_UP_RETRIMS):
+            configuration = retrim(i, configuration)
+        rss0 = _rss_b(sim.pid)
+        rss = [rss0]
+        for i in range(WARM_UP_RETRIMS, WARM_UP_RETRIMS + PROCESS_RETRIMS):
+            configuration = retrim(i, configuration)
+            rss.append(_rss_b(sim.pid))
+        growth = rss[-1] - rss0
+        gs.record("rotor_sim_node RSS over re-trims", {
+            "retrims": PROCESS_RETRIMS, "rss_before_mb": round(rss0 / 2**20, 1),
+            "rss_after_mb": round(rss[-1] / 2**20, 1),
+            "rss_max_mb": round(max(rss) / 2**20, 1),
+            "growth_kb_per_retrim": round(growth / PROCESS_RETRIMS / 1024, 1)})
+        print(f"rotor_sim_node RSS {rss0 / 2**20:.1f} -> {rss[-1] / 2**20:.1f} MB "
+              f"(max {max(rss) / 2**20:.1f}) over {PROCESS_RETRIMS} re-trims")
+        assert growth < PROCESS_GROWTH_BOUND_B, \
+            f"RSS grew {growth / 2**20:.1f} MB over {PROCESS_RETRIMS} re-trims"
+    finally:
+        c.close()
+        sim.stop()
