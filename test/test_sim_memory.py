@@ -50,10 +50,11 @@ GROWTH_BOUND_B = 2 * 1024 * 1024
 RETRIM_HANG_S = 120.0
 #: re-trims of the installed node measured by its resident set size (RSS);
 #: ``$SH60_SOAK_RETRIMS`` asks for more (docs/verification.md quotes a 500 re-trim soak)
-PROCESS_RETRIMS = int(os.environ.get("SH60_SOAK_RETRIMS", "40"))
-#: RSS growth allowed over them (bytes): 24 MB. The allocator keeps some freed memory, so
-#: RSS is no exact measure; the node that kept its models grew 64 MB over 40 fault changes
-PROCESS_GROWTH_BOUND_B = 24 * 1024 * 1024
+PROCESS_RETRIMS = int(os.environ.get("SH60_SOAK_RETRIMS", "24"))
+#: RSS growth allowed over them (bytes): 16 MB. The allocator keeps some freed memory, so
+#: RSS is no exact measure; the node that kept its models grew 1.6 MB a fault change (64 MB
+#: over 40), 38 MB over 24; measured since: 5 MB over 40
+PROCESS_GROWTH_BOUND_B = 16 * 1024 * 1024
 #: start-up hang limit (s): the node starts in seconds; generous for a loaded machine
 START_S = 120.0
 #: samples per revolution of the stream (the node's default)
@@ -184,3 +185,36 @@ def test_node_process_rss_flat_over_retrims(ros_domain_id, tmp_path):
     finally:
         c.close()
         sim.stop()
+
+
+def test_baselines_kept_are_the_most_recently_used(monkeypatch):
+    """The node keeps the undamaged solutions of its :data:`BASELINES_KEPT` most recently
+    used flight conditions: one more condition evicts the least recently used, a condition
+    used again is kept (the physics stood in for by a counting fake)."""
+    from types import SimpleNamespace
+
+    from rotor_sim import baseline_cache
+    from rotor_sim.ros import rotor_sim_node as rsn
+    from rotor_sim.trim import FlightCondition
+
+    solved = []
+
+    def solve_rotor(flight):
+        solved.append(flight)
+        return SimpleNamespace(converged=True, flight=flight)
+
+    monkeypatch.setattr(rsn, "_BASELINES", {})
+    monkeypatch.setattr(rsn, "_api", lambda: SimpleNamespace(solve_rotor=solve_rotor))
+    monkeypatch.setattr(rsn, "_finite_solution", lambda sol: True)
+    monkeypatch.setattr(baseline_cache, "load", lambda flight: None)
+    monkeypatch.setattr(baseline_cache, "save", lambda sol: None)
+    flights = [FlightCondition(advance_ratio=0.05 * k) for k in range(rsn.BASELINES_KEPT + 1)]
+    for f in flights[:-1]:
+        rsn.baseline_solution(f)
+    rsn.baseline_solution(flights[0])                 # used again: the most recent now
+    rsn.baseline_solution(flights[-1])                # one too many: evicts flights[1]
+    assert len(rsn._BASELINES) == rsn.BASELINES_KEPT
+    assert flights[0] in rsn._BASELINES and flights[1] not in rsn._BASELINES
+    assert solved == flights                          # flights[0] was not solved twice
+    rsn.baseline_solution(flights[1])                 # solved again when it returns
+    assert solved[-1] == flights[1] and len(rsn._BASELINES) == rsn.BASELINES_KEPT

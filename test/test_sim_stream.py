@@ -228,3 +228,19 @@ def test_realism_validation():
 def test_samples_per_rev_minimum(baseline_solution):
     with pytest.raises(ValueError, match="48"):
         PeriodicStream(baseline_solution, samples_per_rev=32)
+
+
+def test_switch_log_keeps_the_newest_and_counts_all():
+    """The stream's switch log: ``len`` counts every switch, indices and slices count from
+    switch 0, only the newest ``maxlen`` are kept (a long-running sim does not grow)."""
+    from rotor_sim.stream import Switch, SwitchLog
+    log = SwitchLog(Switch("s0", 0, 0, 0.0), maxlen=3)
+    before = len(log)
+    for k in range(1, 6):
+        log.append(Switch(f"s{k}", k * N, k, 0.0))
+    assert len(log) == 6 and log[-1].tag == "s5" and log[3].tag == "s3"
+    assert [sw.tag for sw in log[before:]] == ["s3", "s4", "s5"]      # s1, s2 dropped
+    assert [sw.tag for sw in log[4:]] == ["s4", "s5"]
+    assert [sw.tag for sw in log] == ["s3", "s4", "s5"]
+    with pytest.raises(IndexError, match="not kept"):
+        log[1]
