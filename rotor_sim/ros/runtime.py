@@ -49,7 +49,8 @@ from ..blas import limit_blas_threads
 
 #: how long the executor waits for work before it looks at the stop flag (s)
 SPIN_PERIOD_S = 0.1
-#: default bound on destroy_node + rclpy shutdown (s); the issue's contract is exit in 2 s
+#: default bound on destroy_node + rclpy shutdown (s): inside the product's requirement of an
+#: exit within 2 s of SIGINT / SIGTERM (docs/ros_interface.md), with room for the exit itself
 SHUTDOWN_TIMEOUT_S = 1.5
 EXIT_OK = 0
 EXIT_CONFIG = 2
