@@ -103,3 +103,13 @@ def test_bad_installed_totals_exit_2_with_a_reason(args, words):
     assert p.returncode == 2, (p.returncode, p.stdout, p.stderr)
     assert words in p.stderr, p.stderr
     assert "Traceback" not in p.stderr
+
+
+@pytest.mark.parametrize("given", [["--installed.pitch_link_flats", "-10.5,0,-10.5,0"],
+                                   ["--installed.pitch_link_flats=-10.5,0,-10.5,0"]])
+def test_a_lowered_pitch_link_is_a_value_not_an_option(given):
+    """Installed totals that start with a minus sign (lowered pitch links) are taken as the
+    flag's value in both spellings (argparse alone refuses the separate form)."""
+    from rotor_hums.cli.rtb import _list_values_joined, _parser
+    a = _parser().parse_args(_list_values_joined(["bag", str(BAG), *given]))
+    assert getattr(a, "installed.pitch_link_flats") == "-10.5,0,-10.5,0"

@@ -191,10 +191,27 @@ def _read_previous(path: str, ap):
         raise   # unreachable (ap.error exits 2)
 
 
+def _list_values_joined(argv: list[str]) -> list[str]:
+    """``argv`` with each ``--installed.<kind> VALUES`` written ``--installed.<kind>=VALUES``:
+    argparse takes a separate value starting with ``-`` (``-10.5,0,0,0``, a lowered pitch
+    link) for an option and refuses the flag, while the ``=`` form is always a value."""
+    flags = {f"--{INSTALLED_SPECS[k].name}" for k in ADJUSTMENT_PARAMETERS}
+    out: list[str] = []
+    i = 0
+    while i < len(argv):
+        if argv[i] in flags and i + 1 < len(argv):
+            out.append(f"{argv[i]}={argv[i + 1]}")
+            i += 2
+        else:
+            out.append(argv[i])
+            i += 1
+    return out
+
+
 def main(argv=None) -> int:
     """Console script ``rotor_rtb`` (see the module docstring)."""
     ap = _parser()
-    a = ap.parse_args(argv)
+    a = ap.parse_args(_list_values_joined(list(sys.argv[1:] if argv is None else argv)))
     installed, previous = _installed_from_args(a, ap) if a.command in ("bag", "live") \
         else ({}, None)
     settings = _settings_from_args(a, ap, installed)
