@@ -581,7 +581,9 @@ class RtbResult:
     def state(self) -> str:
         if self.measured_ok().all():
             return "within_limits"
-        return "adjust" if self.predicted_ok().all() else "out_of_reach"
+        # "adjust" also when the prediction misses the limits by less than the linear
+        # model's error (Solution.reachable, rotor_hums.rtb.solver.REACH_MARGIN)
+        return "adjust" if self.solution.reachable else "out_of_reach"
 
     def amounts(self) -> dict[str, np.ndarray]:
         """Recommended change per kind, ``(B,)`` in the kind's unit."""
@@ -643,7 +645,9 @@ def solve_set(measured: dict[str, RegimeMeasurement], coefficients, settings: Rt
     installed = adjustments_from_arrays(now)
     sol = recommend(m, coefficients, installed,
                     no_adjust_blade=settings.no_adjust_blade or None,
-                    max_adjustments=settings.max_adjustments or None)
+                    max_adjustments=settings.max_adjustments or None,
+                    vibration_limit_ips=settings.vibration_limit_ips,
+                    track_split_limit_in=settings.track_split_limit_in)
     ms = list(measured.values())
     return RtbResult(m, tuple(x.regime for x in ms), sol, settings, number,
                      max(x.last_stamp_ns for x in ms), ms[0].revolutions, coefficients, learned)
@@ -664,6 +668,10 @@ def solution_summary(res: RtbResult) -> str:
         return f"within limits in every regime, no adjustment needed ({head})"
     tail = (f"predicted max {pv:.3f} ips, split {ps:.3f} in, confidence "
             f"{res.solution.confidence:.2f}")
+    if res.state == "adjust" and not res.predicted_ok().all():
+        return (f"out of limits ({head}): adjust {res.words()}; {tail}; predicted just "
+                f"above the limits, within the linear model's error of them: fly and "
+                f"re-measure")
     if res.state == "adjust":
         return f"out of limits ({head}): adjust {res.words()}; {tail}"
     return f"out of limits ({head}); best adjustment {res.words()} leaves it out: {tail}"

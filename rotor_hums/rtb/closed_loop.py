@@ -9,9 +9,10 @@
   list to install; :func:`per_blade_totals` sums installed adjustments per kind and blade.
 * :func:`iterate`: up to ``n`` adjustment flights, the coefficients refined after each from
   the measured before/after pair (:func:`rotor_hums.rtb.solver.update_coefficients`).
-* :func:`monte_carlo`: random initial mistracks and imbalances on random blades; the
-  fraction brought within limits after 1 and 2 adjustment flights and the residual
-  vibration distribution.
+* :func:`monte_carlo`: random initial mistracks and imbalances on random blades (or random
+  mis-rigs of the adjustments themselves, :func:`random_misrig`); the fraction brought
+  within limits after 1 and 2 adjustment flights, the residual vibration distribution, and
+  how often a solution said "out of reach" against what flying it gave.
 """
 from __future__ import annotations
 
@@ -38,7 +39,8 @@ from .solver import Solution, solve, update_coefficients
 
 __all__ = ["fly_regimes", "recommend", "solution_adjustments", "installed_amounts",
            "per_blade_totals", "merged", "Flight", "iterate", "random_faults", "MonteCarloResult",
-           "monte_carlo", "MISTRACK_DEG_RANGE", "IMBALANCE_LB_RANGE", "PERCENTILES"]
+           "monte_carlo", "MISTRACK_DEG_RANGE", "IMBALANCE_LB_RANGE", "PERCENTILES",
+           "random_misrig", "MISRIG_AMOUNT", "said_out_of_reach"]
 
 #: Monte-Carlo initial mistrack: a ``track_split`` pitch offset of this magnitude range (deg,
 #: either sign) on one random blade, and with probability 1/2 on a second one (0.1-0.5 deg:
@@ -47,6 +49,12 @@ MISTRACK_DEG_RANGE = (0.1, 0.5)
 #: Monte-Carlo initial imbalance: a ``chordwise_imbalance`` of this many lb moved forward on
 #: one random blade (the fault kind's whole range is 0-1 lb)
 IMBALANCE_LB_RANGE = (0.2, 1.0)
+#: Monte-Carlo mis-rig (:func:`random_misrig`): the largest amount of a mis-rigged adjustment
+#: per kind, drawn uniformly within +-this on 1 or 2 random blades per kind. Assumption: a
+#: rotor rigged badly but within what the RTB can take out (pitch link 5 flats = 0.3 deg,
+#: the middle of :data:`MISTRACK_DEG_RANGE`; tab half its 5 deg limit; weight 1.5 lb, so
+#: that a correction of up to 3.5 lb more keeps the spindle total within its 5 lb range)
+MISRIG_AMOUNT = {"pitch_link": 5.0, "trim_tab": 2.5, "balance_weight": 1.5}
 #: percentiles of the residual distributions reported
 PERCENTILES = (50, 90, 95, 100)
 
@@ -121,7 +129,7 @@ class Flight:
 
 def iterate(faults=(), coefficients: InfluenceCoefficients | None = None,
             n_flights: int = 2, regimes=REGIMES, learn: bool = True, initial=None,
-            **solve_kwargs) -> list[Flight]:
+            rigging=(), **solve_kwargs) -> list[Flight]:
     """Up to ``n_flights`` adjustment flights of the faulted rotor through the physics.
 
     Each flight: recommend from the last measurement, install the solution (on top of the
@@ -142,6 +150,9 @@ def iterate(faults=(), coefficients: InfluenceCoefficients | None = None,
         refine the coefficients between flights.
     initial : Measurements or None
         the measurement before the first adjustment (None: flown here).
+    rigging : sequence of Adjustment
+        adjustments on the rotor the RTB does not know of (a mis-rig, :func:`random_misrig`):
+        flown under every flight's installed adjustments, never counted as installed.
     solve_kwargs
         passed to :func:`recommend`.
     """
@@ -149,7 +160,9 @@ def iterate(faults=(), coefficients: InfluenceCoefficients | None = None,
         raise ValueError(f"n_flights must be an integer >= 1, got {n_flights}")
     regimes = tuple(regimes)
     c = model_coefficients(regimes) if coefficients is None else coefficients
-    before = fly_regimes(faults, (), regimes) if initial is None else initial
+    rigging = tuple(rigging)
+    before = fly_regimes(faults, merged(rigging, c.n_blades), regimes) if initial is None \
+        else initial
     installed: tuple[Adjustment, ...] = ()
     flights: list[Flight] = []
     for _ in range(int(n_flights)):
@@ -160,7 +173,7 @@ def iterate(faults=(), coefficients: InfluenceCoefficients | None = None,
         if not new:
             break
         installed = merged(installed + tuple(new), c.n_blades)
-        after = fly_regimes(faults, installed, regimes)
+        after = fly_regimes(faults, merged(rigging + installed, c.n_blades), regimes)
         flights.append(Flight(before, sol, installed, after))
         if learn:
             c = update_coefficients(c, before, after, sol.amounts)
@@ -180,6 +193,24 @@ def random_faults(rng: np.random.Generator, n_blades: int = 4) -> list[FaultSpec
     out.append(FaultSpec("chordwise_imbalance", (int(rng.integers(1, n_blades + 1)),),
                          float(rng.uniform(*IMBALANCE_LB_RANGE))))
     return out
+
+
+def random_misrig(rng: np.random.Generator, n_blades: int = 4) -> list[Adjustment]:
+    """A random mis-rig of every adjustment kind: 1 or 2 random blades per kind, each off by
+    an amount uniform within +-:data:`MISRIG_AMOUNT` of the kind (not on the fielded steps:
+    a mis-rig is whatever the rotor came with)."""
+    out = []
+    for kind in ADJUSTMENT_KINDS:
+        n = 1 + int(rng.random() < 0.5)
+        for b in sorted(rng.choice(np.arange(1, n_blades + 1), size=n, replace=False)):
+            out.append(Adjustment(kind, int(b), float(rng.uniform(-1.0, 1.0)
+                                                      * MISRIG_AMOUNT[kind])))
+    return out
+
+
+def said_out_of_reach(solution: Solution) -> bool:
+    """Whether ``solution`` says the limits are out of reach (the ERROR state)."""
+    return not solution.reachable
 
 
 def _worst(m: Measurements) -> tuple[float, float]:
@@ -217,6 +248,12 @@ class MonteCarloResult:
         samples whose physics did not converge (left out of the figures).
     cpu_s : float
         thread CPU time, s.
+    out_of_reach : ndarray (n, n_flights) bool
+        whether the solution of each flight said the limits are out of reach
+        (:func:`said_out_of_reach`; False for a flight not flown).
+    misrig : bool
+        the samples are mis-rigs (:func:`random_misrig`, in ``faults`` as
+        :class:`Adjustment`) rather than faults.
     """
 
     n: int
@@ -232,6 +269,35 @@ class MonteCarloResult:
     faults: tuple
     failures: int
     cpu_s: float
+    out_of_reach: np.ndarray
+    misrig: bool = False
+
+    def within(self) -> np.ndarray:
+        """Within all limits before and after each flight, ``(n, n_flights + 1)`` bool."""
+        return (self.vibration_ips <= VIBRATION_LIMIT_IPS) \
+            & (self.track_split_in <= TRACK_SPLIT_LIMIT_IN)
+
+    def confusion(self) -> dict:
+        """"Said out of reach" against "within limits after flying", over the first
+        solutions (flown from the initial measurement) and over every flown solution.
+
+        Keys: ``first_said``: first solutions that said out of reach; ``first_said_within_1``
+        and ``first_said_within_2``: of those, within limits after flying that solution, and
+        after the second flight; ``first_reachable_missed``: first solutions that said
+        within reach but were not within limits after flying; ``solutions``: flown
+        solutions; ``said``: of those, said out of reach; ``said_within``: said out of reach
+        but within limits after flying that solution.
+        """
+        ok = self.within()
+        flown = np.arange(self.n_flights)[None, :] < self.flights_used[:, None]
+        said = self.out_of_reach & flown
+        first = said[:, 0]
+        return {"first_said": int(first.sum()),
+                "first_said_within_1": int((first & ok[:, 1]).sum()),
+                "first_said_within_2": int((first & ok[:, -1]).sum()),
+                "first_reachable_missed": int((flown[:, 0] & ~said[:, 0] & ~ok[:, 1]).sum()),
+                "solutions": int(flown.sum()), "said": int(said.sum()),
+                "said_within": int((said & ok[:, 1:]).sum())}
 
     def percentiles(self, values: np.ndarray, percentiles=PERCENTILES) -> dict:
         """``{p: value}`` of each column's percentiles, as ``{p: [column values]}``."""
@@ -248,7 +314,7 @@ class MonteCarloResult:
                 "vibration_ips_percentiles": self.percentiles(self.vibration_ips),
                 "track_split_in_percentiles": self.percentiles(self.track_split_in),
                 "mean_flights_used": float(np.mean(self.flights_used)) if self.n else 0.0,
-                "cpu_s": self.cpu_s}
+                "misrig": self.misrig, "out_of_reach": self.confusion(), "cpu_s": self.cpu_s}
 
     def lines(self) -> list[str]:
         """A printable report."""
@@ -265,13 +331,20 @@ class MonteCarloResult:
                 out.append(f"  {name} {label:>4} ({unit}): "
                            + "  ".join(f"{x:.3f}" for x in col)
                            + "   (before, after 1, after 2...)")
+        c = self.confusion()
+        out.append(f"  first solutions said out of reach: {c['first_said']} (within limits "
+                   f"after flying them {c['first_said_within_1']}, after 2 flights "
+                   f"{c['first_said_within_2']}); said within reach but missed: "
+                   f"{c['first_reachable_missed']}; all solutions: {c['said']} of "
+                   f"{c['solutions']} said out of reach, {c['said_within']} of those within "
+                   "limits after flying")
         out.append(f"  thread CPU {self.cpu_s:.1f} s")
         return out
 
 
 def monte_carlo(n: int, seed: int = 0, n_flights: int = 2, regimes=REGIMES,
                 coefficients: InfluenceCoefficients | None = None, learn: bool = True,
-                **solve_kwargs) -> MonteCarloResult:
+                misrig: bool = False, **solve_kwargs) -> MonteCarloResult:
     """Random initial mistracks and imbalances (:func:`random_faults`) corrected by
     :func:`iterate` through the physics.
 
@@ -285,6 +358,9 @@ def monte_carlo(n: int, seed: int = 0, n_flights: int = 2, regimes=REGIMES,
         adjustment flights allowed per sample.
     regimes, coefficients, learn, solve_kwargs
         as :func:`iterate`.
+    misrig : bool
+        draw mis-rigs of the adjustments (:func:`random_misrig`, flown as ``rigging``)
+        instead of faults (:func:`random_faults`).
     """
     if int(n) != n or n < 1:
         raise ValueError(f"n must be an integer >= 1, got {n}")
@@ -292,14 +368,16 @@ def monte_carlo(n: int, seed: int = 0, n_flights: int = 2, regimes=REGIMES,
     regimes = tuple(regimes)
     c = model_coefficients(regimes) if coefficients is None else coefficients
     rng = np.random.default_rng(seed)
-    vib, split, used, all_faults = [], [], [], []
+    vib, split, used, all_faults, reach = [], [], [], [], []
     failures = 0
     for _ in range(int(n)):
-        faults = random_faults(rng, c.n_blades)
+        drawn = random_misrig(rng, c.n_blades) if misrig else random_faults(rng, c.n_blades)
+        faults, rigging = ((), drawn) if misrig else (drawn, ())
         try:
-            initial = fly_regimes(faults, (), regimes)
-            flights = iterate(faults, c, n_flights, regimes, learn, initial, **solve_kwargs)
-        except RuntimeError:
+            initial = fly_regimes(faults, merged(rigging, c.n_blades), regimes)
+            flights = iterate(faults, c, n_flights, regimes, learn, initial, rigging,
+                              **solve_kwargs)
+        except (RuntimeError, ValueError):  # no trim, or a total outside the physics' range
             failures += 1
             continue
         states = [initial] + [f.after for f in flights]
@@ -308,7 +386,9 @@ def monte_carlo(n: int, seed: int = 0, n_flights: int = 2, regimes=REGIMES,
         vib.append([w[0] for w in worst])
         split.append([w[1] for w in worst])
         used.append(len(flights))
-        all_faults.append(tuple(faults))
+        all_faults.append(tuple(drawn))
+        reach.append([said_out_of_reach(f.solution) for f in flights]
+                     + [False] * (n_flights - len(flights)))
     v = np.array(vib).reshape(-1, n_flights + 1)
     t = np.array(split).reshape(-1, n_flights + 1)
     def fractions(ok: np.ndarray) -> tuple[float, ...]:
@@ -320,4 +400,5 @@ def monte_carlo(n: int, seed: int = 0, n_flights: int = 2, regimes=REGIMES,
                             fractions(v <= VIBRATION_LIMIT_IPS)[1:],
                             fractions(t <= TRACK_SPLIT_LIMIT_IN)[1:], v, t,
                             np.array(used, dtype=int), tuple(all_faults), failures,
-                            time.thread_time() - t0)
+                            time.thread_time() - t0,
+                            np.array(reach, dtype=bool).reshape(-1, n_flights), misrig)

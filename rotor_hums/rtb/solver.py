@@ -31,6 +31,16 @@ Method (exact over the stated rules, no heuristics):
   out, the gauge making them redundant), and the first ``s`` with a solution within
   ``tolerance`` gives the chosen one (the best of that size). A ``max_adjustments`` below
   the optimum's count replaces ``J*`` by the best over supports of at most that size.
+* **Within reach**: the weighted least-squares optimum answers "what is closest in the
+  weighted sense", not "can the limits be met". When its prediction misses the acceptance
+  limits, the same discrete rule is solved again with the vibration and track rows weighted
+  up (:data:`REACH_WEIGHT_SCALES`), and the admissible combination whose prediction has the
+  smallest worst ratio to a limit (:func:`worst_limit_ratio`) is kept; when it is within the
+  limits, or misses them by at most ``reach_margin`` (:data:`REACH_MARGIN`, the linear
+  prediction's measured error on a rotor far from the one the coefficients were computed
+  about), it is the solution offered (``chosen_by = "limits"`` when it is not the
+  least-squares optimum) and ``reachable``. Otherwise the least-squares optimum stays the
+  solution and ``reachable`` is False: out of reach.
 * A tiny ridge (1e-10 of the mean squared column norm) keeps ``R`` regular against
   coefficients with null columns; it only breaks exact ties toward smaller steps. The
   continuous reference optimum is the minimum-norm least-squares solution (SVD) of the
@@ -44,16 +54,20 @@ from dataclasses import dataclass
 import numpy as np
 
 from .measurements import (
+    TRACK_SPLIT_LIMIT_IN,
+    VIBRATION_LIMIT_IPS,
     AdjustmentType,
     InfluenceCoefficients,
     Measurements,
     Weights,
     passes_limits,
+    track_split_in,
     within_limits,
 )
 
 __all__ = ["Solution", "solve", "update_coefficients", "DEFAULT_TOLERANCE",
-           "CONFIDENCE_SAMPLES", "DEFAULT_MEASUREMENT_NOISE"]
+           "CONFIDENCE_SAMPLES", "DEFAULT_MEASUREMENT_NOISE", "REACH_WEIGHT_SCALES", "REACH_MARGIN",
+           "worst_limit_ratio"]
 
 #: a sparser solution counts as "the same result" when its weighted residual norm exceeds the
 #: best by at most this (with the default :class:`Weights`, in acceptance limits: 5 % of a limit)
@@ -64,6 +78,21 @@ CONFIDENCE_SAMPLES = 2000
 #: prior's scale in :func:`update_coefficients` (assumption: a fielded system's repeatability
 #: from one flight to the next; the physics itself has none)
 DEFAULT_MEASUREMENT_NOISE = 0.05
+#: the within-reach search's row-weight scales ``(vibration, track)``, each a factor on the
+#: weights of the solve (default :class:`Weights`: per acceptance limit). Assumption: the
+#: least-squares optimum misses the limits when one kind (vibration or track) is traded
+#: against the other or against the adjustment cost; weighting the missing kind up to 5x
+#: covers the trades seen over the mis-rig Monte-Carlo (docs/rtb.md, *Out of reach*); each
+#: scale is one more least-squares solve (about 0.2 s)
+REACH_WEIGHT_SCALES = ((2.0, 1.0), (3.0, 1.0), (5.0, 1.0), (1.0, 2.0), (1.0, 3.0),
+                       (1.0, 5.0), (2.0, 2.0), (3.0, 3.0), (5.0, 5.0), (3.0, 2.0),
+                       (2.0, 3.0))
+#: how far (fraction of the limit) the best linear prediction may miss the acceptance limits
+#: and still be offered as within reach (WARN, fly and re-measure) rather than out of reach
+#: (ERROR). The linear model (coefficients about the unadjusted rotor) errs on a rotor far
+#: from it: over the mis-rig Monte-Carlo (docs/rtb.md, *Out of reach*) the flown worst ratio
+#: of a first solution was below its linear prediction by up to this fraction
+REACH_MARGIN = 0.3
 _RIDGE = 1e-10
 _SVD_RCOND = 1e-9
 
@@ -94,7 +123,8 @@ class Solution:
         :attr:`~rotor_hums.rtb.measurements.Weights.adjustment_per_limit`).
     best_objective : float
         the best objective over all admissible discrete solutions (before the sparsity rule;
-        ``objective <= best_objective + tolerance``).
+        ``objective <= best_objective + tolerance`` when ``chosen_by`` is
+        ``"least_squares"``).
     reduction : float
         fraction of the initial weighted norm removed, ``1 - residual / initial_residual``.
     confidence : float
@@ -109,6 +139,18 @@ class Solution:
         collective gauge or another null direction is present).
     n_adjustments : int
         number of nonzero adjustments.
+    reachable : bool
+        the offered combination's prediction is within the acceptance limits in every
+        regime, or misses them by at most the reach margin (:func:`solve`); False: no
+        combination the within-reach search tried comes that close (out of reach).
+    reach_ratio : float
+        the worst ratio of a predicted value to its acceptance limit of the offered solution
+        (vibration magnitude over the vibration limit, track split over the split limit, over
+        all regimes; <= 1: within limits).
+    chosen_by : str
+        ``"least_squares"``: the weighted least-squares optimum (fewest adjustments within
+        ``tolerance``); ``"limits"``: the least-squares optimum missed the limits and this is
+        the within-reach search's combination closest to them.
     """
 
     adjustments: tuple[AdjustmentType, ...]
@@ -125,6 +167,9 @@ class Solution:
     condition_number: float
     rank: int
     n_adjustments: int
+    reachable: bool = True
+    reach_ratio: float = 0.0
+    chosen_by: str = "least_squares"
 
     @property
     def within_limits(self) -> bool:
@@ -365,10 +410,22 @@ def _best_sparse(a: np.ndarray, yw: np.ndarray, lower: np.ndarray, upper: np.nda
     return best
 
 
+def worst_limit_ratio(values: Measurements, vibration_limit_ips: float = VIBRATION_LIMIT_IPS,
+                      track_split_limit_in: float = TRACK_SPLIT_LIMIT_IN) -> float:
+    """The worst ratio of a value to its acceptance limit over all regimes: the largest of
+    every vibration phasor magnitude over ``vibration_limit_ips`` and every track split over
+    ``track_split_limit_in`` (<= 1: within limits, as :func:`within_limits`)."""
+    return float(max(np.abs(values.vibration_ips).max() / vibration_limit_ips,
+                     track_split_in(values.track_in).max() / track_split_limit_in))
+
+
 def solve(measured: Measurements, coefficients: InfluenceCoefficients,
           weights: Weights | np.ndarray | None = None, limits=None, steps=None,
           no_adjust_blade: int | None = None, max_adjustments: int | None = None,
-          tolerance: float = DEFAULT_TOLERANCE, installed=None) -> Solution:
+          tolerance: float = DEFAULT_TOLERANCE, installed=None,
+          vibration_limit_ips: float = VIBRATION_LIMIT_IPS,
+          track_split_limit_in: float = TRACK_SPLIT_LIMIT_IN,
+          reach_margin: float = REACH_MARGIN) -> Solution:
     """Discrete, limited RTB solution driving ``measured + C @ x`` toward zero in all regimes.
 
     Parameters
@@ -396,6 +453,12 @@ def solve(measured: Measurements, coefficients: InfluenceCoefficients,
         per-blade limit applies to the total ``installed + new`` (in steps, rounded), so the
         box of the new steps is ``-limit - k_installed <= k <= limit - k_installed`` (moves
         back toward zero always allowed). None: nothing installed.
+    vibration_limit_ips, track_split_limit_in : float
+        the acceptance limits (> 0) of the within-reach search (module docstring) and of
+        :attr:`Solution.reachable`.
+    reach_margin : float
+        how far (a fraction of the limit, >= 0) the best linear prediction may miss the
+        limits and still count as within reach (:data:`REACH_MARGIN`).
 
     Returns
     -------
@@ -405,7 +468,8 @@ def solve(measured: Measurements, coefficients: InfluenceCoefficients,
     ------
     ValueError
         on mismatched layouts or shapes, non-positive steps, negative limits, a blade index out
-        of range, a negative ``max_adjustments`` or ``tolerance``.
+        of range, a negative ``max_adjustments`` or ``tolerance``, non-positive acceptance
+        limits, a negative ``reach_margin``.
     """
     coefficients.check_matches(measured)
     nt, nb = len(coefficients.adjustments), coefficients.n_blades
@@ -437,6 +501,12 @@ def solve(measured: Measurements, coefficients: InfluenceCoefficients,
         raise ValueError(f"max_adjustments must be >= 0, got {max_adjustments}")
     if not (np.isfinite(tolerance) and tolerance >= 0):
         raise ValueError(f"tolerance must be >= 0, got {tolerance}")
+    if not (np.isfinite(vibration_limit_ips) and vibration_limit_ips > 0
+            and np.isfinite(track_split_limit_in) and track_split_limit_in > 0):
+        raise ValueError(f"acceptance limits must be finite and > 0, got vibration "
+                         f"{vibration_limit_ips} ips, track split {track_split_limit_in} in")
+    if not (np.isfinite(reach_margin) and reach_margin >= 0):
+        raise ValueError(f"reach_margin must be finite and >= 0, got {reach_margin}")
     if installed is None:
         k_inst = np.zeros(nt * nb)
     else:
@@ -453,38 +523,71 @@ def solve(measured: Measurements, coefficients: InfluenceCoefficients,
         free &= np.tile(np.arange(nb), nt) != no_adjust_blade - 1
         upper = np.where(free, upper, 0.0)
         lower = np.where(free, lower, 0.0)
-    a_meas = (w[:, :, None] * coefficients.stacked()).reshape(r * m, nt * nb) * step[None, :]
     mu = (weights if isinstance(weights, Weights) else Weights()).adjustment_per_limit
-    a = np.vstack([a_meas, _adjustment_rows(coefficients, mu, nb)])
-    yw = np.concatenate([(w * y).reshape(-1), np.zeros(nt * nb)])
-    k = np.zeros(nt * nb, dtype=int)
-    kc = np.zeros(nt * nb)
-    cond, rank = 1.0, 0
-    res0 = float(np.linalg.norm(yw))
-    rho_best = res0
-    if np.any(free):
-        g = a_meas[:, free]
-        u, sv, vt = np.linalg.svd(g, full_matrices=False)
-        keep = sv > _SVD_RCOND * max(sv[0], np.finfo(float).tiny)
-        rank = int(keep.sum())
-        cond = float(sv[0] / sv[keep][-1]) if rank else np.inf
-        kc[free] = -(vt[keep].T @ ((u[:, keep].T @ yw[:r * m]) / sv[keep]))
-        kb = _best_class(a, yw, lower, upper, nt, nb, no_adjust_blade)
-        if max_adjustments is not None and np.count_nonzero(kb) > max_adjustments:
-            best_norm, kb = np.inf, np.zeros(nt * nb, dtype=int)
-            for s in range(max_adjustments + 1):
-                ks, ns = _best_sparse(a, yw, lower, upper, free, nb, s, best_norm)
+
+    def discrete(w: np.ndarray):
+        """The chosen steps of the weighted least-squares rule with row weights ``w``, the
+        continuous optimum, the condition number, rank and the weighted norms before and
+        at the best."""
+        a_meas = (w[:, :, None] * coefficients.stacked()).reshape(r * m, nt * nb) * step[None, :]
+        a = np.vstack([a_meas, _adjustment_rows(coefficients, mu, nb)])
+        yw = np.concatenate([(w * y).reshape(-1), np.zeros(nt * nb)])
+        k = np.zeros(nt * nb, dtype=int)
+        kc = np.zeros(nt * nb)
+        cond, rank = 1.0, 0
+        res0 = float(np.linalg.norm(yw))
+        rho_best = res0
+        if np.any(free):
+            g = a_meas[:, free]
+            u, sv, vt = np.linalg.svd(g, full_matrices=False)
+            keep = sv > _SVD_RCOND * max(sv[0], np.finfo(float).tiny)
+            rank = int(keep.sum())
+            cond = float(sv[0] / sv[keep][-1]) if rank else np.inf
+            kc[free] = -(vt[keep].T @ ((u[:, keep].T @ yw[:r * m]) / sv[keep]))
+            kb = _best_class(a, yw, lower, upper, nt, nb, no_adjust_blade)
+            if max_adjustments is not None and np.count_nonzero(kb) > max_adjustments:
+                best_norm, kb = np.inf, np.zeros(nt * nb, dtype=int)
+                for s in range(max_adjustments + 1):
+                    ks, ns = _best_sparse(a, yw, lower, upper, free, nb, s, best_norm)
+                    if ks is not None:
+                        best_norm, kb = ns, ks
+            rho_best = float(np.linalg.norm(yw + a @ kb))
+            chosen = kb
+            for s in range(int(np.count_nonzero(kb))):
+                ks, _ = _best_sparse(a, yw, lower, upper, free, nb, s,
+                                     rho_best + tolerance + 1e-12)
                 if ks is not None:
-                    best_norm, kb = ns, ks
-        rho_best = float(np.linalg.norm(yw + a @ kb))
-        chosen = kb
-        for s in range(int(np.count_nonzero(kb))):
-            ks, _ = _best_sparse(a, yw, lower, upper, free, nb, s,
-                                 rho_best + tolerance + 1e-12)
-            if ks is not None:
-                chosen = ks
-                break
-        k = chosen
+                    chosen = ks
+                    break
+            k = chosen
+        return k, kc, cond, rank, res0, rho_best, a, yw
+
+    k, kc, cond, rank, res0, rho_best, a, yw = discrete(w)
+    limits_in = (vibration_limit_ips, track_split_limit_in)
+
+    def prediction(steps_k: np.ndarray) -> Measurements:
+        return measured.with_stacked(y + coefficients.stacked() @ (steps_k * step))
+
+    reachable, chosen_by = True, "least_squares"
+    ratio = worst_limit_ratio(prediction(k), *limits_in)
+    if ratio > 1.0 and np.any(free):
+        nv = len(measured.vibration_channels)
+        best_k, best_ratio = k, ratio
+        for sv_, st_ in REACH_WEIGHT_SCALES:
+            scale = np.concatenate([np.full(2 * nv, sv_), np.full(nb, st_),
+                                    np.ones(m - 2 * nv - nb)])
+            kw = discrete(w * scale[None, :])[0]
+            rw = worst_limit_ratio(prediction(kw), *limits_in)
+            if rw < best_ratio - 1e-12:
+                best_k, best_ratio = kw, rw
+        if best_ratio <= 1.0 + reach_margin:
+            # within the limits, or within the linear prediction's error of them: offered
+            if best_ratio < ratio:
+                k, ratio, chosen_by = best_k, best_ratio, "limits"
+        else:
+            reachable = False
+    elif ratio > 1.0 + reach_margin:
+        reachable = False
     x = k * step
     after = y + (coefficients.stacked() @ x)
     predicted = measured.with_stacked(after)
@@ -504,6 +607,9 @@ def solve(measured: Measurements, coefficients: InfluenceCoefficients,
         condition_number=cond,
         rank=rank,
         n_adjustments=int(np.count_nonzero(k)),
+        reachable=reachable,
+        reach_ratio=ratio,
+        chosen_by=chosen_by,
     )
 
 

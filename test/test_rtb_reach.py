@@ -1,0 +1,72 @@
+""""Out of reach" only when it is: a mis-rigged rotor the adjustments can bring within the
+limits is offered a solution (WARN), a rotor beyond the per-blade limits is out of reach
+(ERROR); in-process, the model rotor's own physics and coefficients."""
+import numpy as np
+import pytest
+
+from rotor_hums.rtb import closed_loop, influence
+from rotor_hums.rtb.acquisition import RtbResult, RtbSettings, solution_summary
+from rotor_hums.rtb.measurements import Measurements
+from rotor_hums.rtb.regimes import REGIMES
+from rotor_hums.rtb.solver import REACH_MARGIN, solve
+from rotor_sim.adjustments import Adjustment
+
+#: a mis-rig within what the adjustments take out: the least-squares optimum's linear
+#: prediction is 0.248 ips (ratio 1.24 to the 0.2 ips limit); flown, 0.182 ips / 0.195 in
+MISRIG = (Adjustment("pitch_link", 3, 4.269), Adjustment("trim_tab", 1, -2.359),
+          Adjustment("trim_tab", 4, 1.27), Adjustment("balance_weight", 3, -1.294),
+          Adjustment("balance_weight", 4, -0.892))
+
+
+@pytest.fixture(scope="module")
+def coefficients():
+    return influence.model_coefficients()
+
+
+def result(measured, solution):
+    """The acquisition's verdict on ``solution`` (default settings, the model regimes)."""
+    return RtbResult(measured, REGIMES, solution, RtbSettings(), 1, 0, 1)
+
+
+def test_misrig_within_the_adjustments_is_not_out_of_reach(coefficients):
+    measured = closed_loop.fly_regimes((), closed_loop.merged(MISRIG, coefficients.n_blades))
+    sol = closed_loop.recommend(measured, coefficients)
+    assert sol.reachable
+    assert sol.reach_ratio <= 1.0 + REACH_MARGIN
+    res = result(measured, sol)
+    assert res.state == "adjust"                  # WARN, with its prediction
+    assert "predicted max" in solution_summary(res)
+    # flown, the offered solution is within the limits or closer to them than predicted
+    after = closed_loop.fly_regimes((), closed_loop.merged(
+        MISRIG + tuple(closed_loop.solution_adjustments(sol)), coefficients.n_blades))
+    assert closed_loop._worst(after)[0] < closed_loop._worst(measured)[0]
+
+
+def test_mistrack_beyond_the_pitch_link_limits_is_out_of_reach(coefficients):
+    # a rotor whose mistrack is that of 1.5 times the pitch link's per-blade limit up on
+    # blade 2 and down on blade 4 (30 flats each, the limit is 20): 60 flats between the
+    # two, where the limits allow at most 40 (the track is relative, so the gauge cannot help)
+    kinds = [a.name for a in coefficients.adjustments]
+    pl = coefficients.adjustments[kinds.index("pitch_link")]
+    x = np.zeros((len(kinds), coefficients.n_blades))
+    x[kinds.index("pitch_link"), 1] = 1.5 * pl.step * pl.max_steps
+    x[kinds.index("pitch_link"), 3] = -1.5 * pl.step * pl.max_steps
+    r, nv, nb = len(coefficients.regimes), len(coefficients.vibration_channels), \
+        coefficients.n_blades
+    zero = Measurements(coefficients.regimes, np.zeros((r, nv), complex), np.zeros((r, nb)),
+                        np.zeros((r, nb)), coefficients.vibration_channels)
+    measured = zero.with_stacked(coefficients.stacked() @ x.reshape(-1))
+    sol = solve(measured, coefficients)
+    assert not sol.reachable and sol.reach_ratio > 1.0 + REACH_MARGIN
+    res = result(measured, sol)
+    assert res.state == "out_of_reach"            # ERROR
+    assert "leaves it out" in solution_summary(res)
+
+
+def test_reach_margin_must_be_non_negative(coefficients):
+    r, nv, nb = len(coefficients.regimes), len(coefficients.vibration_channels), \
+        coefficients.n_blades
+    m = Measurements(coefficients.regimes, np.zeros((r, nv), complex), np.zeros((r, nb)),
+                     np.zeros((r, nb)), coefficients.vibration_channels)
+    with pytest.raises(ValueError, match="reach_margin"):
+        solve(m, coefficients, reach_margin=-0.1)
