@@ -93,18 +93,19 @@ def test_equals_brute_force(seed):
     m = apply(c, zero_measurements(c), rng.uniform(-1.0, 1.0, (2, 3)) * c.steps[:, None] * 2)
     every = brute_force(c, m, [2, 2], np.ones((2, 3), bool))
     for tol in (0.0, 0.05, 0.5):
-        sol = solve(m, c, tolerance=tol)
+        sol = solve(m, c, tolerance=tol, reach_search=False)
         check_against(sol, every, tol)
         assert weighted_norm(c, m, sol.steps) == pytest.approx(sol.residual, rel=1e-12)
     # with a cardinality limit and a no-adjustment blade
     mask = np.ones((2, 3), bool)
     mask[:, 1] = False
-    sol2 = solve(m, c, no_adjust_blade=2, max_adjustments=2, tolerance=0.0)
+    sol2 = solve(m, c, no_adjust_blade=2, max_adjustments=2, tolerance=0.0, reach_search=False)
     check_against(sol2, brute_force(c, m, [2, 2], mask, max_nnz=2), 0.0)
     assert np.all(sol2.steps[:, 1] == 0) and sol2.n_adjustments <= 2
     # installed adjustments: the limit holds for the totals
     inst = np.array([[2, 0, -1], [0, 1, 0]])
-    sol3 = solve(m, c, installed=inst * c.steps[:, None], tolerance=0.0)
+    sol3 = solve(m, c, installed=inst * c.steps[:, None], tolerance=0.0,
+                 reach_search=False)
     assert np.all(np.abs(sol3.steps + inst) <= 2)
     check_against(sol3, brute_force(c, m, [2, 2], np.ones((2, 3), bool),
                                     installed_steps=inst), 0.0)

@@ -427,7 +427,7 @@ def solve(measured: Measurements, coefficients: InfluenceCoefficients,
           tolerance: float = DEFAULT_TOLERANCE, installed=None,
           vibration_limit_ips: float = VIBRATION_LIMIT_IPS,
           track_split_limit_in: float = TRACK_SPLIT_LIMIT_IN,
-          reach_margin: float = REACH_MARGIN) -> Solution:
+          reach_margin: float = REACH_MARGIN, reach_search: bool = True) -> Solution:
     """Discrete, limited RTB solution driving ``measured + C @ x`` toward zero in all regimes.
 
     Parameters
@@ -461,6 +461,9 @@ def solve(measured: Measurements, coefficients: InfluenceCoefficients,
     reach_margin : float
         how far (a fraction of the limit, >= 0) the best linear prediction may miss the
         limits and still count as within reach (:data:`REACH_MARGIN`).
+    reach_search : bool
+        run the within-reach search when the least-squares optimum misses the limits (False:
+        always the least-squares optimum; ``reachable`` still as the margin says).
 
     Returns
     -------
@@ -572,7 +575,7 @@ def solve(measured: Measurements, coefficients: InfluenceCoefficients,
 
     reachable, chosen_by = True, "least_squares"
     ratio = worst_limit_ratio(prediction(k), *limits_in)
-    if ratio > 1.0 and np.any(free):
+    if ratio > 1.0 and np.any(free) and reach_search:
         nv = len(measured.vibration_channels)
         best_k, best_ratio = k, ratio
         for sv_, st_ in REACH_WEIGHT_SCALES:
