@@ -70,3 +70,20 @@ def test_reach_margin_must_be_non_negative(coefficients):
                      np.zeros((r, nb)), coefficients.vibration_channels)
     with pytest.raises(ValueError, match="reach_margin"):
         solve(m, coefficients, reach_margin=-0.1)
+
+
+def test_random_misrig_is_reproducible_and_in_range():
+    a = closed_loop.random_misrig(np.random.default_rng(3))
+    assert a == closed_loop.random_misrig(np.random.default_rng(3))
+    for kind, amount in closed_loop.MISRIG_AMOUNT.items():
+        ours = [x for x in a if x.kind == kind]
+        assert 1 <= len(ours) <= 2 and all(abs(x.amount) <= amount for x in ours)
+
+
+def test_misrig_monte_carlo_counts_out_of_reach_against_the_flights(coefficients):
+    r = closed_loop.monte_carlo(2, seed=0, coefficients=coefficients, misrig=True)
+    assert r.misrig and r.out_of_reach.shape == (r.n - r.failures, r.n_flights)
+    c = r.confusion()
+    assert 0 <= c["first_said_within_1"] <= c["first_said"] <= c["said"] <= c["solutions"]
+    assert c["first_said_within_1"] <= c["first_said_within_2"] <= c["first_said"]
+    assert "said out of reach" in "\n".join(r.lines())
