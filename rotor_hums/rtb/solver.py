@@ -91,7 +91,7 @@ REACH_WEIGHT_SCALES = ((2.0, 1.0), (3.0, 1.0), (5.0, 1.0), (1.0, 2.0), (1.0, 3.0
 #: and still be offered as within reach (WARN, fly and re-measure) rather than out of reach
 #: (ERROR). The linear model (coefficients about the unadjusted rotor) errs on a rotor far
 #: from it: over the mis-rig Monte-Carlo (docs/rtb.md, *Out of reach*; seed 0) the flown
-#: worst ratio of a first solution was 0.49-1.09 times its linear prediction. Assumption:
+#: worst ratio of a first solution was 0.45-1.23 times its linear prediction (n = 50). Assumption:
 #: 0.3 (a prediction up to 1.3 of a limit is offered, WARN) keeps ERROR for rotors the
 #: flown first solution left out of limits there while taking in the ones it brought within
 REACH_MARGIN = 0.3
