@@ -18,8 +18,9 @@ A regime is measured again on its next visit; the service ``~/restart_measuremen
 Publishes diagnostic_msgs/DiagnosticArray on ``/diagnostics`` at ``publish_rate`` Hz of ROS
 time (``use_sim_time`` works) and at once when a solution is ready: ``<node>: rtb
 solution`` (hardware ``main_rotor/rtb``; OK within limits, WARN adjustments recommended
-(also when predicted within ``REACH_MARGIN`` of the limits), ERROR out of reach; per-blade ``blade_<k>_pitch_link_flats`` / ``_trim_tab_deg`` /
-``_balance_weight_lb``, measured and predicted 1/rev vibration and track split per regime,
+(also when predicted within ``REACH_MARGIN`` of the limits), ERROR out of reach; per-blade
+``blade_<k>_pitch_link_flats`` / ``_trim_tab_deg`` / ``_balance_weight_lb``, measured and
+predicted 1/rev vibration and track split per regime,
 ``within_limits``, ``confidence``) and ``<node>: rtb measurement`` (progress and data
 quality: WARN while bad data are left out, STALE ``stale_timeout`` after the last message).
 Bad input (NaN, missing joints, undecodable bytes, azimuth gaps, lost revolutions) never
