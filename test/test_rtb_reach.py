@@ -31,7 +31,7 @@ def result(measured, solution):
 def test_misrig_within_the_adjustments_is_not_out_of_reach(coefficients):
     measured = closed_loop.fly_regimes((), closed_loop.merged(MISRIG, coefficients.n_blades))
     sol = closed_loop.recommend(measured, coefficients)
-    assert sol.reachable
+    assert sol.reachable and sol.search_complete
     assert sol.reach_ratio <= 1.0 + REACH_MARGIN
     res = result(measured, sol)
     assert res.state == "adjust"                  # WARN, with its prediction
@@ -42,9 +42,9 @@ def test_misrig_within_the_adjustments_is_not_out_of_reach(coefficients):
     assert closed_loop._worst(after)[0] < closed_loop._worst(measured)[0]
 
 
-@pytest.mark.skip(reason="the exact sparse least-squares search (12 solves with the within-reach "
-                         "search) has not finished in 10 min CPU on this rotor; to be bounded")
 def test_mistrack_beyond_the_pitch_link_limits_is_out_of_reach(coefficients):
+    """Out of reach, and said within the search budget: this rotor, far outside the
+    per-blade box, kept the unbounded exact search running for more than 10 minutes."""
     # a rotor whose mistrack is that of 1.5 times the pitch link's per-blade limit up on
     # blade 2 and down on blade 4 (30 flats each, the limit is 20): 60 flats between the
     # two, where the limits allow at most 40 (the track is relative, so the gauge cannot help)
@@ -60,6 +60,9 @@ def test_mistrack_beyond_the_pitch_link_limits_is_out_of_reach(coefficients):
     measured = zero.with_stacked(coefficients.stacked() @ x.reshape(-1))
     sol = solve(measured, coefficients)
     assert not sol.reachable and sol.reach_ratio > 1.0 + REACH_MARGIN
+    # whatever the search found is admissible: within every per-blade limit
+    for t, a in enumerate(coefficients.adjustments):
+        assert np.all(np.abs(sol.steps[t]) <= a.max_steps), (a.name, sol.steps[t])
     res = result(measured, sol)
     assert res.state == "out_of_reach"            # ERROR
     assert "leaves it out" in solution_summary(res)
@@ -89,3 +92,18 @@ def test_misrig_monte_carlo_counts_out_of_reach_against_the_flights(coefficients
     assert 0 <= c["first_said_within_1"] <= c["first_said"] <= c["said"] <= c["solutions"]
     assert c["first_said_within_1"] <= c["first_said_within_2"] <= c["first_said"]
     assert "said out of reach" in "\n".join(r.lines())
+
+
+def test_a_search_past_its_budget_still_offers_an_admissible_solution(coefficients,
+                                                                      monkeypatch):
+    """With a budget of 50 branch-and-bound nodes the solve stops early, says so, and its
+    solution keeps every per-blade limit and improves on doing nothing."""
+    from rotor_hums.rtb import solver
+    monkeypatch.setattr(solver, "SEARCH_NODE_BUDGET", 50)
+    measured = closed_loop.fly_regimes((), closed_loop.merged(MISRIG, coefficients.n_blades))
+    sol = solve(measured, coefficients)
+    assert not sol.search_complete
+    for t, a in enumerate(coefficients.adjustments):
+        assert np.all(np.abs(sol.steps[t]) <= a.max_steps), (a.name, sol.steps[t])
+    assert sol.residual <= sol.initial_residual
+    assert "search stopped at its budget" in solution_summary(result(measured, sol))

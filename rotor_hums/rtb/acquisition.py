@@ -828,6 +828,8 @@ def solution_summary(res: RtbResult) -> str:
         return f"within limits in every regime, no adjustment needed ({head})"
     tail = (f"predicted max {pv:.3f} ips, split {ps:.3f} in, confidence "
             f"{res.solution.confidence:.2f}")
+    if not res.solution.search_complete:
+        tail += " (search stopped at its budget: the best combination found)"
     if res.state == "adjust" and not res.predicted_ok().all():
         return (f"out of limits ({head}): adjust {res.words()}; {tail}; predicted just "
                 f"above the limits, within the linear model's error of them: fly and "

@@ -49,6 +49,7 @@ Method (exact over the stated rules, no heuristics):
 from __future__ import annotations
 
 import itertools
+import threading
 from dataclasses import dataclass
 
 import numpy as np
@@ -95,6 +96,14 @@ REACH_WEIGHT_SCALES = ((2.0, 1.0), (3.0, 1.0), (5.0, 1.0), (1.0, 2.0), (1.0, 3.0
 #: 0.3 (a prediction up to 1.3 of a limit is offered, WARN) keeps ERROR for rotors the
 #: flown first solution left out of limits there while taking in the ones it brought within
 REACH_MARGIN = 0.3
+#: branch-and-bound nodes one :func:`solve` may visit in all, its within-reach re-solves
+#: included (about 5 s of CPU at ~5 us a node in this pure-Python search). Measured: 48-591
+#: nodes on five random mis-rigs, 9999 on the mis-rig whose least-squares optimum misses the
+#: limits (all its re-solves); a rotor far outside the per-blade box (a mistrack of 1.5x the
+#: pitch-link limit) kept the unbounded sphere decoder running for more than 10 minutes.
+#: Past the budget each search keeps the best admissible solution found so far (at least its
+#: first, nearest-first descent) and the solution says ``search_complete = False``
+SEARCH_NODE_BUDGET = 1_000_000
 _RIDGE = 1e-10
 _SVD_RCOND = 1e-9
 
@@ -153,6 +162,10 @@ class Solution:
         ``"least_squares"``: the weighted least-squares optimum (fewest adjustments within
         ``tolerance``); ``"limits"``: the least-squares optimum missed the limits and this is
         the within-reach search's combination closest to them.
+    search_complete : bool
+        every discrete search finished within :data:`SEARCH_NODE_BUDGET` (the solution is
+        the exact optimum of the stated rules); False: the budget ran out and the solution
+        is the best admissible one found (still within every per-blade limit).
     """
 
     adjustments: tuple[AdjustmentType, ...]
@@ -172,6 +185,7 @@ class Solution:
     reachable: bool = True
     reach_ratio: float = 0.0
     chosen_by: str = "least_squares"
+    search_complete: bool = True
 
     @property
     def within_limits(self) -> bool:
@@ -213,6 +227,22 @@ def _nearest_first(c: float, lo: int, hi: int):
             dn -= 1
 
 
+_SEARCH = threading.local()
+
+
+class _Budget:
+    """Branch-and-bound nodes visited by the searches of one :func:`solve` (per thread)."""
+
+    def __init__(self, limit: int):
+        self.limit, self.nodes, self.exhausted = int(limit), 0, False
+
+
+def _budget() -> _Budget:
+    """This thread's search budget (an unlimited one outside :func:`solve`)."""
+    b = getattr(_SEARCH, "budget", None)
+    return b if b is not None else _Budget(2 ** 62)
+
+
 def _search(r: np.ndarray, z: np.ndarray, lo: np.ndarray, hi: np.ndarray, bound: float,
             group: np.ndarray | None = None, shift_lo: np.ndarray | None = None,
             shift_hi: np.ndarray | None = None) -> tuple[np.ndarray | None, float]:
@@ -234,8 +264,14 @@ def _search(r: np.ndarray, z: np.ndarray, lo: np.ndarray, hi: np.ndarray, bound:
     cmax = [] if shift_hi is None else [int(v) for v in shift_hi]
     k = [0] * n
     best: list = [None, bound]
+    finite = bool(np.isfinite(bound))
+    budget = _budget()
 
     def rec(i: int, partial: float) -> None:
+        budget.nodes += 1
+        if budget.nodes > budget.limit and (finite or best[0] is not None):
+            budget.exhausted = True
+            return
         if i < 0:
             if partial < best[1]:
                 best[0], best[1] = list(k), partial
@@ -567,6 +603,7 @@ def solve(measured: Measurements, coefficients: InfluenceCoefficients,
             k = chosen
         return k, kc, cond, rank, res0, rho_best, a, yw
 
+    _SEARCH.budget = budget = _Budget(SEARCH_NODE_BUDGET)
     k, kc, cond, rank, res0, rho_best, a, yw = discrete(w)
     limits_in = (vibration_limit_ips, track_split_limit_in)
 
@@ -593,6 +630,7 @@ def solve(measured: Measurements, coefficients: InfluenceCoefficients,
             reachable = False
     elif ratio > 1.0 + reach_margin:
         reachable = False
+    _SEARCH.budget = None
     x = k * step
     after = y + (coefficients.stacked() @ x)
     predicted = measured.with_stacked(after)
@@ -615,6 +653,7 @@ def solve(measured: Measurements, coefficients: InfluenceCoefficients,
         reachable=reachable,
         reach_ratio=ratio,
         chosen_by=chosen_by,
+        search_complete=not budget.exhausted,
     )
 
 
