@@ -280,13 +280,21 @@ def test_checksum_covers_every_array_and_the_metadata(fm):
 REDUCED = dict(kinds=("chordwise_imbalance", "friction_lag_hinge"), factors=(0.5, 1.0))
 
 
+#: two builds of the same cases (in this process, on spawned workers, on an executor) agree
+#: to the roundoff of the periodic solves, not bit for bit: serial against a 2-worker pool in
+#: fresh processes, measured 3e-14 (baseline) and 1.6e-12-1.9e-12 (signatures) of the largest
+#: scaled entry; the bound is 1e-9 of it (a wrong case order or a mixed-up result is O(1))
+SAME_MAP_RTOL = 1e-9
+
+
 def _same_map(a, b):
     assert list(a.entries) == list(b.entries) and a.failed == b.failed
-    np.testing.assert_array_equal(a.baseline, b.baseline)
+    db = np.max(np.abs(a.baseline - b.baseline) / L.scale[:, None])
+    assert db <= SAME_MAP_RTOL * np.max(np.abs(a.baseline) / L.scale[:, None]), db
     for k, e in a.entries.items():
         np.testing.assert_array_equal(e.magnitudes, b.entries[k].magnitudes)
         d = np.max(np.abs(e.signatures - b.entries[k].signatures) / L.scale[:, None])
-        assert d <= 1e-12 * np.max(np.abs(e.signatures) / L.scale[:, None]), (k, d)
+        assert d <= SAME_MAP_RTOL * np.max(np.abs(e.signatures) / L.scale[:, None]), (k, d)
 
 
 @pytest.fixture(scope="module")
