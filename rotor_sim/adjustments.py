@@ -85,7 +85,7 @@ def __getattr__(name: str):
 
 # ------------------------------------------------------------------------ trim tab
 #: tab span (x/R). The UH-60A blade's trim tab is quoted at about 0.73-0.86 R (as given in
-#: the issue brief; not verified against a public drawing).
+#: the project brief; not verified against a public drawing).
 TRIM_TAB_SPAN_OVER_R = (0.73, 0.86)
 #: tab chord over the blade chord: assumed 0.10 (about 2 in of the 20.76 in chord; no public
 #: UH-60 figure found). Thin-airfoil theory then gives dCl/ddelta = 2.49 /rad and

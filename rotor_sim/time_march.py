@@ -84,7 +84,7 @@ def finite_difference_steps(y: np.ndarray, floor: np.ndarray) -> np.ndarray:
                                          floor)
 
 
-class _Dynamics:
+class ModalDynamics:
     """First-order form ``y' = f(y, psi)`` of the modal equations, ``y = (q, q')``."""
 
     def __init__(self, model: RotorModel, op: OperatingPoint):
@@ -105,7 +105,7 @@ class _Dynamics:
         return np.concatenate([qd, qdd], axis=-1)
 
 
-def _march(f: _Dynamics, y0, n_steps: int, record_every: int = 0):
+def _march(f: ModalDynamics, y0, n_steps: int, record_every: int = 0):
     """RK4 over one revolution in ``n_steps`` steps from psi = 0; ``y0`` (Nb, C, 2 nm).
 
     With ``record_every`` the state of copy 0 and its derivative (from the first RK4 stage,
@@ -133,7 +133,7 @@ def _march(f: _Dynamics, y0, n_steps: int, record_every: int = 0):
     return y, np.stack(rec_y, axis=1), np.stack(rec_f, axis=1)
 
 
-def _jacobian_march(f: _Dynamics, y, eps, n_steps: int, record_every: int):
+def _jacobian_march(f: ModalDynamics, y, eps, n_steps: int, record_every: int):
     """One revolution of ``y`` and of its ``2 nm`` perturbed copies marched as one batch.
 
     Returns the end state ``(Nb, 2 nm)``, the shooting Jacobian ``d(Phi(y) - y)/dy``
@@ -227,7 +227,7 @@ def time_march_periodic(model: RotorModel, op: OperatingPoint, n_time: int | Non
     n_steps = n * steps_per_sample
     nb, nm = model.nb, model.n_modes
     ns = 2 * nm
-    f = _Dynamics(model, op)
+    f = ModalDynamics(model, op)
     y = np.zeros((nb, ns)) if y0 is None else np.array(y0, float).reshape(nb, ns)
     for _ in range(transient_revs):
         y = _march(f, y[:, None, :], n_steps)[0][:, 0]
@@ -245,7 +245,7 @@ def time_march_periodic(model: RotorModel, op: OperatingPoint, n_time: int | Non
             r = end1[:, 0] - y
             if not np.all(np.isfinite(r)):
                 raise FloatingPointError("time marching diverged (RK4 step too large?)")
-            J = _broyden(J, dy, r - r_prev, floor)
+            J = broyden_update(J, dy, r - r_prev, floor)
         dy = np.linalg.solve(J, -r[..., None])[..., 0]
         if not np.all(np.isfinite(dy)):
             raise FloatingPointError("time marching diverged (non-finite shooting step)")
@@ -261,7 +261,7 @@ def time_march_periodic(model: RotorModel, op: OperatingPoint, n_time: int | Non
     return _response(f, n, rec_y, rec_f, it, err)
 
 
-def _response(f: _Dynamics, n: int, rec_y, rec_f, iterations: int, err: float):
+def _response(f: ModalDynamics, n: int, rec_y, rec_f, iterations: int, err: float):
     """The recorded march as a :class:`PeriodicResponse` (q, q' and q'' from y and y')."""
     nm = f.nm
     psi = 2 * np.pi * np.arange(n) / n
@@ -269,7 +269,7 @@ def _response(f: _Dynamics, n: int, rec_y, rec_f, iterations: int, err: float):
                             rec_f[..., nm:].copy(), iterations, err, "time_marching")
 
 
-def _broyden(J, s, df, floor):
+def broyden_update(J, s, df, floor):
     """Broyden's rank-one update of the per-blade Jacobians ``J`` (Nb, n, n) for the step
     ``s`` and residual change ``df`` (Nb, n), in the state scaled by ``floor`` (the update
     minimises the change of ``J`` in that norm, so the mixed units of q and q' weigh alike)."""

@@ -31,8 +31,8 @@ from .rotor_model import OperatingPoint, RotorModel
 from .time_march import (
     FD_RELATIVE_STEP,
     REFRESH_CONTRACTION,
-    _broyden,
-    _Dynamics,
+    ModalDynamics,
+    broyden_update,
     rk4_steps_per_sample,
     state_floor,
 )
@@ -114,7 +114,7 @@ class Transient:
                                 "time_marching"), sl
 
 
-class _RotorDynamics(_Dynamics):
+class _RotorDynamics(ModalDynamics):
     """First-order form of the whole rotor with its inflow: per copy ``z = (y of every blade
     (Nb 2 nm), lambda (3))``; the blades couple through the inflow.
 
@@ -371,7 +371,7 @@ def time_march_periodic_dynamic_inflow(model: RotorModel, op: OperatingPoint, y0
                 end, rec = _march_rotor(f, z[None], n * sps, h, record_every=sps)
                 r = end[0] - z
                 assert dz is not None and r_prev is not None     # set by the last iteration
-                J = _broyden(J[None], dz[None], (r - r_prev)[None], floor[None])[0]
+                J = broyden_update(J[None], dz[None], (r - r_prev)[None], floor[None])[0]
             dz = np.linalg.solve(J, -r)
             if not np.all(np.isfinite(dz)):
                 raise FloatingPointError("time marching diverged (non-finite shooting step)")

@@ -36,6 +36,12 @@ import threading
 import time
 from pathlib import Path
 
+from rotor_sim.ros.graph_client import GraphClient as _ProductGraphClient
+
+# the status readers the tests use beside the client
+from rotor_sim.ros.graph_client import status_level as level_of  # noqa: F401
+from rotor_sim.ros.graph_client import status_values  # noqa: F401
+
 #: measured durations and outcomes of the multi-process tests: {key: value}
 TIMINGS: dict = {}
 _TIMINGS_LOCK = threading.Lock()
@@ -284,162 +290,13 @@ def wait_for(predicate, timeout: float, what: str, *, poll: float = 0.05, descri
 
 
 # ------------------------------------------------------------------------ client node
-def _level(status) -> int:
-    lv = status.level
-    return lv[0] if isinstance(lv, (bytes, bytearray)) else int(lv)
-
-
-def status_values(status) -> dict:
-    return {kv.key: kv.value for kv in status.values}
-
-
-class GraphClient:
-    """The test's third process: its own rclpy Context on ``domain_id``, a node spun by a
-    ``SingleThreadedExecutor`` in a daemon thread, ``/diagnostics`` recorded with the
-    monotonic arrival time."""
+class GraphClient(_ProductGraphClient):
+    """The test's third process: the product's graph client on ``domain_id``, keeping
+    every ``/diagnostics`` array with its monotonic arrival time."""
 
     def __init__(self, domain_id: int, name: str = "graph_test_client"):
-        import rclpy
-        from diagnostic_msgs.msg import DiagnosticArray
-        from rclpy.executors import SingleThreadedExecutor
-        from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
-
-        from rotor_sim import wire
-
-        self.domain_id = int(domain_id)
-        self.context = rclpy.Context()
-        rclpy.init(context=self.context, domain_id=self.domain_id)
-        self.node = rclpy.create_node(name, context=self.context)
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
-        self._lock = threading.Lock()
-        self.arrays: list = []                  # (t_monotonic, DiagnosticArray)
-        qos = QoSProfile(depth=200, reliability=ReliabilityPolicy.RELIABLE,
-                         history=HistoryPolicy.KEEP_LAST)
-        self.node.create_subscription(DiagnosticArray, wire.DIAGNOSTICS, self._on_diag, qos)
-        self._param_clients: dict = {}
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._spin, daemon=True, name="graph client")
-        self._thread.start()
-
-    def _spin(self):
-        while not self._stop.is_set() and self.context.ok():
-            try:
-                self.executor.spin_once(timeout_sec=0.05)
-            except Exception:                   # noqa: BLE001 - context shut down under us
-                if self._stop.is_set() or not self.context.ok():
-                    break
-                raise
-
-    def _on_diag(self, msg):
-        with self._lock:
-            self.arrays.append((time.monotonic(), msg))
-
-    def close(self):
-        import rclpy
-        self._stop.set()
-        self._thread.join(timeout=5)
-        for c in self._param_clients.values():
-            try:
-                c.destroy()
-            except Exception:                   # noqa: BLE001
-                pass
-        self.executor.shutdown(timeout_sec=2)
-        self.node.destroy_node()
-        rclpy.try_shutdown(context=self.context)
-
-    # -- /diagnostics --------------------------------------------------------------------
-    def statuses(self, task: str | None = None, since: float | None = None,
-                 tasks=None) -> list:
-        """``[(t_arrival, DiagnosticStatus)]`` in arrival order, matched by task."""
-        from rotor_sim.wire import task_of
-        want = set(tasks or ()) | ({task} if task else set())
-        with self._lock:
-            arrays = list(self.arrays)
-        out = []
-        for t, arr in arrays:
-            if since is not None and t < since:
-                continue
-            for s in arr.status:
-                if not want or task_of(s.name) in want:
-                    out.append((t, s))
-        return out
-
-    def latest(self, task: str, since: float | None = None):
-        st = self.statuses(task, since)
-        return st[-1][1] if st else None
-
-    def describe(self, tasks=None, n: int = 6) -> str:
-        """The last few statuses of ``tasks`` (all when None), for failure messages."""
-        st = self.statuses(tasks=tasks)[-n:]
-        lines = [f"  [{t:.2f}] {s.name} level={_level(s)} '{s.message}' "
-                 f"{status_values(s)}" for t, s in st]
-        return f"last /diagnostics statuses ({len(self.arrays)} arrays so far):\n" + (
-            "\n".join(lines) if lines else "  (none)")
-
-    # -- parameters ----------------------------------------------------------------------
-    def _param_client(self, node_name: str):
-        from rclpy.parameter_client import AsyncParameterClient
-        c = self._param_clients.get(node_name)
-        if c is None:
-            c = AsyncParameterClient(self.node, node_name)
-            self._param_clients[node_name] = c
-        return c
-
-    @staticmethod
-    def _result(future, timeout: float, what: str):
-        done = threading.Event()
-        future.add_done_callback(lambda _f: done.set())
-        if not done.wait(timeout):
-            raise AssertionError(f"{what}: no response in {timeout:g} s")
-        if future.exception() is not None:
-            raise future.exception()
-        return future.result()
-
-    def wait_for_parameter_services(self, node_name: str, timeout: float = 30.0) -> float:
-        t0 = time.monotonic()
-        if not self._param_client(node_name).wait_for_services(timeout_sec=timeout):
-            raise AssertionError(f"parameter services of {node_name} not available "
-                                 f"within {timeout:g} s")
-        return time.monotonic() - t0
-
-    def set_parameters(self, node_name: str, values: dict, timeout: float = 30.0) -> list:
-        """``SetParameters`` on ``node_name`` (e.g. ``/rotor_sim_node``); the
-        ``SetParametersResult`` list, in the order of ``values``. Lists are typed by
-        their elements; pass a one-element list, never an empty one, for an array."""
-        from rclpy.parameter import Parameter
-        self.wait_for_parameter_services(node_name, timeout)
-        params = [Parameter(k, value=v) for k, v in values.items()]
-        fut = self._param_client(node_name).set_parameters(params)
-        return list(self._result(fut, timeout, f"set_parameters {node_name}").results)
-
-    def get_parameters(self, node_name: str, names, timeout: float = 30.0) -> dict:
-        from rclpy.parameter import parameter_value_to_python
-        self.wait_for_parameter_services(node_name, timeout)
-        names = list(names)
-        fut = self._param_client(node_name).get_parameters(names)
-        res = self._result(fut, timeout, f"get_parameters {node_name}")
-        return {n: parameter_value_to_python(v) for n, v in zip(names, res.values)}
-
-    # -- services ------------------------------------------------------------------------
-    def call_trigger(self, service: str, timeout: float = 30.0, wait_service: float = 10.0):
-        """Call a std_srvs/Trigger service; ``None`` when it does not appear within
-        ``wait_service`` seconds, else the response (``success``, ``message``)."""
-        from std_srvs.srv import Trigger
-        cli = self.node.create_client(Trigger, service)
-        try:
-            if not cli.wait_for_service(timeout_sec=wait_service):
-                return None
-            fut = cli.call_async(Trigger.Request())
-            return self._result(fut, timeout, f"call {service}")
-        finally:
-            self.node.destroy_client(cli)
-
-    def service_names(self) -> list:
-        return [n for n, _ in self.node.get_service_names_and_types()]
+        super().__init__(name, domain_id, history=None)
 
     def node_names(self) -> list:
         return self.node.get_node_names()
 
-
-level_of = _level

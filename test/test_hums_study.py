@@ -5,7 +5,7 @@
   duplicated and jittered samples, at the default flight condition (the default-condition
   map) and at mu 0.25, C_T/sigma 0.08 (the feature atlas): never a wrong name (a poor
   match, which says the explanation is incomplete, is honest, not wrong);
-* the issue's two pairs of simultaneous faults: both named;
+* the two strict pairs of simultaneous faults: both named;
 * the compound crack on blade 4 under the noisy-sensor profile (config/), 40 successive
   verdicts: never wrong, the named kinds do not alternate;
 * false alarms over 2e4 healthy revolutions at the noisy-sensor noise: none (the benchmark,
@@ -87,9 +87,9 @@ def test_every_kind_on_every_blade_off_the_map_grid_condition_is_never_named_wro
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("pair", decisions.ISSUE_PAIRS,
+@pytest.mark.parametrize("pair", decisions.STRICT_PAIRS,
                          ids=["imbalance+friction", "split+freeplay"])
-def test_the_issue_pairs_are_both_named(pair):
+def test_the_strict_pairs_are_both_named(pair):
     r = decisions.pairs_study(hs.feature_map(), pairs=[pair])
     case, outcome, state, message = r.rows[0]
     assert outcome == "both", f"{case}: [{state}] {message}"

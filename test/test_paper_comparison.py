@@ -204,7 +204,7 @@ def test_hub_4p_fz_change_is_bounded_by_the_damaged_blades_own_shear(fault_study
         bb = pp.blade_bound(fault_study, case, "hub_fz", 4)
         assert bb.damaged_change == pytest.approx(dz[hit].sum(), rel=1e-9, abs=1e-12)
         assert abs(bb.hub_change) == pytest.approx(hub_change, rel=1e-9, abs=1e-12)
-    # the numbers: ≈ 46 lb per blade of the rotor's ≈ 185 lb
+    # the documented figures: ≈ 46 lb per blade of the rotor's ≈ 185 lb
     per_blade = harmonics(zb, 4)[0][:, 4] / lb
     np.testing.assert_allclose(per_blade, per_blade[0], rtol=1e-9)
     assert base.harmonics("hub_fz", 4)[0][4] / lb == pytest.approx(4 * per_blade[0], rel=1e-9)

@@ -1,4 +1,4 @@
-"""The reference studies committed in docs/studies/ are what their records say: the
+"""The reference studies committed in studies/reference/ are what their records say: the
 report and the POD table rewritten from the committed Parquet records equal the committed
 files, words exactly and numbers within the fit's tolerance (a hand edit or a stale report
 fails), and the reference POD study covers every
@@ -14,7 +14,7 @@ from rotor_hums.cli.study import write_report
 from rotor_hums.study.designs import POD_NOISES
 from rotor_sim.faults import FAULT_KINDS
 
-STUDIES = Path(__file__).resolve().parents[1] / "docs" / "studies"
+STUDIES = Path(__file__).resolve().parents[1] / "studies" / "reference"
 #: relative tolerance on the rewritten numbers: the hit/miss logit is fitted by Newton's
 #: method to statsmodels' default step tolerance (1e-8 in the parameters); another BLAS or
 #: another order of sums moves the POD figures by 1e-16 to 1e-13 relative, far inside 1e-6

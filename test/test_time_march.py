@@ -16,7 +16,7 @@ from rotor_sim.faults import FaultSpec
 from rotor_sim.harmonics import harmonics
 from rotor_sim.loads import ForceSummation
 from rotor_sim.time_march import (
-    _Dynamics,
+    ModalDynamics,
     _jacobian_march,
     _march,
     finite_difference_steps,
@@ -45,7 +45,7 @@ def test_shooting_jacobian_from_rest_matches_central_differences(baseline_soluti
     the Jacobian of central differences at a 100 times larger step to ~1e-6."""
     sol = baseline_solution
     model = sol.model
-    f = _Dynamics(model, sol.trim.op)
+    f = ModalDynamics(model, sol.trim.op)
     nb, ns = model.nb, 2 * model.n_modes
     n_steps = model.options.n_time
     y = np.zeros((nb, ns))

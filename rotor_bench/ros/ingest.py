@@ -22,7 +22,6 @@ import signal
 import subprocess
 import sys
 import tempfile
-import threading
 import time
 from pathlib import Path
 
@@ -33,6 +32,7 @@ from sensor_msgs.msg import JointState
 from rotor_hums.core import HumsCore
 from rotor_hums.hums_config import HumsConfig
 from rotor_sim import wire
+from rotor_sim.ros.graph_client import GraphClient
 from rotor_sim.wire import HUB_FRAME
 
 
@@ -89,57 +89,6 @@ def _cpu_s(pid: int) -> float:
         return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
     except (OSError, IndexError, ValueError):
         return float("nan")
-
-
-class _Statuses:
-    """The last values of each status task on ``/diagnostics`` (own rclpy Context)."""
-
-    def __init__(self, domain_id: int):
-        import rclpy
-        from diagnostic_msgs.msg import DiagnosticArray
-        from rclpy.executors import SingleThreadedExecutor
-        from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
-
-        self.context = rclpy.Context()
-        rclpy.init(context=self.context, domain_id=domain_id)
-        self.node = rclpy.create_node("hums_ingest_benchmark", context=self.context)
-        self.last: dict = {}                     # task -> (level, message, values)
-        self._lock = threading.Lock()
-        qos = QoSProfile(depth=200, reliability=ReliabilityPolicy.RELIABLE,
-                         history=HistoryPolicy.KEEP_LAST)
-        self.node.create_subscription(DiagnosticArray, wire.DIAGNOSTICS, self._on, qos)
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._spin, daemon=True)
-        self._thread.start()
-
-    def _spin(self):
-        while not self._stop.is_set() and self.context.ok():
-            try:
-                self.executor.spin_once(timeout_sec=0.05)
-            except Exception:                    # noqa: BLE001 - context shut down under us
-                break
-
-    def _on(self, msg):
-        with self._lock:
-            for s in msg.status:
-                lv = s.level[0] if isinstance(s.level, (bytes, bytearray)) else int(s.level)
-                self.last[wire.task_of(s.name)] = (lv, s.message,
-                                                   {kv.key: kv.value for kv in s.values})
-
-    def values(self, task: str) -> dict:
-        with self._lock:
-            v = self.last.get(task)
-        return dict(v[2]) if v else {}
-
-    def close(self):
-        import rclpy
-        self._stop.set()
-        self._thread.join(timeout=5)
-        self.executor.shutdown(timeout_sec=2)
-        self.node.destroy_node()
-        rclpy.try_shutdown(context=self.context)
 
 
 def _num(values: dict, key: str, default=float("nan")) -> float:
@@ -223,7 +172,7 @@ def separate_process_run(real_time_factor: float = 100.0, duration_s: float = 60
     log_dir.mkdir(parents=True, exist_ok=True)
     hp = {"use_sim_time": True, "feature_map": "none", **(hums_parameters or {})}
     sp = {"real_time_factor": float(real_time_factor), **(sim_parameters or {})}
-    listener = _Statuses(domain)
+    listener = GraphClient("hums_ingest_benchmark", domain)
     hums = sim = None
     try:
         hums = _start("hums_node", hp, env, log_dir, hums_command)

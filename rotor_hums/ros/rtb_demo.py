@@ -18,13 +18,8 @@ import threading
 import time
 from pathlib import Path
 
-import rclpy
-from diagnostic_msgs.msg import DiagnosticArray
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.signals import SignalHandlerOptions
-from std_srvs.srv import Trigger
-
 from rotor_sim import wire
+from rotor_sim.ros.graph_client import GraphClient
 
 from ..rtb.parameters import (
     ADJUSTMENT_PARAMETERS,
@@ -54,89 +49,20 @@ def _executable(name: str) -> str:
     return found
 
 
-class _Client:
-    """The demo's own view of the graph: /diagnostics by task, SetParameters, Trigger."""
+def _set_parameters(client: GraphClient, node_name: str, values: dict) -> None:
+    """Set ``values`` on ``node_name``; a refusal stops the demo with the node's reasons."""
+    res = client.set_parameters(node_name, values)
+    bad = [r.reason for r in res if not r.successful]
+    if bad:
+        raise RuntimeError(f"{node_name} refused {list(values)}: {'; '.join(bad)}")
 
-    def __init__(self):
-        from rclpy.executors import SingleThreadedExecutor
-        self.context = rclpy.Context()
-        rclpy.init(context=self.context, signal_handler_options=SignalHandlerOptions.NO)
-        self.node = rclpy.create_node("rotor_rtb_demo", context=self.context)
-        self.ex = SingleThreadedExecutor(context=self.context)
-        self.ex.add_node(self.node)
-        self._lock = threading.Lock()
-        self.latest: dict = {}          # task -> (level, message, values, arrival)
-        qos = QoSProfile(depth=200, reliability=ReliabilityPolicy.RELIABLE,
-                         history=HistoryPolicy.KEEP_LAST)
-        self.node.create_subscription(DiagnosticArray, wire.DIAGNOSTICS, self._on_diag, qos)
-        self._params: dict = {}
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._spin, daemon=True)
-        self._thread.start()
 
-    def _spin(self):
-        while not self._stop.is_set() and self.context.ok():
-            try:
-                self.ex.spin_once(timeout_sec=0.05)
-            except Exception:                           # noqa: BLE001 - shutting down
-                if self._stop.is_set() or not self.context.ok():
-                    break
-                raise
-
-    def _on_diag(self, msg):
-        now = time.monotonic()
-        with self._lock:
-            for s in msg.status:
-                lv = s.level[0] if isinstance(s.level, (bytes, bytearray)) else int(s.level)
-                self.latest[wire.task_of(s.name)] = (lv, s.message,
-                                                     {kv.key: kv.value for kv in s.values}, now)
-
-    def status(self, task: str):
-        with self._lock:
-            return self.latest.get(task)
-
-    def _call(self, fut, timeout: float, what: str):
-        done = threading.Event()
-        fut.add_done_callback(lambda _f: done.set())
-        if not done.wait(timeout):
-            raise RuntimeError(f"{what}: no response in {timeout:g} s")
-        return fut.result()
-
-    def set_parameters(self, node_name: str, values: dict, timeout: float = 30.0) -> None:
-        from rclpy.parameter import Parameter
-        from rclpy.parameter_client import AsyncParameterClient
-        c = self._params.get(node_name)
-        if c is None:
-            c = self._params[node_name] = AsyncParameterClient(self.node, node_name)
-        if not c.wait_for_services(timeout_sec=timeout):
-            raise RuntimeError(f"parameter services of {node_name} not available")
-        res = self._call(c.set_parameters([Parameter(k, value=v) for k, v in values.items()]),
-                         timeout, f"set_parameters {node_name}")
-        bad = [r.reason for r in res.results if not r.successful]
-        if bad:
-            raise RuntimeError(f"{node_name} refused {list(values)}: {'; '.join(bad)}")
-
-    def trigger(self, service: str, timeout: float = 30.0) -> str:
-        cli = self.node.create_client(Trigger, service)
-        try:
-            if not cli.wait_for_service(timeout_sec=timeout):
-                raise RuntimeError(f"service {service} not available")
-            return self._call(cli.call_async(Trigger.Request()), timeout,
-                              f"call {service}").message
-        finally:
-            self.node.destroy_client(cli)
-
-    def close(self):
-        self._stop.set()
-        self._thread.join(timeout=2)
-        for c in self._params.values():
-            try:
-                c.destroy()
-            except Exception:                          # noqa: BLE001
-                pass
-        self.ex.shutdown(timeout_sec=1)
-        self.node.destroy_node()
-        rclpy.try_shutdown(context=self.context)
+def _trigger(client: GraphClient, service: str, timeout: float = 30.0) -> str:
+    """Call a Trigger service; its message (the demo stops when the service is absent)."""
+    res = client.call_trigger(service, timeout)
+    if res is None:
+        raise RuntimeError(f"service {service} not available")
+    return res.message
 
 
 class _Abort(Exception):
@@ -216,7 +142,7 @@ class _Demo:
     def set_sim(self, values: dict, what: str):
         before = self.truth() or {}
         gen = int(before.get("configuration", "-1"))
-        self.c.set_parameters(self.sim, values)
+        _set_parameters(self.c, self.sim, values)
         self.wait(lambda: (t := self.truth()) is not None
                   and int(t.get("configuration", "-1")) > gen
                   and t.get("change_pending") == "false", f"the sim to switch in {what}")
@@ -236,7 +162,7 @@ class _Demo:
                               "thrust_coefficient_over_solidity": float(r.ct_sigma)},
                              f"regime {r.name}")
             if i == 0:
-                self.c.trigger(self.rtb + "/restart_measurement")
+                _trigger(self.c, self.rtb + "/restart_measurement")
             self.say("FLY", f"flight {flight}: regime {r.name} (mu {r.advance_ratio:g}, "
                      f"C_T/sigma {r.ct_sigma:g})")
             if i < len(regs) - 1:
@@ -295,7 +221,7 @@ class _Demo:
                                   "-p", "adjustments:=[" + ",".join(s.adjustments) + "]",
                                   "-p", f"no_adjust_blade:={s.no_adjust_blade}",
                                   "-p", f"max_adjustments:={s.max_adjustments}"])
-        self.c = _Client()
+        self.c = GraphClient("rotor_rtb_demo")
         self.wait(lambda: self.truth() is not None, "the sim's ground truth status")
         self.wait(lambda: self.c.status(TASK_RTB_MEASUREMENT) is not None, "rtb_node")
         # the injection: an imbalance and a mistrack
@@ -341,8 +267,8 @@ class _Demo:
             self.say("USER", f"apply: {vals.get('adjustments')} -> "
                      + "; ".join(f"{k} {v}" for k, v in change.items()))
             # the maintainer's entry of what is now installed (limits, learned update)
-            self.c.set_parameters(self.rtb, {installed_parameter(k): v for k, v in
-                                             zip(s.adjustments, change.values())})
+            _set_parameters(self.c, self.rtb, {installed_parameter(k): v for k, v in
+                                               zip(s.adjustments, change.values())})
             self.set_sim(change, "the adjustments")
             self.adjusted += 1
         ok = vals.get("within_limits_measured") == "true"

@@ -38,7 +38,7 @@ from .harness import (
     verdict_outcome,
 )
 
-__all__ = ["ISSUE_PAIRS", "OFF_GRID_CONDITION", "OFF_GRID_FACTORS", "OFF_GRID_LOCATIONS",
+__all__ = ["STRICT_PAIRS", "OFF_GRID_CONDITION", "OFF_GRID_FACTORS", "OFF_GRID_LOCATIONS",
            "PAIRS", "SWEEP_ADVANCE_RATIO", "SWEEP_CT_SIGMA", "SWEEP_CT_STEP", "SWEEP_MU_STEP",
            "blade_sets", "healthy_flight_sweep", "kind_cases", "kinds_blades_study",
            "noisy_crack_study", "pair_outcome", "pairs_study", "ramp", "sweep_schedules"]
@@ -54,13 +54,14 @@ SWEEP_ADVANCE_RATIO = (0.1, 0.35)
 SWEEP_CT_SIGMA = (0.06, 0.09)
 SWEEP_MU_STEP = 0.005
 SWEEP_CT_STEP = 0.001
-#: the issue's two pair cases: ((kind, blades, magnitude or None), ...)
-ISSUE_PAIRS = (
+#: the two pairs held to the strictest check, both faults named as two:
+#: ((kind, blades, magnitude or None), ...)
+STRICT_PAIRS = (
     (("chordwise_imbalance", (2,), None), ("friction_pitch_control", (4,), None)),
     (("track_split", (2, 4), None), ("freeplay_lag_damper", (1,), None)),
 )
-#: a representative set of pairs on different blades (the issue's two first)
-PAIRS = ISSUE_PAIRS + (
+#: a representative set of pairs on different blades (the strict pairs first)
+PAIRS = STRICT_PAIRS + (
     (("chordwise_imbalance", (1,), None), ("chordwise_imbalance", (3,), 0.6)),
     (("friction_lag_hinge", (1,), None), ("friction_lag_hinge", (2,), 600.0)),
     (("freeplay_pitch_control", (3,), None), ("friction_flap_hinge", (1,), None)),

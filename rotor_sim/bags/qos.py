@@ -15,13 +15,36 @@ from rosbags.interfaces import (
 from .. import wire
 
 
+def _time(ns: int) -> QosTime:
+    s, rest = divmod(int(ns), 1_000_000_000)
+    return QosTime(int(s), int(rest))
+
+
+def _member(enum, value):
+    """``value`` as a member of the rosbags ``enum`` (a plain Enum): a member, or its
+    integer value (rclpy's policies are IntEnums with the same values)."""
+    return value if isinstance(value, enum) else enum(int(value))
+
+
+def rosbags_profile(history, depth: int, reliability, durability, *, deadline_ns: int = 0,
+                    lifespan_ns: int = 0, liveliness=QosLiveliness.AUTOMATIC,
+                    liveliness_lease_ns: int = 0,
+                    avoid_ros_namespace_conventions: bool = False) -> Qos:
+    """A rosbags ``Qos`` from its policies (enum members or their integer values, which
+    are rclpy's too) and its durations in ns -- the one place the profile is built."""
+    return Qos(_member(QosHistory, history), int(depth), _member(QosReliability, reliability),
+               _member(QosDurability, durability), _time(deadline_ns), _time(lifespan_ns),
+               _member(QosLiveliness, liveliness), _time(liveliness_lease_ns),
+               bool(avoid_ros_namespace_conventions))
+
+
 def qos(reliability: str = "reliable", durability: str = "volatile",
         history: str = "keep_last", depth: int = 10) -> Qos:
-    """A rosbags ``Qos`` (what ``metadata.yaml`` stores as offered_qos_profiles)."""
-    zero = QosTime(0, 0)
-    return Qos(QosHistory[history.upper()], int(depth), QosReliability[reliability.upper()],
-               QosDurability[durability.upper()], zero, zero, QosLiveliness.AUTOMATIC, zero,
-               False)
+    """A rosbags ``Qos`` by policy names (what ``metadata.yaml`` stores as
+    offered_qos_profiles)."""
+    return rosbags_profile(QosHistory[history.upper()], depth,
+                           QosReliability[reliability.upper()],
+                           QosDurability[durability.upper()])
 
 
 def sim_offered_qos() -> dict[str, list[Qos]]:

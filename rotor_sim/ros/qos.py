@@ -21,16 +21,9 @@ from rclpy.qos import (
     QoSProfile,
     ReliabilityPolicy,
 )
-from rosbags.interfaces import (
-    Qos,
-    QosDurability,
-    QosHistory,
-    QosLiveliness,
-    QosReliability,
-    QosTime,
-)
 
 from .. import wire
+from ..bags.qos import rosbags_profile
 
 __all__ = ["DATA_QOS", "STATUS_QOS", "data_qos", "rclpy_qos", "rosbags_qos",
            "subscription_qos"]
@@ -53,16 +46,12 @@ def _nanos(d) -> int:
 
 def rosbags_qos(profile):
     """rclpy QoSProfile -> rosbags Qos (the enum values coincide)."""
-
-    def t(d):
-        s, ns = divmod(_nanos(d), 1_000_000_000)
-        return QosTime(int(s), int(ns))
-
-    return Qos(QosHistory(int(profile.history)), int(profile.depth),
-               QosReliability(int(profile.reliability)), QosDurability(int(profile.durability)),
-               t(profile.deadline), t(profile.lifespan), QosLiveliness(int(profile.liveliness)),
-               t(profile.liveliness_lease_duration),
-               bool(profile.avoid_ros_namespace_conventions))
+    return rosbags_profile(
+        profile.history, profile.depth, profile.reliability, profile.durability,
+        deadline_ns=_nanos(profile.deadline), lifespan_ns=_nanos(profile.lifespan),
+        liveliness=profile.liveliness,
+        liveliness_lease_ns=_nanos(profile.liveliness_lease_duration),
+        avoid_ros_namespace_conventions=profile.avoid_ros_namespace_conventions)
 
 
 def rclpy_qos(q, depth: int | None = None) -> QoSProfile:
