@@ -33,7 +33,7 @@ from rotor_bench import compare
 from rotor_sim.api import solve_rotor
 from rotor_sim.baseline import baseline_aircraft, baseline_rotor
 from rotor_sim.blas import limit_blas_threads
-from rotor_sim.report import fig5_summary
+from rotor_sim.reports.solution import fig5_summary
 from rotor_sim.response import HarmonicBalance
 from rotor_sim.rotor_model import ModelOptions, RotorModel
 from rotor_sim.time_march import initial_state, time_march_periodic

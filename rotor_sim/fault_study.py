@@ -4,7 +4,7 @@
 condition (each fault re-trimmed: the pilot flies the damaged aircraft) and returns a
 :class:`FaultStudy` holding, per fault, the :class:`~rotor_sim.change_classes.HarmonicChange`
 of the damaged blade's tip response, the hub forces and moments and the damaged blade's
-component loads. :mod:`rotor_sim.tables` turns it into the paper's Tables 3-5.
+component loads. :mod:`rotor_sim.reports.tables` turns it into the paper's Tables 3-5.
 """
 from __future__ import annotations
 

@@ -245,8 +245,8 @@ def test_nothing_reads_beside_the_checkout():
     """The checkout is self-contained: no product, test or tool file names a path beside
     it (the project's reference folder next to the checkout is for its developers, not a
     run-time input); the paper's stated results are read from the package's config."""
-    from rotor_sim import paper_comparison as pc
     from rotor_sim.baseline import config_dir
+    from rotor_sim.reports import paper_comparison as pc
     assert pc.reference_path() == config_dir() / pc.REFERENCE_FILE
     outside = ("../shared", "shared/reference", "parents[2]", "parent.parent.parent")
     offenders = []

@@ -8,13 +8,13 @@ import numpy as np
 import pytest
 from text_compare import text_differences
 
-from rotor_sim import paper_comparison as pc
-from rotor_sim import paper_comparison_markdown as pcm
-from rotor_sim import paper_physics as pp
 from rotor_sim import units
 from rotor_sim.change_classes import HarmonicChange
 from rotor_sim.fault_study import TIP_CHANNELS
 from rotor_sim.harmonics import harmonics
+from rotor_sim.reports import paper_comparison as pc
+from rotor_sim.reports import paper_comparison_markdown as pcm
+from rotor_sim.reports import paper_physics as pp
 from rotor_sim.trim import FlightCondition
 
 DOCS = Path(__file__).resolve().parents[1] / "docs"

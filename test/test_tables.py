@@ -19,7 +19,7 @@ from rotor_sim.change_classes import (
     thresholds_si,
     wrap_deg,
 )
-from rotor_sim.tables import TABLES, markdown_table, raw_csv, raw_json
+from rotor_sim.reports.tables import TABLES, markdown_table, raw_csv, raw_json
 
 DOCS = Path(__file__).resolve().parents[1] / "docs"
 

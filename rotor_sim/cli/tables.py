@@ -6,7 +6,7 @@ the same flight condition) and writes, into ``--out`` (default ``docs/``):
 ``diagnostic_tables.csv`` and ``.json`` (every harmonic 0-8, baseline and damaged, SI and
 paper units) and ``plots/<fault>.png``; at the paper's condition (mu 0.3, C_T/sigma 0.0726)
 with every stated fault solved, also ``paper_comparison.md`` (the paper's stated results
-against the model, :mod:`rotor_sim.paper_comparison_markdown`).
+against the model, :mod:`rotor_sim.reports.paper_comparison_markdown`).
 """
 from __future__ import annotations
 
@@ -18,8 +18,8 @@ from pathlib import Path
 from ..blas import limit_blas_threads
 from ..fault_study import NONLINEAR_KINDS, run_fault_study
 from ..faults import FAULT_KINDS, FaultSpec
+from ..reports.tables import TABLES, markdown_report, markdown_table, raw_csv, raw_json
 from ..rotor_model import ModelOptions
-from ..tables import TABLES, markdown_report, markdown_table, raw_csv, raw_json
 from ..trim import DEFAULT_ADVANCE_RATIO, DEFAULT_CT_SIGMA, FlightCondition
 
 
@@ -71,10 +71,10 @@ def main(argv=None):
     (out / "diagnostic_tables.md").write_text(markdown_report(study, cmd.strip()))
     (out / "diagnostic_tables.csv").write_text(raw_csv(study))
     (out / "diagnostic_tables.json").write_text(raw_json(study))
-    from ..paper_comparison_markdown import write_comparison
+    from ..reports.paper_comparison_markdown import write_comparison
     print(write_comparison(study, out)[1])
     if not a.no_plots:
-        from ..plots import fault_figure
+        from ..reports.plots import fault_figure
         for i, case in enumerate(study.cases, start=1):
             if not a.quiet:
                 sys.stderr.write(f"\rplotting {i}/{len(study.cases)} {case.label:<26s}")
@@ -85,7 +85,7 @@ def main(argv=None):
         import numpy as np
 
         from ..fault_study import crack_frequency_trend
-        from ..plots import crack_figure
+        from ..reports.plots import crack_figure
         d, ratios = crack_frequency_trend(np.r_[np.linspace(0, 0.9, 10), 0.95, 0.98, 0.99, 0.995])
         crack_figure(d, ratios, out / "plots" / "crack_frequencies.png")
         with open(out / "crack_frequencies.csv", "w") as f:

@@ -5,7 +5,13 @@ import argparse
 
 from ..api import solve_rotor
 from ..blas import limit_blas_threads
-from ..report import component_report, fig5_summary, frequency_report, harmonic_table, trim_report
+from ..reports.solution import (
+    component_report,
+    fig5_summary,
+    frequency_report,
+    harmonic_table,
+    trim_report,
+)
 from ..rotor_model import ModelOptions
 from ..trim import (
     ADVANCE_RATIO_RANGE,

@@ -31,16 +31,16 @@ import re
 from dataclasses import dataclass
 from pathlib import Path
 
-from . import units
-from .api import HUB_CHANNELS
-from .change_classes import (
+from .. import units
+from ..api import HUB_CHANNELS
+from ..change_classes import (
     CLASS_NAMES,
     MODERATE,
     NEGLIGIBLE,
     SIGNIFICANT,
 )
-from .fault_study import TIP_CHANNELS, FaultCase, FaultStudy
-from .harmonics import MAX_HARMONIC
+from ..fault_study import TIP_CHANNELS, FaultCase, FaultStudy
+from ..harmonics import MAX_HARMONIC
 from .paper_physics import NONLINEAR_DOF
 
 #: the reference file of stated results (in the package config folder)
@@ -94,7 +94,7 @@ def reference_dir() -> Path:
     (:func:`rotor_sim.baseline.config_dir`, which ``$SH60_ROTOR_CONFIG`` overrides). The
     paper's stated results are facts of the paper, committed with the package: nothing is
     read from outside the checkout or the install."""
-    from .baseline import config_dir
+    from ..baseline import config_dir
     d = config_dir()
     if not (d / REFERENCE_FILE).is_file():
         raise FileNotFoundError(f"{REFERENCE_FILE} not found in the config folder {d}")
@@ -113,7 +113,7 @@ def parse_stated_results(text: str) -> list[StatedCell]:
     ``ValueError`` naming the line for an unknown channel, class or direction, or a
     harmonic outside :data:`TABLE_HARMONICS`.
     """
-    from .faults import FAULT_KINDS
+    from ..faults import FAULT_KINDS
     cells = []
     for i, raw in enumerate(text.splitlines(), start=1):
         m = _ROW.match(raw.strip())

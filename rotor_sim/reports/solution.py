@@ -3,9 +3,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import units
-from .api import BLADE_CHANNELS, CHANNEL_KIND, HUB_CHANNELS, RotorSolution
-from .baseline import lock_number
+from .. import units
+from ..api import BLADE_CHANNELS, CHANNEL_KIND, HUB_CHANNELS, RotorSolution
+from ..baseline import lock_number
 
 
 def trim_report(sol: RotorSolution) -> str:

@@ -9,15 +9,15 @@ import json
 
 import numpy as np
 
-from . import units
-from .change_classes import (
+from .. import units
+from ..change_classes import (
     CLASS_NAMES,
     PHASE_PRESENCE_FRACTION,
     PHASE_THRESHOLDS_DEG,
     THRESHOLDS_PAPER,
 )
-from .fault_study import TIP_CHANNELS, FaultStudy
-from .faults import FAULT_KINDS
+from ..fault_study import TIP_CHANNELS, FaultStudy
+from ..faults import FAULT_KINDS
 
 TABLES = (
     ("Table 3 — tip response of the damaged blade", TIP_CHANNELS, ("v", "w", "φ")),

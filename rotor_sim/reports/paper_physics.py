@@ -14,10 +14,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import units
-from .api import CHANNEL_KIND, HUB_CHANNELS, RotorSolution
-from .change_classes import CLASS_NAMES, classify, thresholds_si
-from .fault_study import FaultCase, FaultStudy
+from .. import units
+from ..api import CHANNEL_KIND, HUB_CHANNELS, RotorSolution
+from ..change_classes import CLASS_NAMES, classify, thresholds_si
+from ..fault_study import FaultCase, FaultStudy
 
 __all__ = ["BladeBound", "HUB_INDEX", "NONLINEAR_DOF", "RootElementFacts", "blade_bound",
            "blade_hub_contributions", "elastic_steady_tip", "flap_compliance_change",

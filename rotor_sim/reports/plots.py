@@ -8,10 +8,10 @@ from pathlib import Path
 
 import numpy as np
 
-from . import units
-from .api import HUB_CHANNELS
-from .change_classes import thresholds_si
-from .fault_study import FaultCase, FaultStudy
+from .. import units
+from ..api import HUB_CHANNELS
+from ..change_classes import thresholds_si
+from ..fault_study import FaultCase, FaultStudy
 
 _TIP = (("tip_flap", "tip flap w (in)"), ("tip_lag", "tip lag v (in)"),
         ("tip_twist", "tip elastic twist φ (deg)"))
