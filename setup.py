@@ -75,6 +75,7 @@ setup(
             'rotor_study = rotor_hums.cli.study:main',
             'rtb_node = rotor_hums.ros.rtb_node:main',
             'rotor_rtb = rotor_hums.cli.rtb:main',
+            'rotor_usage = rotor_hums.cli.usage:main',
         ],
     },
 )

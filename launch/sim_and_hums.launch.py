@@ -5,6 +5,7 @@
     ros2 launch sh60_rotor sim_and_hums.launch.py fault:=friction_lag_hinge \
         fault_blade:=3 fault_magnitude:=150.0 sensors:=noisy_sensors
     ros2 launch sh60_rotor sim_and_hums.launch.py real_time_factor:=4.0 namespace:=bench
+    ros2 launch sh60_rotor sim_and_hums.launch.py mission:=training_flight
     ros2 launch sh60_rotor sim_and_hums.launch.py --show-args
 
 Arguments (the XML twin, ``sim_and_hums.launch.xml``, declares the same ones):
@@ -23,7 +24,9 @@ Arguments (the XML twin, ``sim_and_hums.launch.xml``, declares the same ones):
 * ``hums_baseline`` -- the HUMS's undamaged reference: ``auto`` (``model`` when a fault
   is injected at start, as the model judges from the first window; else ``model+learn``,
   which learns the rotor but refuses a learned baseline that already holds a fault),
-  ``model+learn``, ``learn``, ``model`` or a baseline JSON path.
+  ``model+learn``, ``learn``, ``model`` or a baseline JSON path;
+* ``mission`` -- a mission the sim flies (an installed name such as ``training_flight``
+  or a mission file; the sim's ``mission`` parameter, docs/usage.md); ``''`` = none.
 
 Clear a fault while running: ``ros2 service call /rotor_sim_node/clear_faults
 std_srvs/srv/Trigger`` or ``ros2 param set /rotor_sim_node faults "['']"``.
@@ -78,6 +81,9 @@ ARGUMENTS = (
     ("hums_baseline", "auto",
      "HUMS baseline: auto (model when a fault is injected at start, else model+learn), "
      "model+learn, learn, model or a baseline JSON path"),
+    ("mission", "",
+     "mission the sim flies: an installed mission name (e.g. training_flight; "
+     "docs/usage.md lists them) or a mission file; '' = none"),
 )
 
 
@@ -155,6 +161,7 @@ def sim_parameters(args: dict, share_dir: str) -> dict:
     params.update({
         "real_time_factor": _float("real_time_factor", args["real_time_factor"]),
         "publish_clock": st,
+        "mission": str(args["mission"]).strip(),
     })
     params.update(fault_parameters(args["fault"], args["fault_blade"],
                                    args["fault_magnitude"]))

@@ -6,6 +6,7 @@
     ros2 launch sh60_rotor sim_and_hums.launch.xml
     ros2 launch sh60_rotor sim_and_hums.launch.xml fault:=torsion_crack fault_blade:=3 fault_magnitude:=0.5
     ros2 launch sh60_rotor sim_and_hums.launch.xml sensors:=noisy_sensors real_time_factor:=4.0
+    ros2 launch sh60_rotor sim_and_hums.launch.xml mission:=training_flight
 
   Clear a fault while running:
     ros2 service call /rotor_sim_node/clear_faults std_srvs/srv/Trigger
@@ -40,6 +41,8 @@
        description="namespace of both nodes (topics stay absolute: /rotor/..., /diagnostics)"/>
   <arg name="hums_baseline" default="auto"
        description="HUMS baseline: auto (model when a fault is injected at start, else model+learn), model+learn, learn, model or a baseline JSON path"/>
+  <arg name="mission" default=""
+       description="mission the sim flies: an installed mission name (e.g. training_flight; docs/usage.md lists them) or a mission file; '' = none"/>
 
   <!-- simulated time: asked for, or implied by a real_time_factor other than 1 -->
   <let name="sim_time"
@@ -61,6 +64,7 @@
     <param from="$(find-pkg-share sh60_rotor)/config/params_$(var sensors).yaml"/>
     <param name="real_time_factor" value="$(eval &quot;float('$(var real_time_factor)')&quot;)"/>
     <param name="publish_clock" value="$(var sim_time)"/>
+    <param name="mission" value="$(eval &quot;repr('$(var mission)'.strip())&quot;)"/>
     <param name="faults" value="[none]"/>
   </node>
 
@@ -72,6 +76,7 @@
     <param from="$(find-pkg-share sh60_rotor)/config/params_$(var sensors).yaml"/>
     <param name="real_time_factor" value="$(eval &quot;float('$(var real_time_factor)')&quot;)"/>
     <param name="publish_clock" value="$(var sim_time)"/>
+    <param name="mission" value="$(eval &quot;repr('$(var mission)'.strip())&quot;)"/>
     <param name="faults" value="[$(var fault)]"/>
   </node>
 
@@ -83,6 +88,7 @@
     <param from="$(find-pkg-share sh60_rotor)/config/params_$(var sensors).yaml"/>
     <param name="real_time_factor" value="$(eval &quot;float('$(var real_time_factor)')&quot;)"/>
     <param name="publish_clock" value="$(var sim_time)"/>
+    <param name="mission" value="$(eval &quot;repr('$(var mission)'.strip())&quot;)"/>
     <param name="faults" value="[$(var fault)]"/>
   </node>
 

@@ -23,7 +23,10 @@ and fits revolutions and passes on the clean ones (:mod:`rotor_hums.ingest.assem
 data status reports the problems and each stream's presence and lateness
 (:mod:`rotor_hums.ingest.status`); the averaging window with its change-point test and the
 baseline (:mod:`rotor_hums.monitor.window`) feed the verdict
-(:mod:`rotor_hums.monitor.verdict`). Settings: :class:`~rotor_hums.hums_config.HumsConfig`.
+(:mod:`rotor_hums.monitor.verdict`); the usage (regimes, fatigue damage, exceedances) is
+fed by the intake with every flight-condition message and load batch it accepts
+(``core.usage``, :mod:`rotor_hums.usage.tracker`; not by ``feed``, which has no flight
+condition). Settings: :class:`~rotor_hums.hums_config.HumsConfig`.
 """
 from __future__ import annotations
 
@@ -34,6 +37,7 @@ from .hums_config import BASELINE_MODES, HumsConfig
 from .ingest.assembly import RevolutionAssembly
 from .ingest.status import DataStatus
 from .monitor.verdict import Monitor
+from .usage.tracker import UsageTracker
 
 
 class HumsCore(DataStatus, RevolutionAssembly, Monitor):
@@ -56,6 +60,8 @@ class HumsCore(DataStatus, RevolutionAssembly, Monitor):
         self.config = config
         self.layout = ChannelLayout(config.n_blades)
         self.features = features_of(self.layout, config.fit.n_harmonics + 1)
+        #: regimes and structural usage of the loads and flight conditions taken in
+        self.usage = UsageTracker(config.n_blades)
         self._init_intake(config)
         self._init_assembly(config)
         self._init_status(config)

@@ -32,6 +32,7 @@ from .ingest.assembly import EXCLUDED
 from .ingest.intake import INPUT_PROBLEMS
 from .monitor.verdict import Verdict
 from .thresholds import MODERATE, NEGLIGIBLE, SIGNIFICANT, cell, classify_levels
+from .usage.tracker import usage_report
 
 __all__ = ["status_reports", "status_name", "WARN_ONLY"]
 
@@ -63,7 +64,7 @@ def status_reports(core: HumsCore, stale: bool = False, stale_for_s: float = 0.0
                    verdict: Verdict | None = None, clock_warning: str = "") \
         -> list[StatusReport]:
     """The statuses of one publication: fault isolation, track and balance, one per blade,
-    data.
+    data, usage (:func:`rotor_hums.usage.tracker.usage_report`).
 
     Parameters
     ----------
@@ -82,7 +83,7 @@ def status_reports(core: HumsCore, stale: bool = False, stale_for_s: float = 0.0
     Returns
     -------
     list of StatusReport
-        ``3 + n_blades`` reports.
+        ``4 + n_blades`` reports.
     """
     v = verdict or core.evaluate()
     data = _data_report(core, stale, stale_for_s, clock_warning)
@@ -90,6 +91,7 @@ def status_reports(core: HumsCore, stale: bool = False, stale_for_s: float = 0.0
     tables = _blade_tables(core, v)
     out += [_blade_report(core, v, k, tables) for k in range(1, core.layout.n_blades + 1)]
     out.append(data)
+    out.append(usage_report(core.config.node_name, core.usage))
     return out
 
 

@@ -13,6 +13,7 @@ from __future__ import annotations
 import difflib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 from .adjustment_params import (
@@ -97,6 +98,12 @@ SIM_PARAMETERS = [
     ParamSpec("seed", "integer", 0,
               "seed of the noise, drop and drift-phase random generators",
               range=(0, 2 ** 31 - 1), read_only=True),
+    ParamSpec("mission", "string", "",
+              "mission to fly from start-up: the name of an installed mission "
+              "(config/missions/, docs/usage.md) or the path of a mission file; '' = none. "
+              "While it flies it sets the flight condition (advance_ratio and "
+              "thrust_coefficient_over_solidity are refused) and adds its faults at their "
+              "times; at its end the last condition is held", read_only=True),
 ]
 
 
@@ -223,6 +230,32 @@ class SimConfig:
     faults: list = field(default_factory=list)     # resolved FaultSpec list
     #: the non-zero track-and-balance adjustments (rotor_sim.adjustments.Adjustment)
     adjustments: tuple = ()
+    #: the mission flown (rotor_sim.mission.Mission), None = none
+    mission: Any = None
+
+
+def resolve_mission(value: str):
+    """The :class:`~rotor_sim.mission.Mission` the ``mission`` parameter names, or None
+    for ``''``.
+
+    Raises
+    ------
+    ValueError
+        For a name that is neither an installed mission nor a file (naming the installed
+        ones), or a file that is not a valid mission (naming the field).
+    """
+    from .mission import installed_missions, load_mission  # yaml only when a mission flies
+    if not value:
+        return None
+    installed = installed_missions()
+    if value not in installed and not Path(value).is_file():
+        raise ValueError(f"mission {value!r} is neither an installed mission nor a file; "
+                         "installed missions: " + ", ".join(installed)
+                         + " (or the path of a mission file, or '' for none)")
+    try:
+        return load_mission(value)
+    except OSError as e:
+        raise ValueError(f"mission {value!r}: cannot be read: {e}") from None
 
 
 def validate_parameters(params: Mapping[str, Any], n_blades: int = N_BLADES,
@@ -266,7 +299,7 @@ def validate_parameters(params: Mapping[str, Any], n_blades: int = N_BLADES,
     faults = validate_fault_parameters(p, n_blades)
     adjustments = validate_adjustment_parameters(p, n_blades)
     return SimConfig(flight, p["samples_per_rev"], publish_clock, rtf, realism, faults,
-                     adjustments)
+                     adjustments, resolve_mission(p["mission"]))
 
 
 def markdown_parameter_table(n_blades: int = N_BLADES) -> str:

@@ -114,10 +114,24 @@ def load_joint_names(n_blades: int) -> list[str]:
 TASK_TRUTH = "ground truth"
 TASK_SOLVER = "solver"
 TASK_STREAM = "stream"
+#: the sim's mission status (present only while the node flies a mission)
+TASK_MISSION = "mission"
 #: tasks of the HUMS
 TASK_ISOLATION = "fault isolation"
 TASK_TRACK = "track and balance"
 TASK_DATA = "data"
+#: the HUMS usage status (regime, flight hours, fatigue damage, exceedances)
+TASK_USAGE = "usage"
+
+#: keys of the sim's mission status, in order (plain values: numbers, names)
+MISSION_KEYS = ("mission", "state", "segment_index", "segment_count", "segment_kind",
+                "segment_regime", "mission_time_s", "mission_duration_s",
+                "advance_ratio_target", "thrust_coefficient_over_solidity_target",
+                "mission_faults")
+#: values of the mission status's ``state``: flying the segments, then holding the last
+#: segment's end condition
+MISSION_FLYING = "flying"
+MISSION_ENDED = "ended"
 
 
 def task_blade(blade: int) -> str:

@@ -21,6 +21,7 @@ from rotor_sim.wire import (
     TASK_DATA,
     TASK_ISOLATION,
     TASK_TRACK,
+    TASK_USAGE,
     hw_blade,
     status_name,
     task_blade,
@@ -185,7 +186,8 @@ def test_reports_carry_the_verdict_track_and_balance_blades_and_data():
     reps = {task_of(r.name): r for r in status_reports(core, verdict=v)}
     assert [r.name for r in status_reports(core, verdict=v)] == [
         status_name("hums_a", t)
-        for t in (TASK_ISOLATION, TASK_TRACK, *map(task_blade, (1, 2, 3, 4)), TASK_DATA)]
+        for t in (TASK_ISOLATION, TASK_TRACK, *map(task_blade, (1, 2, 3, 4)), TASK_DATA,
+                  TASK_USAGE)]
     iso = reps[TASK_ISOLATION]
     vals = dict(iso.values)
     assert iso.level in (WARN, ERROR)

@@ -102,6 +102,7 @@ def scenarios():
         ("namespace", {"namespace": "bench"}),
         ("fault-learned-baseline", {"fault": "bending_crack", "hums_baseline": "learn"}),
         ("model-baseline", {"hums_baseline": "model"}),
+        ("mission", {"mission": "cruise_check", "fault": "torsion_crack"}),
     ]
     return out
 
@@ -176,7 +177,8 @@ def test_python_launch_declares_every_argument():
     args = LP.ARGUMENTS
     names = [a[0] for a in args]
     assert names == ["fault", "fault_blade", "fault_magnitude", "sensors",
-                     "real_time_factor", "use_sim_time", "namespace", "hums_baseline"]
+                     "real_time_factor", "use_sim_time", "namespace", "hums_baseline",
+                     "mission"]
     assert all(isinstance(d, str) and desc for _, d, desc in args)
 
 
@@ -207,6 +209,7 @@ def test_python_launch_parameters_are_declared_and_valid(label, over):
         assert cfg.faults[0].magnitude == float(over["fault_magnitude"])
     if over.get("sensors") == "noisy_sensors":
         assert cfg.realism.noise["tip_flap"] > 0
+    assert (cfg.mission.name if cfg.mission else "") == args["mission"]
 
 
 @pytest.mark.parametrize("bad", [{"fault_blade": "5", "fault": "torsion_crack"},

@@ -12,7 +12,9 @@ Accepted rows go into one preallocated buffer per stream: tach and tip state, lo
 from __future__ import annotations
 
 import array
+import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -26,6 +28,9 @@ from rotor_sim.flight import ADVANCE_RATIO_RANGE, CT_SIGMA_RANGE
 from ..channels import AZIMUTH_JOINT, LOAD_CHANNELS, TIP_CHANNELS, ChannelLayout
 from ..hums_config import HumsConfig
 from ..revolutions import TWO_PI, SampleBuffer, StreamJoiner
+
+if TYPE_CHECKING:
+    from ..usage.tracker import UsageTracker
 
 #: bad-input counters of the data status (key -> what its message calls them)
 INPUT_PROBLEMS = {
@@ -58,6 +63,7 @@ class MessageIntake:
     config: HumsConfig
     layout: ChannelLayout
     joiner: StreamJoiner                  # the assembly's: whether the data is under way
+    usage: UsageTracker                   # the core's: fed the accepted loads and conditions
 
     def _init_intake(self, config: HumsConfig) -> None:
         L = self.layout
@@ -86,14 +92,19 @@ class MessageIntake:
         self._call_fronts: dict | None = None  # the same at the start of this batch
 
     # -- flight condition ---------------------------------------------------------------
-    def add_flight_condition(self, stamp_ns: int, advance_ratio: float, ct_sigma: float) -> None:
+    def add_flight_condition(self, stamp_ns: int, advance_ratio: float, ct_sigma: float,
+                             omega_rad_s: float = math.nan) -> None:
         """One flight-condition message (``/rotor/flight_condition``)."""
-        self.add_flight_conditions([stamp_ns], [advance_ratio], [ct_sigma])
+        self.add_flight_conditions([stamp_ns], [advance_ratio], [ct_sigma], [omega_rad_s])
 
-    def add_flight_conditions(self, stamps_ns, advance_ratio, ct_sigma) -> None:
+    def add_flight_conditions(self, stamps_ns, advance_ratio, ct_sigma,
+                              omega_rad_s=None) -> None:
         """Flight-condition messages: ``stamps_ns (M,)``, ``advance_ratio (M,)``,
-        ``ct_sigma (M,)``. Values outside the envelope (:mod:`rotor_sim.flight`) or not
-        finite are counted as a data problem and ignored; the newest valid one is used."""
+        ``ct_sigma (M,)``, ``omega_rad_s (M,)`` the rotor speed (the message's z; None:
+        not known, the usage's regime time then skips them). Values outside the envelope
+        (:mod:`rotor_sim.flight`) or not finite are counted as a data problem and ignored;
+        the newest valid one is used. The valid ones go on to the usage
+        (:class:`rotor_hums.usage.tracker.UsageTracker`, one per revolution)."""
         mu = np.asarray(advance_ratio, dtype=float).ravel()
         ct = np.asarray(ct_sigma, dtype=float).ravel()
         st = np.asarray(stamps_ns, dtype=np.int64).ravel()
@@ -105,6 +116,9 @@ class MessageIntake:
         if not ok.all():
             self._count("flight_condition_invalid", int((~ok).sum()))
         if ok.any():
+            w = (np.full(mu.size, np.nan) if omega_rad_s is None
+                 else np.asarray(omega_rad_s, dtype=float).ravel())
+            self.usage.add_flight_conditions(st[ok], mu[ok], ct[ok], w[ok])
             i = int(np.flatnonzero(ok)[-1])
             self.flight = (float(mu[i]), float(ct[i]))
             self.flight_source = "topic"
@@ -240,6 +254,7 @@ class MessageIntake:
         self._flag_nonfinite(st, e[:, jm.take < len(names)])
         self._ingest_front_ns = int(st.max())
         self.loads.extend(st, e)
+        self.usage.add_loads(st, self._load_joint_names, e)
 
     def _ingest_hub(self, stamps, values) -> None:
         st, ok = self._check_stamps("hub", stamps)
@@ -311,7 +326,7 @@ class MessageIntake:
         if flight:
             st, xyz = decode_vector3_stampeds(flight, problems)
             if st.size:
-                self.add_flight_conditions(st, xyz[:, 0], xyz[:, 1])
+                self.add_flight_conditions(st, xyz[:, 0], xyz[:, 1], xyz[:, 2])
         # An undecodable message is a lost one: the decoder takes a message whole or not at
         # all, so none of its bytes reach a revolution, and its stamp is unknown. It is
         # counted (the data status names it) and the revolution it belonged to is judged

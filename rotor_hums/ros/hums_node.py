@@ -280,7 +280,7 @@ class HumsNode(Node):
         self._rx_msgs += 1
         s = msg.header.stamp
         self.core.add_flight_condition(s.sec * 1_000_000_000 + s.nanosec, msg.vector.x,
-                                       msg.vector.y)
+                                       msg.vector.y, msg.vector.z)
 
     # -- timers -------------------------------------------------------------------------
     def _take_all(self) -> int:

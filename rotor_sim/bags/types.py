@@ -16,16 +16,18 @@ from .errors import BagError
 
 PACKAGE = "sh60_rotor"
 #: the package's record types (``msg/<Name>.msg``)
-CUSTOM_TYPE_NAMES = ("HarmonicFeatures", "HumsVerdict", "RtbSolution")
+CUSTOM_TYPE_NAMES = ("HarmonicFeatures", "HumsVerdict", "RtbSolution", "UsageReport")
 HARMONIC_FEATURES = "sh60_rotor/msg/HarmonicFeatures"
 HUMS_VERDICT = "sh60_rotor/msg/HumsVerdict"
 RTB_SOLUTION = "sh60_rotor/msg/RtbSolution"
+USAGE_REPORT = "sh60_rotor/msg/UsageReport"
 #: suggested topics of the record types in a feature log / evaluation export / RTB log
 FEATURES_TOPIC = "/hums/features"
 VERDICT_TOPIC = "/hums/verdict"
 RTB_SOLUTION_TOPIC = "/hums/rtb_solution"
+USAGE_TOPIC = "/hums/usage"
 RECORD_TYPE_TOPICS = {FEATURES_TOPIC: HARMONIC_FEATURES, VERDICT_TOPIC: HUMS_VERDICT,
-                      RTB_SOLUTION_TOPIC: RTB_SOLUTION}
+                      RTB_SOLUTION_TOPIC: RTB_SOLUTION, USAGE_TOPIC: USAGE_REPORT}
 
 #: the python package directory (``rotor_sim/``)
 _PKG_DIR = Path(__file__).resolve().parents[1]

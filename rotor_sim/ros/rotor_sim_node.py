@@ -39,7 +39,10 @@ sample that is due (in blocks, ~50 wakes per second); in simulated time it publi
 data never come from the future) and paces to ``real_time_factor`` (0 = flat out).
 Parameter changes are validated in the set-parameters callback; flight-condition, fault
 and track-and-balance (``rtb.*``, :mod:`rotor_sim.adjustment_params`) changes are solved in
-a background thread and switched in at a revolution boundary.
+a background thread and switched in at a revolution boundary. With a ``mission``
+(:mod:`rotor_sim.mission_player`) the condition and the mission's faults are requested the
+same way, before each block, from the block's stream time; in simulated time the stream
+waits for those trims (one-revolution blocks flat out), and a ``mission`` status is added.
 The data messages and the flight condition go out pre-serialised (CDR bytes encoded per
 block, :meth:`rotor_sim.ros.encoder.MessageEncoder.serialize`).
 
@@ -67,6 +70,7 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
 from .. import baseline_cache, wire
+from ..mission_player import MissionPlayer, compose_request, mission_report
 from ..sim_baselines import (
     baseline_solution,
     finite_solution,
@@ -147,7 +151,11 @@ class RotorSimNode(SimParameters, Node):
         self._last_solve_time = float("nan")
         self._solves_ok = 0
         self._solves_failed = 0
-        self._requested = (cfg.flight, tuple(cfg.faults), tuple(cfg.adjustments))
+        # a mission sets the flight condition and adds its faults (rotor_sim.mission_player)
+        self._mission_state = (MissionPlayer(cfg.mission, 1.0).state_at(0.0)
+                               if cfg.mission is not None else None)
+        self._requested = compose_request(cfg, self._mission_state)
+        flight, faults, adjustments = self._requested
         self._diag_dirty = True
         # publishers first: DDS discovers them while the configuration is prepared (a
         # subscriber then gets the first message without waiting for a later discovery
@@ -169,15 +177,18 @@ class RotorSimNode(SimParameters, Node):
         # the healthy rotor from the on-disk cache when valid (the full baseline, needed by
         # fault solves, is then solved by the solver thread once the stream runs)
         self._first_block = threading.Event()
-        changed = bool(cfg.faults or cfg.adjustments)
-        base = self._baseline(cfg.flight) if changed else stream_baseline(cfg.flight)
-        sol, tag = base, self._tag(0, cfg.flight, (), base)
+        changed = bool(faults or adjustments)
+        base = self._baseline(flight) if changed else stream_baseline(flight)
+        sol, tag = base, self._tag(0, flight, (), base)
         if changed:
             try:
-                sol, tag = self._solve(0, cfg.flight, tuple(cfg.faults), tuple(cfg.adjustments))
+                sol, tag = self._solve(0, flight, faults, adjustments)
             except Exception as e:      # start streaming the healthy rotor, report ERROR
-                self._record_failure(e, cfg.faults)
+                self._record_failure(e, faults)
         self.stream = PeriodicStream(sol, cfg.samples_per_rev, cfg.realism, tag=tag)
+        self._player = (MissionPlayer(cfg.mission, cfg.samples_per_rev
+                                      * self.stream.sample_period_s)
+                        if cfg.mission is not None else None)
         # the encoder of the messages
         self._fixed_start = start_ns is not None
         st = self.stream
@@ -305,6 +316,21 @@ class RotorSimNode(SimParameters, Node):
                     if self._job is None and not self._solving:
                         self._idle.set()
 
+    def _solver_busy(self) -> bool:
+        with self._lock:
+            return self._solving or self._job is not None
+
+    def _fly_mission(self, index: int) -> None:
+        """The mission's state at the stream time of sample ``index`` (its mission time):
+        a solve requested when its condition or faults differ from the last request."""
+        s = self._player.state_at(index * self.stream.sample_period_s)
+        prev, self._mission_state = self._mission_state, s
+        if (s.segment_index, s.ended) != (prev.segment_index, prev.ended):
+            self._diag_dirty = True                 # progress shows at once
+        request = compose_request(self._cfg, s)
+        if request != self._requested:
+            self._request_solve(request)
+
     @property
     def solving(self) -> bool:
         """True while a requested configuration is not yet solved or switched in."""
@@ -363,8 +389,17 @@ class RotorSimNode(SimParameters, Node):
         while not self._stop.is_set():
             self.publish_cpu_s = time.thread_time() - cpu_t0
             k0 = st.next_index
+            if self._player is not None:
+                self._fly_mission(k0)
+                if self.sim_time and self._solver_busy():
+                    # simulated time waits for the mission's trim: the condition follows
+                    # the schedule to a revolution, whatever a solve costs in wall time
+                    self._stop.wait(WALL_WAKE_S)
+                    self._pace = (k0, time.monotonic())
+                    continue
             if self.sim_time:
-                n = 4 * N                      # flat out: 4 revs per block
+                # flat out: 4 revs per block (1 on a mission: its times to a revolution)
+                n = N if self._player is not None else 4 * N
                 if self._rtf > 0.0:            # pace: block due when its first sample is
                     i0, w0 = self._pace
                     delay = w0 + (k0 - i0) * dt / self._rtf - time.monotonic()
@@ -401,6 +436,8 @@ class RotorSimNode(SimParameters, Node):
         """
         st = self.stream
         k0 = st.next_index
+        if self._player is not None:
+            self._fly_mission(k0)
         b = st.next_block(n)
         self._sim_time_s = (k0 + n) * st.sample_period_s
         enc = self.encoder.encode(b, k0, n)
@@ -453,7 +490,11 @@ class RotorSimNode(SimParameters, Node):
             solves_failed=self._solves_failed)
         publishing = PublishingState(self.sim_time, self._rtf, self.samples_published,
                                      self.blocks_skipped, wall_elapsed_s)
-        return sim_reports(self.get_name(), self.stream, solver, publishing, self.stamp_ns)
+        reports = sim_reports(self.get_name(), self.stream, solver, publishing, self.stamp_ns)
+        if self._player is not None:
+            reports.append(mission_report(self.get_name(), self._player.mission,
+                                          self._mission_state))
+        return reports
 
     def diagnostics(self, stamp_ns: int | None = None, wall_elapsed_s: float | None = None):
         """The node's DiagnosticArray now (also published at 1 Hz of stream time).

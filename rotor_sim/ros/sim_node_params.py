@@ -17,11 +17,15 @@ from rcl_interfaces.msg import SetParametersResult
 from rclpy.exceptions import ParameterNotDeclaredException
 from rclpy.parameter import Parameter
 
+from ..mission_player import compose_request
 from ..sim_params import coerce_parameter, unknown_parameter_reason, validate_parameters
 from .params import PARAMETER_TYPES as _PTYPES
 from .params import declare_schema, plain_value
 
 __all__ = ["SimParameters", "UndeclaredParameterError"]
+
+#: the parameters a flying mission sets (a change is refused while it flies)
+MISSION_SET = ("advance_ratio", "thrust_coefficient_over_solidity")
 
 
 class UndeclaredParameterError(ParameterNotDeclaredException):
@@ -104,7 +108,12 @@ class SimParameters:
         if "real_time_factor" in changed:
             self._rtf = cfg.real_time_factor
             self._pace = (self.stream.next_index, time.monotonic())
-        request = (cfg.flight, tuple(cfg.faults), tuple(cfg.adjustments))
+        flying = [k for k in MISSION_SET if k in changed] if self._player is not None else []
+        if flying:
+            return (f"{', '.join(flying)} set by the mission "
+                    f"{self._player.mission.name!r} while the node flies it (mission is "
+                    "read-only; start the node with mission:='' to set the condition)")
+        request = compose_request(cfg, self._mission_state)
         if request != self._requested:     # flight condition, a fault or an adjustment changed
             self._request_solve(request)
         self._cfg = cfg
