@@ -62,7 +62,7 @@ def test_typestore_has_jazzy_and_record_types():
     assert "sensor_msgs/msg/JointState" in TS.fielddefs
     assert HF in TS.fielddefs and HV in TS.fielddefs
     files = bag_io.custom_msg_files()
-    assert set(files) == {HF, HV, "sh60_rotor/msg/RtbSolution"}
+    assert set(files) == {HF, HV, "sh60_rotor/msg/RtbSolution", "sh60_rotor/msg/UsageReport"}
     consts = dict((c[0], c[2]) for c in TS.fielddefs[HF][0])
     assert consts["CLASS_SIGNIFICANT"] == 2 and consts["CLASS_NOT_APPLICABLE"] == -1
     vconsts = dict((c[0], c[2]) for c in TS.fielddefs[HV][0])

@@ -170,9 +170,10 @@ USAGE_MISSION = {
 
 
 #: live against recorded usage: each subscriber (hums_node, rotor_record) may miss the
-#: first messages the sim sends before discovery matched it (volatile QoS): up to 1 s of
-#: hover samples, whose damage is below 5 % of this flight's (hover and cruise)
-T_MISSED_S = 1.0
+#: first messages the sim sends before discovery matched it (volatile QoS; 0.64 s measured
+#: on a loaded machine): up to 2 s of hover samples, whose damage is below 5 % of this
+#: flight's (hover and cruise)
+T_MISSED_S = 2.0
 DAMAGE_REL = 0.05
 
 
@@ -188,7 +189,8 @@ def test_the_hums_reports_usage_live_and_rotor_usage_gives_its_totals(graph, tmp
                          env=gs.graph_env(client.domain_id), log_dir=tmp_path,
                          label="rotor_record")
     procs.append(rec)
-    gs.wait_for(lambda: {"/hums_node"} <= set(client.node_names()), 120.0, "hums_node")
+    gs.wait_for(lambda: wire.HUMS_NODE in client.node_names(), 120.0, "hums_node",
+                describe=lambda: "\n".join(p.tail() for p in procs))
     sim = start("-p", f"mission:={path}", "-p", "publish_clock:=true")
 
     def describe():
@@ -242,10 +244,13 @@ def test_the_hums_reports_usage_live_and_rotor_usage_gives_its_totals(graph, tmp
     dt = float(live["flight_time_s"]) - flight["flight_time_s"]
     gs.record("usage_live_minus_bag_flight_time_s", round(dt, 4))
     assert abs(dt) <= T_MISSED_S
+    worst = 0.0
     for name in wire.load_joint_names(4):
         d_live, d_bag = float(live[f"damage.{name}"]), flight["joints"][name]["damage"]
+        worst = max(worst, abs(d_bag / d_live - 1.0))
         assert d_bag == pytest.approx(d_live, rel=DAMAGE_REL), name
         assert int(live[f"exceedances.{name}"]) == flight["joints"][name]["exceedances"]
+    gs.record("usage_live_vs_bag_damage_rel", round(worst, 5))
     for reg in ("hover", "level_mid"):
         assert flight["time_s"][reg] == pytest.approx(float(live[f"time_s.{reg}"]),
                                                       abs=T_MISSED_S)

@@ -155,3 +155,24 @@ def test_the_mission_parameter_names_the_installed_missions_when_refused(tmp_pat
                    " thrust_coefficient_over_solidity: 0.07, regime: hover}\n")
     with pytest.raises(ValueError, match=r"segments\[0\]\.hold\.advance_ratio"):
         validate_parameters({"mission": str(bad)})
+
+
+#: the share of revolutions the recogniser must give the segment's nominal regime when
+#: the flown schedule (ramps as staircases) is fed to it: the smooth schedule's own
+#: accuracy over the installed missions (docs/usage.md: 94.6 % and above) less one point
+ACCURACY_FLOOR = 0.93
+
+
+def test_the_flown_schedule_keeps_the_regime_accuracy():
+    from rotor_hums.usage.regimes import RegimeRecognizer
+    for name in installed_missions():
+        m = load_mission(name)
+        p = MissionPlayer(m, T_REV_S)
+        rr = RegimeRecognizer()
+        n_revs = math.ceil(m.duration_s / T_REV_S)
+        hits = 0
+        for r in range(n_revs):
+            t = r * T_REV_S
+            hits += rr.update(t, *p.state_at(t).condition, 2 * math.pi / T_REV_S) == \
+                m.segment_at(t).regime
+        assert hits / n_revs >= ACCURACY_FLOOR, (name, hits / n_revs)
