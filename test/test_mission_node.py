@@ -169,12 +169,14 @@ USAGE_MISSION = {
 }
 
 
-#: live against recorded usage: each subscriber (hums_node, rotor_record) may miss the
-#: first messages the sim sends before discovery matched it (volatile QoS; 0.64 s measured
-#: on a loaded machine): up to 2 s of hover samples, whose damage is below 5 % of this
-#: flight's (hover and cruise)
-T_MISSED_S = 2.0
-DAMAGE_REL = 0.05
+#: live against recorded usage. Each subscriber (hums_node, rotor_record) may miss the
+#: first messages the sim sends before discovery matched it (volatile QoS), so the bag is
+#: read over the live node's window: its flight time back from the bag's end (to half a
+#: sample). On the same samples the count is exact: the tolerances are the status's six
+#: significant digits, and one revolution for the time per regime (a flight-condition
+#: message at the window's edge)
+DAMAGE_REL = 1e-5
+T_REV_TOL_S = 0.25
 
 
 @pytest.mark.node
@@ -235,22 +237,26 @@ def test_the_hums_reports_usage_live_and_rotor_usage_gives_its_totals(graph, tmp
     live, _ = gs.wait_for(settled, 60.0, "the live usage to settle", describe=describe)
     assert rec.stop(timeout=30.0) == 0, rec.tail()
     out = tmp_path / "usage.json"
-    r = subprocess.run([gs.executable("rotor_usage"), str(bag), "--json", str(out)],
-                       capture_output=True, text=True, timeout=600,
-                       env=gs.graph_env(client.domain_id))
-    assert r.returncode == 0, r.stderr
-    flight = json.loads(out.read_text())["flights"][0]
-    assert flight["mission"] == "usage_check"
-    dt = float(live["flight_time_s"]) - flight["flight_time_s"]
-    gs.record("usage_live_minus_bag_flight_time_s", round(dt, 4))
-    assert abs(dt) <= T_MISSED_S
-    worst = 0.0
+
+    def rotor_usage(*extra):
+        r = subprocess.run([gs.executable("rotor_usage"), str(bag), "--json", str(out),
+                            *extra], capture_output=True, text=True, timeout=600,
+                           env=gs.graph_env(client.domain_id))
+        assert r.returncode == 0, r.stderr
+        return json.loads(out.read_text())["flights"][0]
+    whole = rotor_usage()
+    assert whole["mission"] == "usage_check"
+    missed = whole["flight_time_s"] - float(live["flight_time_s"])
+    gs.record("usage_bag_minus_live_flight_time_s", round(missed, 4))
+    assert missed > -1e-3                  # the recorder started first and stopped last
+    half_sample_ns = 0.5 * 2 * math.pi / 27.0522 / 64 * 1e9
+    start = int(whole["end_ns"] - float(live["flight_time_s"]) * 1e9 - half_sample_ns)
+    flight = rotor_usage("--start-ns", str(start))
+    assert flight["flight_time_s"] == pytest.approx(float(live["flight_time_s"]), abs=1e-3)
     for name in wire.load_joint_names(4):
         d_live, d_bag = float(live[f"damage.{name}"]), flight["joints"][name]["damage"]
-        worst = max(worst, abs(d_bag / d_live - 1.0))
         assert d_bag == pytest.approx(d_live, rel=DAMAGE_REL), name
         assert int(live[f"exceedances.{name}"]) == flight["joints"][name]["exceedances"]
-    gs.record("usage_live_vs_bag_damage_rel", round(worst, 5))
     for reg in ("hover", "level_mid"):
         assert flight["time_s"][reg] == pytest.approx(float(live[f"time_s.{reg}"]),
-                                                      abs=T_MISSED_S)
+                                                      abs=T_REV_TOL_S)

@@ -7,7 +7,8 @@
 name: training_flight
 description: >-
   Training sortie: ground run, hover, climb, level flight at mu 0.15, 0.25 and 0.35 with a
-  pull-up in each band, deceleration, hover, landing (18 min).
+  pull-up in each band, deceleration, hover, landing (18 min); a pitch-control freeplay on
+  blade 2 appears in cruise at 540 s.
 segments:
   - hold: {duration_s: 120, advance_ratio: 0.0, thrust_coefficient_over_solidity: 0.05, regime: ground}
   - hold: {duration_s: 60, advance_ratio: 0.0, thrust_coefficient_over_solidity: 0.072, regime: hover}
@@ -27,3 +28,5 @@ segments:
   - ramp: {duration_s: 40, to: {advance_ratio: 0.0}}
   - hold: {duration_s: 60, advance_ratio: 0.0, thrust_coefficient_over_solidity: 0.072, regime: hover}
   - hold: {duration_s: 60, advance_ratio: 0.0, thrust_coefficient_over_solidity: 0.05, regime: ground}
+faults:
+  - {at_s: 540, fault: freeplay_pitch_control, blade: 2, magnitude: 0.5}

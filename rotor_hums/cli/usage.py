@@ -6,6 +6,7 @@
     rotor_usage bags/*/ --json usage.json        # many flights: each, then the fleet
     rotor_usage FLIGHT_BAG --png plots/          # load history with the counted cycles
     rotor_usage FLIGHT_BAG --record usage_bag    # UsageReport records (/hums/usage)
+    rotor_usage FLIGHT_BAG --start-ns T0         # from bag time T0 (ns) on
 
 For each bag (``rotor_record`` output or the dataset): the mission flown (from the sim's
 ``mission`` status, when recorded), flight time and revolutions, time in each regime,
@@ -42,6 +43,10 @@ def build_parser() -> argparse.ArgumentParser:
                     "roll-up) as JSON")
     ap.add_argument("--png", metavar="DIR", help="write <bag name>_usage.png per bag: load "
                     "history of the most damaged blade and the counted cycles")
+    ap.add_argument("--start-ns", type=int, default=None, help="only messages at or after "
+                    "this bag time (ns)")
+    ap.add_argument("--stop-ns", type=int, default=None, help="only messages before this "
+                    "bag time (ns)")
     ap.add_argument("--record", metavar="PATH", help="write a bag of UsageReport records "
                     "(/hums/usage): one per flight, then the fleet's")
     return ap
@@ -123,7 +128,8 @@ def run(args) -> int:
 
     flights = []
     for b in args.bags:
-        f = usage_of_bag(b, history=bool(args.png))
+        f = usage_of_bag(b, history=bool(args.png), start_ns=args.start_ns,
+                         stop_ns=args.stop_ns)
         flights.append(f)
         print(flight_text(f))
         if args.png:
@@ -134,8 +140,9 @@ def run(args) -> int:
     if len(flights) > 1:
         print(fleet_text(fleet))
     if args.json:
-        doc = {"flights": [{"source": f.source, "mission": f.mission, **f.summary,
-                            "live": f.live} for f in flights], "fleet": fleet}
+        doc = {"flights": [{"source": f.source, "mission": f.mission, "start_ns": f.start_ns,
+                            "end_ns": f.end_ns, **f.summary, "live": f.live}
+                           for f in flights], "fleet": fleet}
         Path(args.json).write_text(json.dumps(_plain(doc), indent=1, allow_nan=False))
     if args.record:
         with bag_io.BagWriter(args.record, custom_data={"recorded_by": PROG}) as w:

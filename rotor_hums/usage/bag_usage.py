@@ -112,7 +112,8 @@ def _statuses(arrays):
             yield wire.task_of(s.name), [(kv.key, kv.value) for kv in s.values]
 
 
-def usage_of_bag(path, history: bool = False) -> FlightUsage:
+def usage_of_bag(path, history: bool = False, start_ns: int | None = None,
+                 stop_ns: int | None = None) -> FlightUsage:
     """The usage of the flight recorded in the bag ``path`` (see the module docstring).
 
     Parameters
@@ -121,6 +122,9 @@ def usage_of_bag(path, history: bool = False) -> FlightUsage:
         A rosbag2 bag (directory or file).
     history : bool
         Also keep the envelope and the cycle histogram of every joint (for the plot).
+    start_ns, stop_ns : int, optional
+        Only the messages of this bag-time window (ns; stop exclusive), e.g. the samples a
+        live node counted (its flight time back from the bag's end).
 
     Raises
     ------
@@ -155,7 +159,7 @@ def usage_of_bag(path, history: bool = False) -> FlightUsage:
             flight.clear()
 
     with bag_io.BagReader(path) as r:
-        for m in r.messages(raw=True):
+        for m in r.messages(raw=True, start_ns=start_ns, stop_ns=stop_ns):
             if m.topic == wire.BLADE_LOADS:
                 loads.append(m.msg)
             elif m.topic == wire.FLIGHT_CONDITION:
