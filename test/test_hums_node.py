@@ -36,6 +36,7 @@ from rotor_sim.wire import (
     TASK_DATA,
     TASK_ISOLATION,
     TASK_TRACK,
+    TASK_USAGE,
     hw_blade,
     status_name,
     task_blade,
@@ -163,7 +164,8 @@ def test_hums_node_learns_names_the_fault_and_reports_stale(ctx):
                     and _values(i)["state"] == "fault")
         assert _spin_until(ex, settled, 5.0), src.status(TASK_ISOLATION)
         arr = src.arrays[-1]
-        tasks = (TASK_ISOLATION, TASK_TRACK, *map(task_blade, range(1, 5)), TASK_DATA)
+        tasks = (TASK_ISOLATION, TASK_TRACK, *map(task_blade, range(1, 5)), TASK_DATA,
+                 TASK_USAGE)
         assert [s.name for s in arr.status] == [status_name(hums.get_name(), t) for t in tasks]
         by_name = {task_of(s.name): s for s in arr.status}
         iso = by_name[TASK_ISOLATION]
@@ -178,6 +180,7 @@ def test_hums_node_learns_names_the_fault_and_reports_stale(ctx):
         assert int(data["revolutions_skipped"]) == 0
         assert float(data["rotor_speed_rad_s"]) == pytest.approx(healthy.omega)
         hw = {TASK_ISOLATION: HW_ROTOR, TASK_TRACK: HW_ROTOR, TASK_DATA: HW_SENSORS,
+              TASK_USAGE: HW_ROTOR,
               **{task_blade(k): hw_blade(k) for k in range(1, 5)}}
         for s in arr.status:
             assert isinstance(s.level, bytes) and s.hardware_id == hw[task_of(s.name)]

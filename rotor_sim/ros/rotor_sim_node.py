@@ -151,7 +151,8 @@ class RotorSimNode(SimParameters, Node):
         self._last_solve_time = float("nan")
         self._solves_ok = 0
         self._solves_failed = 0
-        # a mission sets the flight condition and adds its faults (rotor_sim.mission_player)
+        # a mission sets the flight condition and adds its faults (rotor_sim.mission_player;
+        # at mission time 0, a hold, the ramp step and so the revolution period do not matter)
         self._mission_state = (MissionPlayer(cfg.mission, 1.0).state_at(0.0)
                                if cfg.mission is not None else None)
         self._requested = compose_request(cfg, self._mission_state)
