@@ -32,8 +32,8 @@ setup(
     # Explicit on purpose: auto-discovery trips over config/, resource/, msg/ ...
     # Every new subpackage (a directory with __init__.py) MUST be added here,
     # or it will be missing from colcon/pip installs (test_package_layout checks).
-    packages=['rotor_sim', 'rotor_sim.bags', 'rotor_sim.cli', 'rotor_sim.codec', 'rotor_sim.reports',
-              'rotor_sim.ros',
+    packages=['rotor_sim', 'rotor_sim.bags', 'rotor_sim.cli', 'rotor_sim.codec',
+              'rotor_sim.reports', 'rotor_sim.ros',
               'rotor_hums', 'rotor_hums.cli', 'rotor_hums.ingest', 'rotor_hums.maps',
               'rotor_hums.monitor', 'rotor_hums.ros', 'rotor_hums.rtb', 'rotor_hums.study',
               'rotor_hums.usage', 'rotor_bench', 'rotor_bench.ros'],
