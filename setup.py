@@ -44,6 +44,8 @@ setup(
          + glob('config/*.md')),
         ('share/' + package_name + '/config/missions', glob('config/missions/*.yaml')),
         ('share/' + package_name + '/config/usage', glob('config/usage/*.yaml')),
+        ('share/' + package_name + '/config/airfoils',
+         glob('config/airfoils/*.yaml') + glob('config/airfoils/*.c81')),
         ('share/' + package_name + '/msg', glob('msg/*.msg')),
         ('share/' + package_name + '/launch',
          glob('launch/*.launch.py') + glob('launch/*.launch.xml')),

@@ -216,7 +216,8 @@ def angle_of_attack(u_t, u_p, theta, theta_dot, chord_m, ac_offset_chords=0.0):
     The 3/4 chord lies ``(1/2 - ac_offset_chords) c`` aft of the elastic axis, about which
     ``theta_dot`` turns the section (see :func:`section_load_parts`).
     """
-    lever = (0.5 - ac_offset_chords) * chord_m if ac_offset_chords != 0.0 else 0.5 * chord_m
+    shifted = np.ndim(ac_offset_chords) or ac_offset_chords != 0.0
+    lever = (0.5 - ac_offset_chords) * chord_m if shifted else 0.5 * chord_m
     return _wrap_half_pi(theta - np.arctan2(u_p - lever * theta_dot, u_t))
 
 

@@ -127,7 +127,7 @@ class ForceSummation:
         wdd, phidd = fqdd[..., :S], fqdd[..., S:]
         fa_y, fa_z, _ = np.moveaxis(kin["airload"], -1, 0)
         m_ww, m_wp, _ = aerodynamics.apparent_mass_coefficients(
-            m.chord[:, None, None], op.density_kg_m3, m.airfoil.ac_offset_chords)
+            m.chord[:, None, None], op.density_kg_m3, m.ac_offset())
         fa_z = fa_z - m.aero_w[:, None, :] * (m_ww * wdd + m_wp * phidd)
         tdd = phidd + kin["thdd_c"][..., None]
         cx = kin["cos_theta_geo"] * self._dm_xi                       # dm xi cos(theta)
@@ -171,7 +171,7 @@ class ForceSummation:
         fa_y, fa_z, _ = np.moveaxis(kin["airload"], -1, 0)
         # apparent-mass airloads that the solver carries in its mass matrix
         m_ww, m_wp, m_pp = aerodynamics.apparent_mass_coefficients(
-            m.chord[:, None, None], op.density_kg_m3, m.airfoil.ac_offset_chords)
+            m.chord[:, None, None], op.density_kg_m3, m.ac_offset())
         aw = m.aero_w[:, None, :]
         fa_z = fa_z - aw * (m_ww * wdd + m_wp * phidd)
         dm, xi = m.dm[:, None, :], m.x_cg[:, None, :]

@@ -70,6 +70,13 @@ def component_report(sol: RotorSolution, blade: int = 0) -> str:
         u = units.PAPER_UNIT[kind]
         out.append(f"  {label:<30} steady {s[blade] * f:10.1f} {u:<5} "
                    f"vibratory {v[blade] * f:10.1f} {u}")
+    f = units.TO_PAPER[CHANNEL_KIND["pitch_link"]]
+    u = units.PAPER_UNIT[CHANNEL_KIND["pitch_link"]]
+    _, v = sol.steady_vibratory("pitch_link")
+    mag, _ = sol.harmonics("pitch_link", 5)
+    out.append(f"  pitch-link peak to peak {2 * v[blade] * f:.0f} {u}, 1-5/rev "
+               + " / ".join(f"{m * f:.0f}" for m in mag[blade, 1:]) + f" {u} "
+               f"(section coefficients: {sol.options.airfoil})")
     return "\n".join(out)
 
 

@@ -124,7 +124,7 @@ class HarmonicBalance:
         kin = m.kinematics_and_loads(q, qd, op, self.psi)
         chord = m.chord[:, None, None]
         alpha = angle_of_attack(kin["u_t"], kin["u_p"], kin["theta"], kin["theta_dot"], chord,
-                                m.airfoil.ac_offset_chords)
+                                m.ac_offset())
         speed = np.sqrt(kin["u_t"] ** 2 + kin["u_p"] ** 2)
         dt = 2 * np.pi / (m.omega * self.n)
         # unwrap along azimuth so the recursion sees increments, not 180 deg jumps

@@ -21,6 +21,10 @@ from .inflow import INFLOW_MODELS
 from .root_elements import RootElements
 from .structure import BladeStructure, ModalBasis, same_structure
 
+#: section coefficient models: the paper's linear law (:class:`~rotor_sim.blade.Airfoil`) or
+#: the blade's C81 airfoil tables with the swept tip (:mod:`rotor_sim.table_aerodynamics`)
+AIRFOIL_MODELS = ("linear", "c81")
+
 #: operating points whose state-independent terms a model keeps (the trim Jacobian's eight
 #: perturbed points and the current one)
 OP_CACHE_SIZE = 10
@@ -37,6 +41,7 @@ class ModelOptions:
     n_time: int = 48                  # azimuth samples per revolution (harmonic balance grid)
     inflow: str = "drees"             # 'uniform' | 'drees' | 'pitt_peters'
     aero: str = "quasi_steady"        # 'quasi_steady' | 'leishman_beddoes'
+    airfoil: str = "linear"           # one of AIRFOIL_MODELS
     coriolis: bool = True             # flap-lag Coriolis coupling
     #: time marching carries the Pitt-Peters inflow as three ODE states
     #: (:func:`~rotor_sim.transient_march.march_transient`); needs ``inflow='pitt_peters'``, whose
@@ -52,6 +57,8 @@ class ModelOptions:
         if self.aero not in ("quasi_steady", "leishman_beddoes"):
             raise ValueError("aero must be 'quasi_steady' or 'leishman_beddoes', "
                              f"not {self.aero!r}")
+        if self.airfoil not in AIRFOIL_MODELS:
+            raise ValueError(f"airfoil must be one of {AIRFOIL_MODELS}, not {self.airfoil!r}")
         if self.n_time % 4 or self.n_time < 16:
             raise ValueError("n_time must be a multiple of 4 and at least 16")
 
@@ -150,6 +157,7 @@ class RotorModel:
         if len({b.airfoil for b in blades}) != 1:
             raise ValueError("all blades must share one airfoil (section coefficients)")
         self.airfoil = blades[0].airfoil
+        self._stack_polars()
         self._stack_trim_tabs(blades, st)
         self.phi_w = _pad([b.w for b in bases])                             # (Nb, S, nm)
         self.phi_w1 = _pad([b.w1 for b in bases])
@@ -161,7 +169,7 @@ class RotorModel:
         self.C = np.stack([b.damping for b in bases])
         # apparent mass (constant added-mass matrix) over the aerodynamic span
         m_ww, m_wp, m_pp = aerodynamics.apparent_mass_coefficients(
-            self.chord[:, None], rho, self.airfoil.ac_offset_chords)
+            self.chord[:, None], rho, self.ac_offset(azimuth_axis=False))
         aw = self.aero_w
         quad = lambda c, A, B: (A * c[..., None]).transpose(0, 2, 1) @ B  # noqa: E731
         self.M_nc = (quad(aw * m_ww, self.phi_w, self.phi_w)
@@ -176,6 +184,43 @@ class RotorModel:
         self.coriolis = self._coriolis_tensor() if self.options.coriolis else None
         self._stack_operators()
         self._op_cache: dict = {}
+
+    def _stack_polars(self):
+        """The airfoil tables of every station (``polars``, ``None`` with the linear law)
+        and the stations' aerodynamic-centre offsets (``ac_stations``: the airfoil's one
+        value with the linear law, else ``(Nb, S)`` from the swept tip)."""
+        self.polars = None
+        self.ac_stations = self.airfoil.ac_offset_chords
+        if self.options.airfoil == "c81":
+            from .table_aerodynamics import SectionPolars, load_section_map
+            self.polars = SectionPolars(load_section_map(), self.r / self.radius,
+                                        self.radius, self.chord)
+            self.ac_stations = self.polars.ac_offset_chords
+
+    def ac_offset(self, azimuth_axis=True):
+        """Aerodynamic centre forward of the elastic axis (chords): a float, or per station
+        ``(Nb, 1, S)`` (``azimuth_axis``) or ``(Nb, S)``."""
+        ac = self.ac_stations
+        if np.ndim(ac) == 0 or not azimuth_axis:
+            return ac
+        return ac[:, None, :]
+
+    def section_load_parts(self, u_t, u_p, theta, theta_dot, rho, jacobian=False,
+                           alpha_lag=None):
+        """Section airloads ``((f_y, f_z, m), dF)`` of the model's section law (linear
+        :func:`~rotor_sim.aerodynamics.section_load_parts` or the tables'
+        :func:`~rotor_sim.table_aerodynamics.table_load_parts`) with the trim tabs."""
+        chord = self.chord[:, None, None]
+        if self.polars is None:
+            return aerodynamics.section_load_parts(
+                u_t, u_p, theta, theta_dot, self.airfoil, chord, rho,
+                self.rotor.speed_of_sound_m_s, alpha_lag=alpha_lag, jacobian=jacobian,
+                cm_extra=self.tab_cm, alpha_extra=self.tab_alpha)
+        from .table_aerodynamics import table_load_parts
+        return table_load_parts(u_t, u_p, theta, theta_dot, self.polars, chord, rho,
+                                self.rotor.speed_of_sound_m_s, alpha_lag=alpha_lag,
+                                jacobian=jacobian, cm_extra=self.tab_cm,
+                                alpha_extra=self.tab_alpha)
 
     def _stack_trim_tabs(self, blades, stations):
         """Per-station section increments of the blades' trim tabs, ``(Nb, 1, S)`` each
@@ -340,6 +385,8 @@ class RotorModel:
         sub.bases = [self.bases[i] for i in idx]
         sub.rotor = self.rotor.with_blades([self.rotor.blades[i] for i in idx])
         sub.nb = int(idx.size)
+        if self.polars is not None:
+            sub.polars = self.polars.subset(idx)
         sub._op_cache = {}
         sub.__dict__.pop("_hb_linear_jacobian", None)
         sub.root = RootElements(sub.rotor.blades, sub)
@@ -390,7 +437,7 @@ class RotorModel:
         theta_geo = th_c[..., None] + self.twist[:, None, :]
         chord = self.chord[:, None, None]
         m_ww, m_wp, m_pp = aerodynamics.apparent_mass_coefficients(
-            chord, op.density_kg_m3, self.airfoil.ac_offset_chords)
+            chord, op.density_kg_m3, self.ac_offset())
         aw = self.aero_w[:, None, :]
         tdd = thdd_c[..., None]
         # commanded pitch acceleration: apparent mass of the section (f_z, m)
@@ -459,10 +506,8 @@ class RotorModel:
     def _section_quantities(self, q, qd, op, psi, alpha_lag):
         """The section part of :meth:`_evaluate` (kinematics and airloads, no projection)."""
         c, kin = self._section_inputs(q, qd, op, psi)
-        F, _ = aerodynamics.section_load_parts(
-            kin["u_t"], kin["u_p"], kin["theta"], kin["theta_dot"], self.airfoil,
-            self.chord[:, None, None], c["rho_w"], self.rotor.speed_of_sound_m_s,
-            alpha_lag=alpha_lag, cm_extra=self.tab_cm, alpha_extra=self.tab_alpha)
+        F, _ = self.section_load_parts(kin["u_t"], kin["u_p"], kin["theta"],
+                                       kin["theta_dot"], c["rho_w"], alpha_lag=alpha_lag)
         rows = np.stack([F[0], F[1] - c["am_z"], F[2] - c["am_m"]], axis=2)
         return self._section_output(c, kin, rows.transpose(0, 1, 3, 2))
 
@@ -479,14 +524,11 @@ class RotorModel:
         S = self.r.shape[1]
         c, kin = self._section_inputs(q, qd, op, psi)
         u_r, phi, theta = kin["u_r"], kin["phi"], kin["theta"]
-        chord = self.chord[:, None, None]
         # the section loads are linear in the density: with the density times the
         # aerodynamic weight of each station they come out already weighted (and their
         # derivatives too)
-        F, dF = aerodynamics.section_load_parts(
-            kin["u_t"], kin["u_p"], theta, kin["theta_dot"], self.airfoil, chord, c["rho_w"],
-            self.rotor.speed_of_sound_m_s, alpha_lag=alpha_lag, jacobian=jacobian,
-            cm_extra=self.tab_cm, alpha_extra=self.tab_alpha)
+        F, dF = self.section_load_parts(kin["u_t"], kin["u_p"], theta, kin["theta_dot"],
+                                        c["rho_w"], jacobian=jacobian, alpha_lag=alpha_lag)
         # station loads (lead force, up force, moment), with the state-dependent part of the
         # propeller moment on the moment row
         loads = np.empty((nb, n, 3, S))

@@ -136,7 +136,7 @@ class _RotorDynamics(_Dynamics):
         self.dynamic, self.controls = dynamic, controls
         rho = op.density_kg_m3
         m_ww, m_wp, _ = aerodynamics.apparent_mass_coefficients(
-            model.chord[:, None], rho, model.airfoil.ac_offset_chords)
+            model.chord[:, None], rho, model.ac_offset(azimuth_axis=False))
         w = model.aero_w
         # station sums of the elastic apparent-mass lift per unit q'': (Nb, nm) each
         am = (w * m_ww)[..., None] * model.phi_w + (w * m_wp)[..., None] * model.phi_p

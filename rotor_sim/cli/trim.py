@@ -6,7 +6,7 @@ import argparse
 from ..api import solve_rotor
 from ..blas import limit_blas_threads
 from ..report import component_report, fig5_summary, frequency_report, harmonic_table, trim_report
-from ..rotor_model import ModelOptions
+from ..rotor_model import AIRFOIL_MODELS, ModelOptions
 from ..trim import (
     ADVANCE_RATIO_RANGE,
     CT_SIGMA_RANGE,
@@ -25,11 +25,15 @@ def main(argv=None):
                     help="weight C_T/sigma ({:g}..{:g})".format(*CT_SIGMA_RANGE))
     ap.add_argument("--inflow", default="drees", choices=("uniform", "drees", "pitt_peters"))
     ap.add_argument("--aero", default="quasi_steady", choices=("quasi_steady", "leishman_beddoes"))
+    ap.add_argument("--airfoil", default="linear", choices=AIRFOIL_MODELS,
+                    help="section coefficients: the paper's linear law, or the blade's C81 "
+                         "airfoil tables with the swept tip (config/airfoils)")
     ap.add_argument("--si", action="store_true", help="harmonic table in SI instead of paper units")
     a = ap.parse_args(argv)
     try:
         sol = solve_rotor(flight=FlightCondition(a.mu, a.ct_sigma),
-                          options=ModelOptions(inflow=a.inflow, aero=a.aero))
+                          options=ModelOptions(inflow=a.inflow, aero=a.aero,
+                                               airfoil=a.airfoil))
     except ValueError as exc:
         ap.error(str(exc))
     print("SH-60 baseline rotor, coupled propulsive trim")
