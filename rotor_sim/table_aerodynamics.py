@@ -53,8 +53,23 @@ class SectionMap:
 
 
 def load_section_map(folder: Path | None = None) -> SectionMap:
-    """Read the section map and its tables; errors name the file and the valid choices.
-    ``folder`` defaults to ``config/airfoils``; read once per process and folder."""
+    """Read the section map and its tables (once per process and folder).
+
+    Parameters
+    ----------
+    folder : Path or None
+        The folder holding ``sections.yaml`` and the tables (default ``config/airfoils``).
+
+    Returns
+    -------
+    SectionMap
+
+    Raises
+    ------
+    ValueError
+        A missing or malformed map (naming the file and its keys), an airfoil without a
+        table (naming the tables there), or a bad table (:class:`C81Error`, file and line).
+    """
     return _load_section_map(str(folder) if folder is not None
                              else str(config_dir() / AIRFOIL_DIR))
 
@@ -114,6 +129,10 @@ class SectionPolars:
             common = [AirfoilTable(t.name, *(c.resampled(a_all, m_all)
                                              for c in (t.cl, t.cd, t.cm))) for t in common]
             self.alpha_deg, self.mach = a_all, m_all
+        # a uniform grid holding every node: the cell of a point by one multiplication
+        self.alpha_deg, self.mach = _uniform_axis(self.alpha_deg), _uniform_axis(self.mach)
+        common = [AirfoilTable(t.name, *(c.resampled(self.alpha_deg, self.mach)
+                                         for c in (t.cl, t.cd, t.cm))) for t in common]
         r = np.asarray(r_over_r, dtype=float)
         # the blends of the airfoils that occur on the stations (most stations are one
         # airfoil), each its own table: one lookup per station, whatever its blend
@@ -122,9 +141,13 @@ class SectionPolars:
                                   return_inverse=True)
         per_airfoil = np.stack([np.stack([t.cl.values, t.cd.values, t.cm.values], axis=-1)
                                 for t in common])                    # (n_af, n_a, n_m, 3)
-        #: (n_blends * n_alpha * n_mach, 3): (cl, cd, cm) of every blend, flattened
-        self.values = np.ascontiguousarray(
-            np.einsum("ua,aijc->uijc", blends, per_airfoil).reshape(-1, 3))
+        v = np.einsum("ua,aijc->uijc", blends, per_airfoil)          # (n_blends, n_a, n_m, 3)
+        # the four corners of the cell whose lower corner is each node, side by side (one
+        # gather per lookup): (12, n_blends * n_a * n_m) = f00, f01, f10, f11 x (cl, cd, cm)
+        up_a = np.concatenate([v[:, 1:], v[:, -1:]], axis=1)
+        up_m = lambda x: np.concatenate([x[:, :, 1:], x[:, :, -1:]], axis=2)  # noqa: E731
+        self.corners = np.ascontiguousarray(np.concatenate(
+            [v, up_m(v), up_a, up_m(up_a)], axis=-1).reshape(-1, 12).T)
         #: offset of each station's blend in ``values``, (Nb, 1, S)
         self.offset = (index.reshape(r.shape) * (self.alpha_deg.size * self.mach.size)
                        )[:, None, :]
@@ -160,30 +183,52 @@ class SectionPolars:
         sub.mach_factor = self.mach_factor[idx]
         return sub
 
-    def coefficients(self, alpha_rad, mach):
-        """``(value, d/dalpha per rad, d/dM)`` of (cl, cd, cm), each of shape
-        ``(..., 3)``, at the stations' angles and (normal) Mach numbers ``(Nb, N, S)``."""
-        a_deg = np.rad2deg(alpha_rad)
-        a_deg = a_deg - 360.0 * np.floor((a_deg + 180.0) * (1.0 / 360.0))
+    def coefficients(self, alpha_rad, mach, derivatives=True):
+        """(cl, cd, cm) at the stations' angles and (normal) Mach numbers ``(Nb, N, S)``.
+
+        Returns ``(value, d/dalpha per rad, d/dM)``, each of shape ``(3, Nb, N, S)``
+        (coefficient first); the derivatives are ``None`` unless ``derivatives``.
+        """
         A, M = self.alpha_deg, self.mach
-        i = np.clip(np.searchsorted(A, a_deg, side="right") - 1, 0, A.size - 2)
-        j = np.clip(np.searchsorted(M, mach, side="right") - 1, 0, M.size - 2)
-        da = A[i + 1] - A[i]
-        dm = M[j + 1] - M[j]
-        t = ((a_deg - A[i]) / da)[..., None]
-        s_raw = (mach - M[j]) / dm
-        inside = (s_raw >= 0.0) & (s_raw <= 1.0)
-        s = np.clip(s_raw, 0.0, 1.0)[..., None]
-        n_m = M.size
-        k = self.offset + i * n_m + j
-        v = self.values
-        f00, f01, f10, f11 = v[k], v[k + 1], v[k + n_m], v[k + n_m + 1]
-        lo = f00 + s * (f01 - f00)
-        hi = f10 + s * (f11 - f10)
+        inv_a = 1.0 / (A[1] - A[0])
+        inv_m = 1.0 / (M[1] - M[0])
+        x = (np.rad2deg(alpha_rad) - A[0]) * inv_a
+        period = 360.0 * inv_a                     # the axes span at least -180..180 deg
+        x = x - period * np.floor(x * (1.0 / period))
+        i = np.minimum(x.astype(np.intp), A.size - 2)
+        t = x - i
+        y = (mach - M[0]) * inv_m
+        j = np.clip(np.floor(y).astype(np.intp), 0, M.size - 2)
+        s_raw = y - j
+        s = np.clip(s_raw, 0.0, 1.0)
+        c = np.take(self.corners, self.offset + i * M.size + j, axis=1)
+        f00, f01, f10, f11 = c[0:3], c[3:6], c[6:9], c[9:12]
+        d0, d1 = f01 - f00, f11 - f10
+        lo = f00 + s * d0
+        hi = f10 + s * d1
         val = lo + t * (hi - lo)
-        d_a = (hi - lo) * ((180.0 / np.pi) / da)[..., None]
-        d_m = ((f01 - f00) + t * ((f11 - f10) - (f01 - f00))) * (inside / dm)[..., None]
+        if not derivatives:
+            return val, None, None
+        inside = (s_raw >= 0.0) & (s_raw <= 1.0)
+        d_a = (hi - lo) * ((180.0 / np.pi) * inv_a)
+        d_m = (d0 + t * (d1 - d0)) * (inside * inv_m)
         return val, d_a, d_m
+
+
+def _uniform_axis(axis, max_size=4001):
+    """A uniform axis over ``axis``'s range holding each of its nodes (step: the smallest
+    spacing), so bilinear interpolation on it is that on ``axis`` exactly; where the nodes
+    do not fall on such a grid, a tenth of the smallest spacing (then within its
+    interpolation error)."""
+    h = float(np.min(np.diff(axis)))
+    k = (axis - axis[0]) / h
+    if not np.allclose(k, np.round(k), rtol=0.0, atol=1e-6):
+        h /= 10.0
+    n = int(round((axis[-1] - axis[0]) / h)) + 1
+    if n > max_size:
+        raise ValueError(f"a table axis from {axis[0]:g} to {axis[-1]:g} with a smallest "
+                         f"spacing of {h:g} needs more than {max_size} nodes")
+    return np.linspace(axis[0], axis[-1], n)
 
 
 def _wrap_pi(alpha):
@@ -196,8 +241,28 @@ def table_load_parts(u_t, u_p, theta, theta_dot, polars: SectionPolars, chord_m,
     """:func:`rotor_sim.aerodynamics.section_load_parts` with the coefficients from the
     tables of ``polars`` (see the module text); same inputs, outputs and Jacobian layout.
 
-    ``alpha_extra`` (a bent tab's lift increment as an angle, rad) shifts the angle of the
-    lift lookup only; ``cm_extra`` adds to the quarter-chord moment coefficient.
+    Parameters
+    ----------
+    u_t, u_p, theta, theta_dot : ndarray, shape ``(Nb, N, S)``
+        Section velocities (m/s), total pitch (rad) and pitch rate (rad/s).
+    polars : SectionPolars
+        The tables of the ``Nb x S`` stations.
+    chord_m, rho_kg_m3, sound_speed_m_s : float or ndarray
+        Chord (m, broadcast to the inputs), density (kg/m^3; may carry the stations'
+        quadrature weights), speed of sound (m/s).
+    alpha_lag : ndarray or None
+        Leishman-Beddoes deficiency (rad) subtracted from the angle of every coefficient.
+    jacobian : bool
+        Also return the derivatives against (u_t, u_p, theta, theta_dot).
+    cm_extra, alpha_extra : ndarray or None
+        A bent tab's increments: added to the quarter-chord moment coefficient, and (rad)
+        to the angle of the lift lookup only.
+
+    Returns
+    -------
+    (f_y, f_z, m), dF
+        Lead force, up force (N/m) and nose-up moment about the elastic axis (N m/m);
+        ``dF`` the 3 x 4 nested tuple of their derivatives, or ``None``.
     """
     c = chord_m
     b = 0.5 * c
@@ -212,13 +277,11 @@ def table_load_parts(u_t, u_p, theta, theta_dot, polars: SectionPolars, chord_m,
         alpha = alpha - alpha_lag
     mach = u * (1.0 / sound_speed_m_s)
     m_tab = mach * polars.mach_factor
-    val, d_a, d_m = polars.coefficients(alpha, m_tab)
-    cl, cd, cm = val[..., 0], val[..., 1], val[..., 2]
-    cl_a, cd_a, cm_a = d_a[..., 0], d_a[..., 1], d_a[..., 2]
-    cl_m, cd_m, cm_m = d_m[..., 0], d_m[..., 1], d_m[..., 2]
+    val, d_a, d_m = polars.coefficients(alpha, m_tab, jacobian)
+    cl, cd, cm = val
     if alpha_extra is not None:
-        v2, da2, dm2 = polars.coefficients(alpha + alpha_extra, m_tab)
-        cl, cl_a, cl_m = v2[..., 0], da2[..., 0], dm2[..., 0]
+        v2, da2, dm2 = polars.coefficients(alpha + alpha_extra, m_tab, jacobian)
+        cl = v2[0]
     cm_tot = cm + polars.tab_cm0 if cm_extra is None else cm + polars.tab_cm0 + cm_extra
     qc = 0.5 * rho_kg_m3 * c
     qu2 = qc * u2
@@ -233,6 +296,9 @@ def table_load_parts(u_t, u_p, theta, theta_dot, polars: SectionPolars, chord_m,
     m = (qu2 * c) * cm_tot - (lever * rate_t) * theta_dot + x_ac * (fz_circ * cth - f_y * sth)
     if not jacobian:
         return (f_y, f_z, m), None
+    (cl_a, cd_a, cm_a), (cl_m, cd_m, cm_m) = d_a, d_m
+    if alpha_extra is not None:
+        cl_a, cl_m = da2[0], dm2[0]
     da_dut, da_dup = sp * inv_u, -st * inv_u
     dm_du = polars.mach_factor * (1.0 / sound_speed_m_s)
     ssu = st * sp * inv_u

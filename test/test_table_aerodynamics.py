@@ -10,8 +10,11 @@ bit-identical to the base values; the section map's bad input is refused naming 
 from __future__ import annotations
 
 import json
+import re
+import subprocess
 from pathlib import Path
 
+import graph_support
 import numpy as np
 import pytest
 
@@ -206,3 +209,30 @@ def test_time_marching_agrees_with_harmonic_balance_with_tables(c81_solution):
     sol = c81_solution
     tm = time_march_periodic(sol.model, sol.trim.op, y0=initial_state(sol.trim.response))
     _assert_methods_agree(sol.trim.response, tm, sol.model, blades=[0])
+
+
+def _trim_cli(*args):
+    return subprocess.run([graph_support.executable("rotor_trim"), *args], capture_output=True,
+                          text=True, timeout=600)
+
+
+def test_rotor_trim_prints_the_pitch_link_with_the_tables(c81_solution):
+    """The installed console script, as a user runs it: the pitch-link line equals the
+    library's trim (to the printed digits)."""
+    out = _trim_cli("--airfoil", "c81")
+    assert out.returncode == 0, out.stderr
+    m = re.search(r"pitch-link peak to peak (\d+) lb, 1-5/rev ([\d / ]+) lb "
+                  r"\(section coefficients: c81\)", out.stdout)
+    assert m, out.stdout
+    sol = c81_solution
+    pl = sol.channel("pitch_link")[0] / 4.4482216152605          # N -> lb
+    assert int(m.group(1)) == pytest.approx(pl.max() - pl.min(), abs=1.0)
+    mag, _ = sol.harmonics("pitch_link", 5)
+    printed = [int(x) for x in m.group(2).split(" / ")]
+    np.testing.assert_allclose(printed, mag[0, 1:] / 4.4482216152605, atol=1.0)
+
+
+def test_rotor_trim_refuses_an_unknown_section_law_naming_the_choices():
+    out = _trim_cli("--airfoil", "xfoil")
+    assert out.returncode == 2
+    assert "invalid choice: 'xfoil'" in out.stderr and "'linear', 'c81'" in out.stderr
