@@ -70,12 +70,6 @@ class AirfoilTable:
     cd: CoefficientTable
     cm: CoefficientTable
 
-    def on_common_axes(self) -> AirfoilTable:
-        """The three tables resampled on the union of their axes."""
-        a = np.unique(np.concatenate([t.alpha_deg for t in (self.cl, self.cd, self.cm)]))
-        m = np.unique(np.concatenate([t.mach for t in (self.cl, self.cd, self.cm)]))
-        return AirfoilTable(self.name, *(t.resampled(a, m) for t in (self.cl, self.cd, self.cm)))
-
 
 def check_table(alpha_deg, mach, values, where="table"):
     """Raise :class:`C81Error` unless the axes are strictly increasing and finite, the

@@ -119,20 +119,14 @@ class SectionPolars:
 
     def __init__(self, section_map: SectionMap, r_over_r, radius_m, chord_m):
         names = sorted(section_map.tables)
-        common = [section_map.tables[n].on_common_axes() for n in names]
-        self.alpha_deg = common[0].cl.alpha_deg
-        self.mach = common[0].cl.mach
-        a_all = np.unique(np.concatenate([t.cl.alpha_deg for t in common]))
-        m_all = np.unique(np.concatenate([t.cl.mach for t in common]))
-        if any(t.cl.alpha_deg.size != a_all.size or t.cl.mach.size != m_all.size
-               for t in common):
-            common = [AirfoilTable(t.name, *(c.resampled(a_all, m_all)
-                                             for c in (t.cl, t.cd, t.cm))) for t in common]
-            self.alpha_deg, self.mach = a_all, m_all
-        # a uniform grid holding every node: the cell of a point by one multiplication
-        self.alpha_deg, self.mach = _uniform_axis(self.alpha_deg), _uniform_axis(self.mach)
+        tables = [section_map.tables[n] for n in names]
+        coef = [c for t in tables for c in (t.cl, t.cd, t.cm)]
+        # one uniform grid holding every node of every table: bilinear interpolation on it
+        # is that of each table, and the cell of a point is one multiplication away
+        self.alpha_deg = _uniform_axis(np.unique(np.concatenate([c.alpha_deg for c in coef])))
+        self.mach = _uniform_axis(np.unique(np.concatenate([c.mach for c in coef])))
         common = [AirfoilTable(t.name, *(c.resampled(self.alpha_deg, self.mach)
-                                         for c in (t.cl, t.cd, t.cm))) for t in common]
+                                         for c in (t.cl, t.cd, t.cm))) for t in tables]
         r = np.asarray(r_over_r, dtype=float)
         # the blends of the airfoils that occur on the stations (most stations are one
         # airfoil), each its own table: one lookup per station, whatever its blend
@@ -148,7 +142,7 @@ class SectionPolars:
         up_m = lambda x: np.concatenate([x[:, :, 1:], x[:, :, -1:]], axis=2)  # noqa: E731
         self.corners = np.ascontiguousarray(np.concatenate(
             [v, up_m(v), up_a, up_m(up_a)], axis=-1).reshape(-1, 12).T)
-        #: offset of each station's blend in ``values``, (Nb, 1, S)
+        #: offset of each station's blend in ``corners``, (Nb, 1, S)
         self.offset = (index.reshape(r.shape) * (self.alpha_deg.size * self.mach.size)
                        )[:, None, :]
         aft = np.interp(r, section_map.sweep_r_over_r,
