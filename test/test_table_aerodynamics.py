@@ -117,6 +117,21 @@ def test_jacobian_matches_central_differences(blade_polars):
             assert np.abs(an - fd).max() < 1e-5 * max(np.abs(fd).max(), 1e-6), (k, j)
 
 
+def test_leishman_beddoes_lag_applies_to_the_moment_too():
+    """With the a.c. on the axis and no pitch rate, a lag ``d`` is the section at the
+    angle ``theta - d`` for all three coefficients (the moment follows the lagged angle)."""
+    pol = _polars(load_section_map().tables["sc1095"], 0.0)
+    u_t, u_p, theta, _ = _states(seed=4)
+    rate = np.zeros_like(theta)
+    lag = np.full(theta.shape, np.deg2rad(1.5))
+    F_lag, _ = table_load_parts(u_t, u_p, theta, rate, pol, CHORD, RHO, A_SOUND, alpha_lag=lag)
+    F_ref, _ = table_load_parts(u_t, u_p, theta - lag, rate, pol, CHORD, RHO, A_SOUND)
+    F_qs, _ = table_load_parts(u_t, u_p, theta, rate, pol, CHORD, RHO, A_SOUND)
+    for k in range(3):
+        np.testing.assert_allclose(F_lag[k], F_ref[k], rtol=1e-12, atol=1e-9)
+    assert np.abs(F_lag[2] - F_qs[2]).max() > 1e-3 * np.abs(F_qs[2]).max()
+
+
 def test_swept_tip_puts_the_quarter_chord_aft_and_lowers_the_table_mach(blade_polars):
     """SONATA's quarter-chord line: on the axis to 0.93 R, 195.79 mm aft at the tip
     (18.9 deg of sweep)."""
