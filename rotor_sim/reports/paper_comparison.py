@@ -4,7 +4,7 @@ The reference ``paper_stated_results.md`` (in the package's ``config/`` folder, 
 source: the paper's results prose, classes after its Table 2) lists every result the paper's
 prose states per fault at μ = 0.3, C_T/σ = 0.0726: channel, harmonic, Table 2 class and
 direction of the change. :func:`parse_stated_results` reads it; :func:`compare` gives, for
-each stated cell, the model's change (in the paper's units, as :mod:`rotor_sim.tables`
+each stated cell, the model's change (in the paper's units, as :mod:`rotor_sim.reports.tables`
 reports it), its Table 2 class and direction, and whether they agree.
 :func:`rotor_sim.paper_comparison_markdown.markdown_comparison` writes
 ``docs/paper_comparison.md`` with every disagreement explained by numbers this package
