@@ -97,6 +97,20 @@ class PhasorWindow:
         idx = (self._next - self.count + np.arange(self.count)) % self.length
         return self._buf[idx]
 
+    def revolutions(self) -> np.ndarray:
+        """Numbers of the held revolutions, oldest first, ``(count,)`` (-1: not given)."""
+        idx = (self._next - self.count + np.arange(self.count)) % self.length
+        return self._rev[idx].copy()
+
+    def keep_last(self, n: int) -> None:
+        """Forget all but the ``n`` newest revolutions (a restart at a change point inside
+        the window)."""
+        n = max(0, min(int(n), self.count))
+        Z, rev = self.contents()[self.count - n:], self.revolutions()[self.count - n:]
+        self.reset()
+        self.push(Z, rev)
+        self.total -= n                      # not pushed twice
+
     def mean(self):
         """``(mean, std_error, count)`` of the held revolutions (see :func:`average_phasors`)."""
         return average_phasors(self.contents())

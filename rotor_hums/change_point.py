@@ -13,7 +13,13 @@ import numpy as np
 
 from .averaging import average_phasors
 
-__all__ = ["ChangePointTest", "pooled_sigma"]
+__all__ = ["SPLIT_T", "ChangePointTest", "pooled_sigma", "split_point"]
+
+#: the split statistic (:func:`split_point`, a standard normal per split under one rotor
+#: state) above which a window holds two rotor states: the largest of ``W - 1`` correlated
+#: splits exceeds 4.5 with probability below ``(W - 1) 6.8e-6`` (Bonferroni; 5e-5 for the
+#: default 8 revolutions), so a steady fault restarts its window about once in 2e4 verdicts
+SPLIT_T = 4.5
 
 
 def pooled_sigma(se) -> np.ndarray:
@@ -168,3 +174,46 @@ class ChangePointTest:
         thr = isolation.detection_threshold * self.scale[:, None]
         d2 = d[..., 0::2] + d[..., 1::2]                       # |d|^2 (k, C, H)
         return within | ~(d2 > thr ** 2).any(axis=(1, 2))
+
+
+def split_point(d, var, direction) -> tuple:
+    """Where a window of revolutions changes along a direction: the maximum-likelihood split
+    of a step in the mean.
+
+    Parameters
+    ----------
+    d : ndarray, complex, (R, E)
+        Each revolution's change against the baseline (features; NaN entries ignored).
+    var : ndarray, (E,)
+        One revolution's noise variance per entry (complex, E|n|^2).
+    direction : ndarray, complex, (E,)
+        The change looked for (the explanation's fitted signature).
+
+    Returns
+    -------
+    (k, t) : the first revolution of the later state (1 .. R - 1; 0 when no split can be
+        made) and the split's statistic: each revolution projected on the matched filter of
+        ``direction`` (unit variance), the later mean minus the earlier over its standard
+        deviation, largest in magnitude over the splits (standard normal per split when the
+        window holds one state: the two-sample z test of a CUSUM change point).
+    """
+    d = np.asarray(d, dtype=complex)
+    R = d.shape[0]
+    f = np.asarray(direction, dtype=complex)
+    v = np.asarray(var, dtype=float)
+    ok = np.isfinite(f) & np.isfinite(v) & (v > 0) & np.isfinite(d).all(axis=0)
+    if R < 2 or not ok.any():
+        return 0, 0.0
+    g = np.conj(f[ok]) / v[ok]
+    norm = float(np.sqrt(np.sum(np.abs(f[ok]) ** 2 / v[ok])))
+    if not norm > 0:
+        return 0, 0.0
+    # Re(g . n) has variance norm^2 / 2 for complex noise of variance v per entry
+    s = np.sqrt(2.0) * (d[:, ok] @ g).real / norm                 # (R,) unit variance
+    k = np.arange(1, R)
+    c = np.cumsum(s)
+    before = c[:-1] / k
+    after = (c[-1] - c[:-1]) / (R - k)
+    t = (after - before) / np.sqrt(1.0 / k + 1.0 / (R - k))
+    i = int(np.argmax(np.abs(t)))
+    return int(k[i]), float(t[i])

@@ -292,8 +292,11 @@ class Isolator:
         kind_p: dict[str, float] = {}
         for k, cnd in enumerate(self.hypotheses):
             kind_p[cnd.kind] = kind_p.get(cnd.kind, 0.0) + float(p[k])
+        with np.errstate(divide="ignore", invalid="ignore"):
+            fitted = np.where(w > 0, total_fit / w, 0.0).reshape(self._shape)
         return Isolation(True, hyp[0], hyp[1] if len(hyp) > 1 else None, poor,
-                         int(changed.sum()), largest, kind_p, explained, findings, rel)
+                         int(changed.sum()), largest, kind_p, explained, findings, rel,
+                         fitted)
 
     def _refit(self, k: int, y, ctx) -> _Fit:
         """Best point of hypothesis ``k`` alone on the whitened target ``y``."""
@@ -445,17 +448,25 @@ class Isolator:
                 # manufacturing defect, 5 of 20 seeds)
                 members = list(FAULT_FAMILIES[fams.pop()])
             members.sort(key=lambda q: KIND_ORDER.get(q, 99))
-        # magnitude and location of the most probable kind's best hypothesis
-        cand = np.flatnonzero(same & (self._kind_of == top))
-        kb = int(cand[np.argmin(r[cand])])
-        g = int(sel[kb])
-        cnd = self.hypotheses[kb]
-        mag = float(self._m0[g] + t[g] * self._dm[g])
-        mag_sd = float(self._dm[g] * np.sqrt(s / (2.0 * dd[g]))) if dd[g] > 0 else float("inf")
-        loc, loc_sd = self._location(r, cand, s)
-        return Finding(tuple(members), tuple(kinds[q] for q in members), cnd.blades, mag,
-                       mag_sd, cnd.unit, loc, loc_sd,
-                       group_name(members) if len(members) > 1 else "", blade_p, kinds)
+        # magnitude and location of each likely kind's best hypothesis (the most probable
+        # kind's is the finding's)
+        estimates = {}
+        for q, pq in kinds.items():
+            if q != top and pq < st.group_member_probability * blade_p:
+                continue
+            cand = np.flatnonzero(same & (self._kind_of == q))
+            kb = int(cand[np.argmin(r[cand])])
+            g = int(sel[kb])
+            mag = float(self._m0[g] + t[g] * self._dm[g])
+            mag_sd = (float(self._dm[g] * np.sqrt(s / (2.0 * dd[g]))) if dd[g] > 0
+                      else float("inf"))
+            loc, loc_sd = self._location(r, cand, s)
+            estimates[q] = (mag, mag_sd, self.hypotheses[kb].unit, loc, loc_sd)
+        mag, mag_sd, unit, loc, loc_sd = estimates[top]
+        return Finding(tuple(members), tuple(kinds[q] for q in members),
+                       self.hypotheses[k_best].blades, mag, mag_sd, unit, loc, loc_sd,
+                       group_name(members) if len(members) > 1 else "", blade_p, kinds,
+                       estimates)
 
     def _location(self, r, cand, s):
         """Location estimate and standard deviation (x/R) from the residuals ``r`` of the

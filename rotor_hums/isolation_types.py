@@ -98,6 +98,9 @@ class Finding:
     blade_probability: float = 1.0
     #: every kind's probability on these blades (the core widens a sticky group with it)
     kind_probabilities: dict = field(default_factory=dict)
+    #: the likelier kinds' own best hypotheses: kind -> (magnitude, magnitude_sd, unit,
+    #: location, location_sd) (the core names a held kind with its own estimate)
+    estimates: dict = field(default_factory=dict)
 
     def widened(self, members) -> Finding:
         """The same finding naming the group ``members`` (kinds; catalogue order)."""
@@ -107,7 +110,21 @@ class Finding:
         probs = tuple(float(self.kind_probabilities.get(q, 0.0)) for q in ks)
         return Finding(tuple(ks), probs, self.blades, self.magnitude, self.magnitude_sd,
                        self.unit, self.location, self.location_sd, group_name(ks),
-                       self.blade_probability, self.kind_probabilities)
+                       self.blade_probability, self.kind_probabilities, self.estimates)
+
+    def as_kind(self, kind: str) -> Finding:
+        """The same finding naming ``kind`` alone, with that kind's own probability and
+        estimate (the most probable kind's when it has none)."""
+        if self.kinds == (kind,):
+            return self
+        est = self.estimates.get(kind)
+        if est is None:
+            est = (self.magnitude, self.magnitude_sd, self.unit, self.location,
+                   self.location_sd)
+        mag, sd, unit, loc, loc_sd = est
+        return Finding((kind,), (float(self.kind_probabilities.get(kind, 0.0)),), self.blades,
+                       mag, sd, unit, loc, loc_sd, "", self.blade_probability,
+                       self.kind_probabilities, self.estimates)
 
     @property
     def kind(self) -> str:
@@ -154,6 +171,9 @@ class Isolation:
     explained_chi2: float = 0.0                 # |x|^2 - r_min (whitened)
     findings: list = field(default_factory=list)  # Finding, largest first
     unexplained: float = 0.0                    # relative residual of the whole explanation
+    #: the explanation's fitted change ``(C, H)`` complex, in the features' units (0 where
+    #: not a feature): the direction the core's window split test looks along
+    fitted: np.ndarray | None = None
 
     @property
     def confidence(self) -> float:

@@ -145,17 +145,41 @@ def _flight_of(sol) -> tuple:
     return (float(f.advance_ratio), float(f.thrust_coefficient_over_solidity))
 
 
+def phasor_change(healthy, faulted, n_harmonics: int = 8, samples_per_rev: int = 64,
+                  layout: ChannelLayout = DEFAULT_LAYOUT) -> np.ndarray:
+    """Amplitudes ``(C, n_harmonics + 1)`` of the change ``faulted - healthy`` of every
+    column's harmonics 0..n_harmonics (steady: its value; others: the amplitude of
+    ``Re(X e^{i h psi})``)."""
+    psi = 2 * np.pi * np.arange(samples_per_rev) / samples_per_rev
+    a = sample_solution(faulted, psi, layout) - sample_solution(healthy, psi, layout)
+    X = np.fft.rfft(a, axis=0)[:n_harmonics + 1] * (2.0 / samples_per_rev)
+    X[0] *= 0.5
+    return np.abs(X).T
+
+
+def relative_phasor_noise(healthy, faulted, fraction: float, **kw) -> np.ndarray:
+    """Noise in the style of Ganguli, Chopra & Haas (J. Aircraft 1998), who perturb each
+    simulated measurement change by a fraction of itself: per column and harmonic, the
+    standard deviation ``fraction x`` the amplitude of the change the fault makes there
+    (:func:`phasor_change`), as ``phasor_noise`` of :func:`schedule_stream`."""
+    return float(fraction) * phasor_change(healthy, faulted, **kw)
+
+
 def schedule_stream(schedule, samples_per_rev: int = 64, omega: float = OMEGA_RAD_S,
                     t0_ns: int = 0, psi0: float = 0.0, noise=None, drop: float = 0.0,
                     duplicate: float = 0.0, jitter: float = 0.0, rng=None,
-                    layout: ChannelLayout = DEFAULT_LAYOUT) -> ScheduledStream:
+                    layout: ChannelLayout = DEFAULT_LAYOUT,
+                    phasor_noise=None) -> ScheduledStream:
     """Samples of a schedule of solutions, contiguous in time and azimuth.
 
     ``schedule``: ``[(solution, n_revs), ...]``; solution ``i`` streams from the end of
     solution ``i - 1`` for ``n_revs`` blade-1 revolutions, switched at the revolution
     boundary (azimuth wrap) as :meth:`rotor_sim.stream.PeriodicStream.set_solution` does.
     Revolutions are counted from azimuth 0: with ``psi0 > 0`` the first revolution is the
-    part from ``psi0`` on. Other arguments as :func:`synthetic_stream`. Without jitter the
+    part from ``psi0`` on. Other arguments as :func:`synthetic_stream`. ``phasor_noise``:
+    ``(C, H)`` standard deviations of a random complex harmonic amplitude drawn per
+    revolution, column and harmonic 0..H-1 (real for the steady term) and added to that
+    revolution's samples (:func:`relative_phasor_noise`). Without jitter the
     samples sit on the grid ``psi0 + 2 pi k / samples_per_rev`` and each solution is
     evaluated once per grid point (cheap for long streams).
     """
@@ -190,13 +214,15 @@ def schedule_stream(schedule, samples_per_rev: int = 64, omega: float = OMEGA_RA
     sd = noise_vector(noise, layout)
     if sd.any():
         vals += rng.standard_normal(vals.shape) * sd
+    rev = np.floor(psi_u / (2 * np.pi)).astype(np.int64)
+    if phasor_noise is not None:
+        vals += _phasor_noise(np.asarray(phasor_noise, dtype=float), psi_u, rev, rng)
     keep = rng.random(n) >= drop if drop else np.ones(n, bool)
     idx = np.flatnonzero(keep)
     if duplicate:
         dup = idx[rng.random(idx.size) < duplicate]
         idx = np.sort(np.concatenate((idx, dup)), kind="stable")
     # revolution starts: the first instant, then the first instant of every wrap
-    rev = np.floor(psi_u / (2 * np.pi)).astype(np.int64)
     starts = np.flatnonzero(np.r_[True, rev[1:] != rev[:-1]])
     fl = np.array([_flight_of(sol) for sol, _ in pieces])       # (P, 2)
     pc = which[starts]
@@ -204,3 +230,16 @@ def schedule_stream(schedule, samples_per_rev: int = 64, omega: float = OMEGA_RA
     return ScheduledStream(t[idx], np.mod(psi_u[idx], 2 * np.pi), vals[idx], float(omega),
                            t[starts], fl[pc, 0], fl[pc, 1], pc, t_next,
                            float(np.mod(psi0 + (n % samples_per_rev) * step, 2 * np.pi)))
+
+
+def _phasor_noise(sd, psi_u, rev, rng) -> np.ndarray:
+    """Samples ``(M, C)`` of per-revolution random harmonics of standard deviations
+    ``sd (C, H)`` at the unwrapped azimuths ``psi_u (M,)`` of revolutions ``rev (M,)``."""
+    C, H = sd.shape
+    r0 = int(rev.min())
+    nr = int(rev.max()) - r0 + 1
+    eps = (rng.standard_normal((nr, C, H)) + 1j * rng.standard_normal((nr, C, H))) \
+        * (sd / np.sqrt(2.0))
+    eps[..., 0] = eps[..., 0].real * np.sqrt(2.0)             # the steady term is real
+    rot = np.exp(1j * np.multiply.outer(psi_u, np.arange(H)))  # (M, H)
+    return np.einsum("mch,mh->mc", eps[rev - r0], rot).real

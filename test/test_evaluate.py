@@ -128,7 +128,12 @@ def test_verdict_history_is_per_revolution(offline):
     revs = [s.revolution for s in r.steps]
     assert revs == sorted(revs) and set(range(48)) <= set(revs)
     states = [s.state for s in r.steps]
-    assert states[0] == "learning" and "averaging" not in states[16:]
+    assert states[0] == "learning"
+    # the crack switches in mid-bag: the window restarts at the change point (averaging)
+    # and the first verdict naming it is on cracked revolutions only; no restart after
+    first = states.index("fault")
+    assert set(states[16:first]) <= {"healthy", "averaging"}
+    assert "averaging" not in states[first:]
     assert all(s.label == E.UNKNOWN for s in r.steps if s.revolution < 15)
 
 

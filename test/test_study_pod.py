@@ -49,12 +49,12 @@ def test_mle_and_covariance_match_a_direct_minimisation_and_the_fisher_informati
     assert f.pod(f.a90) == pytest.approx(0.9)
 
 
-def test_a90_95_is_where_the_lower_band_crosses_0_9():
+def test_the_wald_a90_95_is_where_the_lower_band_crosses_0_9():
     a, hit = _simulate(np.random.default_rng(2))
     f = fit_pod(a, hit)
     lo = brentq(lambda x: f.pod_lower(np.exp(x)) - 0.9, np.log(f.a90), np.log(50.0))
-    assert np.log(f.a90_95) == pytest.approx(lo, abs=1e-9)
-    assert f.a90_95 > f.a90 and f.pod_lower(f.a90_95) == pytest.approx(0.9)
+    assert np.log(f.a90_95_wald) == pytest.approx(lo, abs=1e-9)
+    assert f.a90_95_wald > f.a90 and f.pod_lower(f.a90_95_wald) == pytest.approx(0.9)
     # a band that never reaches 0.9 (a slope not distinguishable from zero)
     assert band_crossing(0.0, 0.1, np.diag([1.0, 1.0])) == np.inf
 
@@ -64,10 +64,68 @@ def test_a90_95_covers_the_true_a90_at_about_95_percent():
     covered = []
     for _ in range(300):
         f = fit_pod(*_simulate(rng))
-        covered.append(f.fitted and f.a90_95 >= A90_TRUE)
-    frac = float(np.mean(covered))
-    # 300 studies: binomial sd 0.013 around a nominal 0.95 (Wald is approximate)
-    assert 0.90 <= frac <= 0.99, frac
+        covered.append((f.fitted and f.a90_95 >= A90_TRUE,
+                        f.fitted and f.a90_95_wald >= A90_TRUE))
+    lr, wald = np.mean(covered, axis=0)
+    # 300 studies: binomial sd 0.013 around a nominal 0.95 (both bounds are asymptotic)
+    assert 0.90 <= lr <= 0.99 and 0.90 <= wald <= 0.99, (lr, wald)
+
+
+def _brute_force_lr_a90_95(a, hit):
+    """The likelihood-ratio a90/95 by a second method: the unconstrained fit from
+    statsmodels' GLM (binomial family, logit link), then the profile log-likelihood of
+    ln a90 by brute force over a fine grid of slopes, and the interval's upper end where
+    it falls chi2_1(0.90) / 2 below the maximum (bisection on the grid profile)."""
+    import statsmodels.api as sm
+    from scipy.stats import chi2
+    x = np.log(a)
+    X = np.column_stack([np.ones(x.size), x])
+    res = sm.GLM(hit.astype(float), X, family=sm.families.Binomial()).fit()
+    b0, b1 = res.params
+    ll_max = float(res.llf)
+    slopes = np.exp(np.linspace(-6.0, 8.0, 40001))            # (S,)
+
+    def prof(x90):
+        eta = logit(0.9) + np.multiply.outer(slopes, x - x90)  # (S, n)
+        ll = np.where(hit, -np.logaddexp(0, -eta), -np.logaddexp(0, eta)).sum(axis=1)
+        return float(ll.max())
+    x90_hat = (logit(0.9) - b0) / b1
+    crit = chi2.ppf(0.90, 1)
+    lo, hi = x90_hat, x90_hat + 5.0
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if 2 * (ll_max - prof(mid)) < crit else (lo, mid)
+    return float(np.exp(0.5 * (lo + hi))), ll_max
+
+
+def test_the_likelihood_ratio_a90_95_matches_a_brute_force_profile():
+    a, hit = _simulate(np.random.default_rng(5), n_per=6)
+    f = fit_pod(a, hit)
+    ref, _ = _brute_force_lr_a90_95(a, hit)
+    # the grid of slopes resolves the profile to about 1e-4 in ln a
+    assert f.a90_95 == pytest.approx(ref, rel=1e-3)
+    assert f.a90 < f.a90_95
+
+
+def test_nearly_separated_data_give_a_likelihood_ratio_value_within_the_sizes_tested():
+    # one miss among the hits and one hit among the misses, between sizes of a sharp
+    # detection threshold
+    a = np.repeat([0.001, 0.002, 0.004, 0.006], 20)
+    hit = np.concatenate([np.arange(20) < h for h in (0, 1, 19, 20)])
+    f = fit_pod(a, hit)
+    assert f.fitted
+    ref, _ = _brute_force_lr_a90_95(a, hit)
+    assert f.a90_95 == pytest.approx(ref, rel=1e-3)
+    assert 0.002 < f.a90 < f.a90_95 <= 0.006 and f.summary() == f"{f.a90_95:.3g}"
+    assert np.isfinite(f.a90_95_wald) and f.summary_wald() != "-"
+
+
+def test_a_bound_beyond_the_sizes_tested_is_reported_as_a_bound():
+    a = np.repeat([0.5, 1.0, 2.0], 4)
+    hit = np.r_[[False] * 4, [False, True, False, False], [True, False, True, True]]
+    f = fit_pod(a, hit)
+    assert f.fitted and f.a90_95 > 2.0
+    assert f.summary() == "> 2 (largest size tested)"
 
 
 def test_separated_data_give_the_binomial_bound_not_a_curve():

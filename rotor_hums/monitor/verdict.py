@@ -13,9 +13,9 @@ import numpy as np
 
 from rotor_sim.status import ERROR, OK, WARN
 
-from ..change_point import pooled_sigma
+from ..change_point import SPLIT_T, pooled_sigma, split_point
 from ..hums_config import HumsConfig
-from ..isolation_types import Finding, Isolation, detect_changes
+from ..isolation_types import Isolation, detect_changes
 from ..thresholds import SIGNIFICANT, ChangeClasses, classify_changes
 from .window import WindowMonitor
 
@@ -38,6 +38,10 @@ class Verdict:
     findings: list = field(default_factory=list)
     #: (advance ratio, C_T/sigma) the verdict was made at, and where the HUMS had it from
     flight: tuple | None = None
+
+
+#: fewest revolutions in the window for the split test (a split needs two on each side)
+MIN_SPLIT_REVS = 4
 
 
 class Monitor(WindowMonitor):
@@ -129,7 +133,13 @@ class Monitor(WindowMonitor):
                          f"change above the detection threshold (largest {name} {n}/rev at "
                          f"{val:.2g} x Table 2 bound)")
             return v
-        v.findings = [self._sticky(f) for f in iso.findings]
+        if self._split_window(iso, fb):
+            return Verdict("averaging", WARN, f"re-averaging after {self._restart_pending_msg}"
+                           f": {self.window.count}/{self.window.length} revolutions")
+        revs = self.window.revolutions()
+        first, last = (int(revs[0]), int(revs[-1])) if revs.size else (-1, -1)
+        v.findings = [self.naming.name(f, first, last, cfg.isolation.credibility)
+                      for f in iso.findings]
         if iso.poor_match:
             # the probabilities assume the explanation is complete: not quoted here
             where = sorted({b for f in v.findings for b in f.blades})
@@ -149,12 +159,24 @@ class Monitor(WindowMonitor):
         v.level = ERROR if significant else WARN
         return v
 
-    def _sticky(self, f: Finding) -> Finding:
-        """The finding with the ambiguity group this rotor state has named on its blades
-        (kept until the window restarts, so the verdict does not alternate)."""
-        kept = self._groups.get(f.blades)
-        if kept is None and not f.ambiguous:
-            return f
-        members = set(f.kinds) | (kept or set())
-        self._groups[f.blades] = members
-        return f.widened(members)
+    def _split_window(self, iso: Isolation, fb) -> bool:
+        """Whether the window holds two rotor states along the change the isolation found
+        (:func:`rotor_hums.change_point.split_point` above :data:`SPLIT_T`: a change too
+        small for the per-revolution test, e.g. a small fault under noise); if so, the
+        window restarts at the change point, so no verdict is made on a window mixing
+        them."""
+        R = self.window.count
+        if R < MIN_SPLIT_REVS or iso.fitted is None:
+            return False
+        F = self.features
+        Z = self.window.contents()
+        d = (F.transform(Z) - fb).reshape(R, -1)
+        var = self._change_test.scatter_var(Z, self.baseline, self.config.isolation)
+        vf = F.noise(np.sqrt(var)) ** 2
+        k, t = split_point(d, vf.ravel(), np.asarray(iso.fitted).ravel())
+        if not abs(t) > SPLIT_T:
+            return False
+        rev = int(self.window.revolutions()[k])
+        self.restart_at_change(R - k, f"a change of the rotor response at revolution {rev} "
+                               f"within the averaging window (split statistic {abs(t):.1f})")
+        return True

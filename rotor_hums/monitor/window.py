@@ -27,6 +27,7 @@ from ..hums_baseline import Baseline
 from ..hums_config import HumsConfig
 from ..isolation import Isolator
 from ..maps.feature_map import FeatureMap
+from .naming import NamingMemory
 
 
 class WindowMonitor:
@@ -57,8 +58,8 @@ class WindowMonitor:
         self.atlas = None                     # FeatureAtlas when the map covers the envelope
         self._iso_key = None                  # atlas cell the isolator was built for
         self.isolator: Isolator | None = None
-        #: ambiguity groups kept for the current rotor state: blades -> kinds
-        self._groups: dict = {}
+        #: what the current rotor state has named on each blade set
+        self.naming = NamingMemory()
         #: model+learn: the learned baseline waiting for the model check, and the outcome
         self._learned_pending: Baseline | None = None
         self.baseline_note = ""
@@ -127,9 +128,20 @@ class WindowMonitor:
         """Empty the averaging window (and a baseline being learned); counted, reason kept."""
         self.window.reset()
         self._suspect = None
-        self._groups = {}
+        self.naming.reset()
         if self.baseline is None and self._learns and self._learned_pending is None:
             self._learn, self._learn_n = [], 0
+        self.averaging_restarts += 1
+        self.restart_reason = reason
+        self._restart_pending_msg = reason
+
+    def restart_at_change(self, keep: int, reason: str) -> None:
+        """Restart the window at a change point inside it: keep its ``keep`` newest
+        revolutions (those after the change), forget the rest and what the rotor state
+        named; counted, reason kept."""
+        self.window.keep_last(keep)
+        self._suspect = None
+        self.naming.reset()
         self.averaging_restarts += 1
         self.restart_reason = reason
         self._restart_pending_msg = reason

@@ -2,8 +2,9 @@
 POD fits per kind and noise, hit fractions per size, confusion counts, false-alarm rates
 and a sweep's outcome fractions.
 
-Two hits are counted: *isolated* (the verdict names the fault right, a group containing
-it included: :data:`~.designs.RIGHT`) and *detected* (the verdict names anything). The POD
+Three hits are counted: *isolated* (the verdict names the fault right, a group containing
+it included: :data:`~.designs.RIGHT`), *specific* (the kind itself, no group) and
+*detected* (the verdict names anything). The POD
 fit of a kind and noise uses the sizes up to the top of its refined range (above it the
 pilot's few seeds add nothing to the transition, and a kind the HUMS names worse at large
 sizes -- a bending crack at 2 x default is a poor match -- would bend a monotone curve);
@@ -17,8 +18,9 @@ from .designs import RIGHT
 from .harness import REVS_PER_HOUR
 from .pod import AlarmRate, PodFit, alarm_rate, binomial_bound, fit_pod
 
-#: the hit rules: column of a record -> hit
+#: the hit rules: column of a record -> hit (*specific*: the kind itself named, no group)
 HIT_RULES = {"isolated": lambda d: d.outcome.isin(RIGHT).to_numpy(),
+             "specific": lambda d: (d.outcome == "right").to_numpy(),
              "detected": lambda d: d.detected.to_numpy(bool)}
 
 
@@ -66,11 +68,15 @@ def pod_rows(records, refined=None) -> list[PodRow]:
 
 
 def hit_fractions(records, kind: str, noise: str):
-    """``(size, n, isolated fraction, detected fraction)`` arrays per distinct size."""
+    """``(size, n, isolated fraction, detected fraction, specific fraction)`` arrays per
+    distinct size."""
     d = records[(records.kind == kind) & (records.noise == noise) & (records.flight_revs == 0)]
-    g = d.assign(iso=HIT_RULES["isolated"](d), det=HIT_RULES["detected"](d)) \
-        .groupby("magnitude").agg(n=("iso", "size"), iso=("iso", "mean"), det=("det", "mean"))
-    return g.index.to_numpy(float), g.n.to_numpy(int), g.iso.to_numpy(), g.det.to_numpy()
+    g = d.assign(iso=HIT_RULES["isolated"](d), det=HIT_RULES["detected"](d),
+                 spec=HIT_RULES["specific"](d)) \
+        .groupby("magnitude").agg(n=("iso", "size"), iso=("iso", "mean"), det=("det", "mean"),
+                                  spec=("spec", "mean"))
+    return (g.index.to_numpy(float), g.n.to_numpy(int), g.iso.to_numpy(), g.det.to_numpy(),
+            g.spec.to_numpy())
 
 
 def named_label(named: str, outcome: str) -> str:

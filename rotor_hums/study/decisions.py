@@ -23,6 +23,7 @@ from rotor_sim.flight import DEFAULT_ADVANCE_RATIO, DEFAULT_CT_SIGMA
 
 from ..core import HumsCore
 from ..hums_config import HumsConfig
+from ..monitor.naming import alternations
 from ..synthetic import schedule_stream, sensor_profile
 from .harness import (
     case_text,
@@ -312,8 +313,9 @@ def pairs_study(fm, pairs=PAIRS, condition=(DEFAULT_ADVANCE_RATIO, DEFAULT_CT_SI
 # ------------------------------------------------------------------------------ (d) crack
 @dataclass
 class NoisyCrackResult:
-    """Successive verdicts on one faulted rotor: counts by score, ``alternations`` (the
-    named kind set differs from the previous naming verdict's), the named sets seen."""
+    """Successive verdicts on one faulted rotor: counts by score, ``alternations`` (a
+    return to a named set left before: :func:`rotor_hums.monitor.naming.alternations`),
+    the named sets seen."""
 
     case: str
     noise: str
@@ -356,7 +358,8 @@ def noisy_crack_study(fm, kind: str = "compound_crack", blades=(4,), magnitude=N
     counts = dict.fromkeys(("right", "right_ambiguous", "healthy", "wrong"), 0)
     msgs: list = []
     sets: dict = {}
-    state: dict = {"prev": None, "alt": 0, "n": 0}
+    state: dict = {"n": 0}
+    named: list = []
     truth = [(kind, tuple(blades))]
 
     def on(r, v):
@@ -369,10 +372,8 @@ def noisy_crack_study(fm, kind: str = "compound_crack", blades=(4,), magnitude=N
         if v.findings:
             ks = " | ".join(f"{'/'.join(f.kinds)} {list(f.blades)}" for f in v.findings)
             sets[ks] = sets.get(ks, 0) + 1
-            if state["prev"] is not None and ks != state["prev"]:
-                state["alt"] += 1
-            state["prev"] = ks
+            named.append(ks)
     feed(core, s, on_verdict=on,
           when=lambda r: r >= average_revs + 1 and (r - average_revs - 1) % every == 0)
     return NoisyCrackResult(f"{kind} on blade(s) {list(blades)} at {mag:g}", p.source,
-                            counts, state["alt"], sets, msgs)
+                            counts, alternations([{k} for k in named]), sets, msgs)

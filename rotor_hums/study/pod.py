@@ -4,11 +4,12 @@ appendix on hit/miss analysis, and false-alarm rates.
 **POD.** ``POD(a) = 1 / (1 + exp(-(b0 + b1 ln a)))``, fitted by maximum likelihood
 (``statsmodels`` ``Logit``: the handbook's logit link on log size). ``a50`` and ``a90``
 are where the fitted curve crosses 0.5 and 0.9. The lower one-sided 95 % confidence band
-is the Wald band on the linear predictor, ``eta(x) - z se(x)`` with ``se(x)^2 = [1 x] V
-[1 x]^T`` (V the parameters' covariance, ``z`` = 1.645); ``a90/95`` is where the band
-crosses 0.9, the handbook's definition (its ``mh1823`` software offers the likelihood
-ratio band as well; the Wald band is the older, closed-form choice and is stated as such
-in every report).
+by the likelihood ratio (:mod:`rotor_hums.study.pod_lr`: the upper end of the profile
+likelihood interval of a90, the handbook's bound for hit/miss data); ``a90/95`` is where it
+reaches 0.9. The Wald band on the linear predictor, ``eta(x) - z se(x)`` with ``se(x)^2 =
+[1 x] V [1 x]^T`` (V the parameters' covariance, ``z`` = 1.645), is kept beside it
+(``a90_95_wald``): closed-form, but an artifact where hits and misses barely overlap (its
+standard errors blow up). A bound beyond the sizes tested is reported as a bound.
 
 The maximum likelihood estimate exists only when hits and misses overlap in size. When
 they do not (every size up to some ``a`` missed, every size above it hit: the data
@@ -30,6 +31,7 @@ import numpy as np
 from scipy.special import expit, logit
 from scipy.stats import beta, chi2, norm
 
+from .pod_lr import lr_upper_x90
 from .rates import poisson_upper
 
 #: the POD level and the confidence of a90/95
@@ -63,6 +65,8 @@ class PodFit:
     #: separated data: the largest size missed and the smallest hit (the POD steps
     #: from 0 to 1 between them)
     step: tuple = (float("nan"), float("nan"))
+    #: a90/95 by the lower Wald band (``a90_95`` is the likelihood-ratio bound)
+    a90_95_wald: float = float("nan")
 
     @property
     def fitted(self) -> bool:
@@ -84,9 +88,10 @@ class PodFit:
         return expit(self.b0 + self.b1 * x - z * se)
 
     def summary(self) -> str:
-        """``a90/95`` as text: the value, '> largest size tested', or the bound."""
+        """``a90/95`` (likelihood ratio) as text: the value within the sizes tested, a
+        bound ('> largest size tested', '< smallest'), or the binomial bound."""
         if self.fitted and np.isfinite(self.a90_95):
-            return f"{self.a90_95:.3g}" + (" (extrapolated)" if self.extrapolated else "")
+            return _within(self.a90_95, self.size_range)
         if np.isfinite(self.a90_95_bound):
             return f"<= {self.a90_95_bound:.3g} ({self.method}, binomial)"
         if self.method == "separated":
@@ -94,8 +99,27 @@ class PodFit:
         if self.method == "all hits":
             return f"< {self.size_range[0]:.3g} (all hit)"
         if self.fitted:
-            return f"> {self.size_range[1]:.3g} (band below 0.9)"
+            return f"> {self.size_range[1]:.3g} (largest size tested)"
         return f"> {self.size_range[1]:.3g} ({self.method})"
+
+
+    def summary_wald(self) -> str:
+        """``a90/95`` by the Wald band, as :meth:`summary` (a fitted curve only)."""
+        if not self.fitted:
+            return "-"
+        if not np.isfinite(self.a90_95_wald):
+            return f"> {self.size_range[1]:.3g} (band below 0.9)"
+        return _within(self.a90_95_wald, self.size_range)
+
+
+def _within(a: float, size_range: tuple) -> str:
+    """A size as text, or a bound when it lies outside the sizes tested."""
+    lo, hi = size_range
+    if a > hi:
+        return f"> {hi:.3g} (largest size tested)"
+    if a < lo:
+        return f"< {lo:.3g} (smallest size tested)"
+    return f"{a:.3g}"
 
 
 def clopper_pearson_lower(k: int, n: int, confidence: float = CONFIDENCE) -> float:
@@ -174,9 +198,11 @@ def fit_pod(size, hit, level: float = POD_LEVEL, confidence: float = CONFIDENCE)
         return PodFit(n, k, "decreasing", rng, b0, b1, cov, a90_95_bound=bound)
     a50 = float(np.exp(-b0 / b1))
     a90 = float(np.exp((logit(level) - b0) / b1))
-    a9095 = float(np.exp(band_crossing(b0, b1, cov, level, confidence)))
-    return PodFit(n, k, "logit", rng, b0, b1, cov, a50, a90, a9095, bound,
-                  bool(np.isfinite(a9095) and a9095 > rng[1]))
+    wald = float(np.exp(band_crossing(b0, b1, cov, level, confidence)))
+    lr = float(np.exp(lr_upper_x90(x, hit, float(np.log(a90)), float(res.llf), level,
+                                   confidence)))
+    return PodFit(n, k, "logit", rng, b0, b1, cov, a50, a90, lr, bound,
+                  bool(np.isfinite(lr) and lr > rng[1]), a90_95_wald=wald)
 
 
 @dataclass(frozen=True)

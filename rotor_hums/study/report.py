@@ -56,8 +56,13 @@ def plot_pod(records, rows, noise: str, path: Path) -> Path:
     nrow = int(np.ceil(n / cols))
     fig, axes = plt.subplots(nrow, cols, figsize=(3.3 * cols, 2.6 * nrow), squeeze=False)
     for ax, r in zip(axes.flat, rs):
-        a, cnt, iso, det = hit_fractions(records, r.kind, noise)
+        a, cnt, iso, det, spec = hit_fractions(records, r.kind, noise)
         ax.semilogx(a, iso, "o", ms=3, color="C0", label="isolated")
+        ax.semilogx(a, spec, "s", ms=2, color="C1", label="specific kind")
+        fs = r.fits["specific"]
+        if fs.fitted:
+            xs = np.geomspace(a[a > 0].min(), a.max(), 200)
+            ax.semilogx(xs, fs.pod(xs), "-", color="C1", lw=0.8)
         ax.semilogx(a, det, "x", ms=3, color="C2", label="detected")
         fit = r.fits["isolated"]
         if fit.fitted:
@@ -116,19 +121,22 @@ def pod_report(records, directory, refined=None, meta: dict | None = None) -> Pa
     noises = [n for n in POD_NOISES if any(r.noise == n for r in rows)] + \
         sorted({r.noise for r in rows} - set(POD_NOISES))
     lines = ["# POD study", "", "Probability of detection per fault kind, hit/miss "
-             "(MIL-HDBK-1823A): logit of POD on ln(size), maximum likelihood; a90/95 where "
-             "the lower one-sided 95 % Wald band crosses 0.9. *Isolated*: the fault named "
-             "right (its ambiguity group included); *detected*: anything named. Method and "
-             "caveats: `docs/studies.md`.", ""]
+             "(MIL-HDBK-1823A): logit of POD on ln(size), maximum likelihood; a90/95 the "
+             "upper end of the likelihood-ratio confidence interval of a90 (one-sided 95 %), "
+             "the Wald band's crossing of 0.9 beside it. *Isolated*: the fault named "
+             "right (its ambiguity group included); *specific*: the kind itself named; "
+             "*detected*: anything named. A bound beyond the sizes tested is given as a "
+             "bound. Method and caveats: `docs/studies.md`.", ""]
     lines += _meta_lines(meta or {}) + [""]
     lines += ["## a90/95 per kind", ""]
     tab = []
     for r in rows:
-        fi, fd = r.fits["isolated"], r.fits["detected"]
+        fi, fd, fs = r.fits["isolated"], r.fits["detected"], r.fits["specific"]
         tab.append([r.kind, r.unit, r.noise, r.n, _fmt(fi.a50), _fmt(fi.a90), fi.summary(),
-                    fd.summary(), r.wrong, r.poor_match])
+                    fi.summary_wald(), fs.summary(), fd.summary(), r.wrong, r.poor_match])
     lines += [_md_table(["kind", "unit", "noise", "n", "a50", "a90", "a90/95 isolated",
-                         "a90/95 detected", "wrong", "poor match"], tab), ""]
+                         "isolated, Wald", "a90/95 specific", "a90/95 detected", "wrong",
+                         "poor match"], tab), ""]
     lines += ["## POD curves", ""]
     for nz in noises:
         p = plot_pod(records, rows, nz, out / f"pod_{nz}.png")
@@ -143,7 +151,7 @@ def pod_report(records, directory, refined=None, meta: dict | None = None) -> Pa
     (out / "pod.json").write_text(json.dumps(
         [{"kind": r.kind, "noise": r.noise, "unit": r.unit, "n": r.n,
           **{f"{k}_{a}": getattr(f, a) for k, f in r.fits.items()
-             for a in ("method", "a50", "a90", "a90_95", "a90_95_bound")}}
+             for a in ("method", "a50", "a90", "a90_95", "a90_95_bound", "a90_95_wald")}}
          for r in rows], indent=1, default=float))
     return path
 
