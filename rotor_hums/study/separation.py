@@ -1,12 +1,12 @@
 """How far apart the fault kinds' signatures are at the noise the HUMS measures: the
 separation table of ``docs/hums.md`` (``python -m rotor_hums.study.separation``).
 
-For kind A (default magnitude, default location, blade 1) the change it makes in the
+For kind A (default magnitude, default location, blade 1 or a two-blade kind's default pair) the change it makes in the
 invariant features (:mod:`rotor_hums.features`) is explained by every hypothesis of the
 feature map (:class:`~rotor_hums.isolation.Isolator`, magnitude and location free); the
 **separation** of B from A is ``d = sqrt(r_B - r_A)``, ``r`` the whitened residual of the
-best hypothesis of each kind on blade 1: the whitened distance from A's signature to the
-nearest point of B's paths. Whitening as the isolation's, by the noise of an
+best hypothesis of A on its blades and of B on any: the whitened distance from A's
+signature to the nearest point of B's paths (two-blade kinds on their default pair). Whitening as the isolation's, by the noise of an
 ``average_revs`` window against a learned baseline of ``learn_revs`` revolutions of a
 sensor profile (measured by running the HUMS core on a healthy stream), with the noise
 floor.
@@ -30,7 +30,7 @@ from ..hums_config import HumsConfig
 from ..isolation import Isolator
 from ..isolation_types import FAULT_FAMILIES
 from ..synthetic import schedule_stream, sensor_profile
-from .harness import fault_solution, feed, healthy_solution, text_table
+from .harness import fault_solution, feed, healthy_solution
 
 __all__ = ["SENSOR_SETS", "SEPARABLE_DISTANCE", "separation_rows", "window_noise"]
 
@@ -57,12 +57,18 @@ def window_noise(profile: str, fm, seed: int = 0, **config) -> np.ndarray:
     return np.nan_to_num(v.sigma)
 
 
+def blades_of(kind: str) -> tuple:
+    """The blades of the table's case: blade 1, or a two-blade kind's default pair."""
+    b = tuple(FAULT_KINDS[kind].default_blades)
+    return b if len(b) > 1 else (1,)
+
+
 def signature(kind: str, layout=DEFAULT_LAYOUT) -> np.ndarray:
     """The feature change ``(C, H)`` of ``kind`` at its default magnitude and location on
-    blade 1."""
+    :func:`blades_of` ``kind``."""
     F = features_of(layout, 9)
     h = solution_phasors(healthy_solution(), layout)
-    f = solution_phasors(fault_solution([(kind, (1,), None, None)]), layout)
+    f = solution_phasors(fault_solution([(kind, blades_of(kind), None, None)]), layout)
     return F.transform(f) - F.transform(h)
 
 
@@ -72,7 +78,7 @@ def separation_rows(fm, profiles=SENSOR_SETS) -> list:
     :data:`~rotor_hums.isolation_types.FAULT_FAMILIES`."""
     iso = Isolator(fm)
     kinds = np.array([c.kind for c in iso.hypotheses])
-    on1 = np.array([c.blades == (1,) for c in iso.hypotheses])
+    blades = [c.blades for c in iso.hypotheses]
     noise = {p: window_noise(p, fm) for p in profiles}
     scale = DEFAULT_LAYOUT.scale[:, None]
     rows = []
@@ -83,10 +89,11 @@ def separation_rows(fm, profiles=SENSOR_SETS) -> list:
             dist = {}
             for p in profiles:
                 r, *_ = iso.residuals(sig, noise[p])
-                ra = float(np.min(r[on1 & (kinds == a)]))
+                own = np.array([q == blades_of(a) for q in blades])
+                ra = float(np.min(r[own & (kinds == a)]))
                 for b in members:
                     if b != a:
-                        rb = float(np.min(r[on1 & (kinds == b)]))
+                        rb = float(np.min(r[kinds == b]))        # any blades
                         dist[(b, p)] = float(np.sqrt(max(rb - ra, 0.0)))
             for b in members:
                 if b != a:
@@ -110,8 +117,6 @@ def main() -> None:
     from ..maps.cache import load_or_build
     rows = separation_rows(load_or_build())
     print(markdown(rows))
-    print()
-    print(text_table(["kinds"], [[k] for k in FAULT_KINDS]).splitlines()[0])
 
 
 if __name__ == "__main__":
