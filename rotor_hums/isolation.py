@@ -40,12 +40,14 @@ within it (model or interpolation error) and ``T``
 on the finding's blades. When the most probable kind has less than ``credibility`` (0.9),
 the finding names the *group* of kinds at or above ``group_member_probability``, in
 catalogue order, with their probabilities and the group's name
-(:data:`~rotor_hums.isolation_types.FAULT_FAMILIES`: e.g. "local stiffness loss"); a group
-within one family is widened to the whole family; the core keeps a group's members for as
-long as the rotor state lasts, so the verdict does not alternate
-between them. The magnitude's standard deviation comes from the curvature of the residual
-along the path (``sd_t = sqrt(s T / (2 |D_w|^2))``), the location's from a parabola through
-the residuals of the neighbouring locations.
+(:data:`~rotor_hums.isolation_types.FAULT_FAMILIES`: e.g. "local stiffness loss"), and
+every kind of the top kind's family the data cannot tell from the change at the measured
+noise (its nearest path point within
+:data:`~rotor_hums.isolation_types.SEPARABLE_DISTANCE`, whitened); what a rotor state
+names from one verdict to the next (held, narrowed, never alternating) is
+:mod:`rotor_hums.monitor.naming`. The magnitude's standard deviation comes from the
+curvature of the residual along the path (``sd_t = sqrt(s T / (2 |D_w|^2))``), the
+location's from a parabola through the residuals of the neighbouring locations.
 
 **Detection.** A change is detected when some entry exceeds both ``detection_threshold x
 scale_c`` and ``detection_sigma x sigma``, or when the best hypothesis explains more than
@@ -66,8 +68,8 @@ from .features import features_of
 from .hypothesis_paths import path_segments, with_midpoints
 from .isolation_types import (
     FAMILY_OF,
-    FAULT_FAMILIES,
     KIND_ORDER,
+    SEPARABLE_DISTANCE,
     Finding,
     Hypothesis,
     Isolation,
@@ -438,15 +440,22 @@ class Isolator:
         if kinds[top] >= st.credibility * blade_p:
             members = [top]
         else:
+            # the group: the kinds at or above group_member_probability, and the kinds of
+            # the top kind's family the data cannot tell from the change at the measured
+            # noise (nearest path point within SEPARABLE_DISTANCE, whitened, noise
+            # inflated by s). At the detection limit that is the whole family (whose
+            # probabilities are then not reliable); a pair the data separate is not
+            # grouped
+            fam = FAMILY_OF.get(top, "")
+            near: dict[str, float] = {}
+            for k in np.flatnonzero(same):
+                q = self._kind_of[k]
+                if fam and FAMILY_OF.get(q, "") == fam:
+                    near[q] = min(near.get(q, np.inf), float(r[k]))
+            d2 = SEPARABLE_DISTANCE ** 2 * s
             members = [q for q, v in kinds.items()
-                       if v >= st.group_member_probability * blade_p or q == top]
-            fams = {FAMILY_OF.get(q, "") for q in members}
-            if len(fams) == 1 and "" not in fams:
-                # one family: name all of it. At the detection limit the probabilities
-                # among alike signatures are not reliable (a whole-span 0.75 % stiffness
-                # loss under noisy sensors was named crack-or-defect at 0.99 without the
-                # manufacturing defect, 5 of 20 seeds)
-                members = list(FAULT_FAMILIES[fams.pop()])
+                       if v >= st.group_member_probability * blade_p or q == top
+                       or near.get(q, np.inf) - r_min < d2]
             members.sort(key=lambda q: KIND_ORDER.get(q, 99))
         # magnitude and location of each likely kind's best hypothesis (the most probable
         # kind's is the finding's)

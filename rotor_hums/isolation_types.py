@@ -31,6 +31,12 @@ FAULT_FAMILIES = {
 FAMILY_OF = {k: fam for fam, kinds in FAULT_FAMILIES.items() for k in kinds}
 #: catalogue order of the kinds (groups list their members in it: a stable message)
 KIND_ORDER = {k: i for i, k in enumerate(FAULT_KINDS)}
+#: whitened distance at which kind A is named over kind B at ``credibility`` 0.9 with a
+#: two-sigma noise margin: the odds are ``exp(d^2)`` and the noise moves ``d^2`` by
+#: ``sqrt(2) d`` per standard deviation, so ``d^2 - 2 sqrt(2) d = ln 9`` (``d`` = 3.5); a
+#: group holds the kinds closer than this to the observed change
+#: (:mod:`rotor_hums.study.separation` tables it per pair and sensor set)
+SEPARABLE_DISTANCE = float(np.sqrt(2.0) + np.sqrt(2.0 + np.log(9.0)))
 #: temperature of the probabilities, measured by ``python -m rotor_hums.calibration``
 #: (module docstring; 1 = the Gaussian likelihood as it is)
 CALIBRATION_TEMPERATURE = 1.0

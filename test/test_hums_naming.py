@@ -79,7 +79,9 @@ def test_without_the_split_the_group_narrows_to_the_crack_on_fresh_verdicts(fm, 
     monkeypatch.setattr(verdict_module, "SPLIT_T", np.inf)
     core, out = _run(fm, seed)
     sets = _named_sets(out)
-    assert sets and sets[0] == set(LOCAL), "the mixed window named the group"
+    assert sets and len(sets[0]) > 1 and "torsion_crack" in sets[0], \
+        "the mixed window named a group"
+    assert sets[0] <= set(LOCAL)
     assert sets[-1] == {"torsion_crack"}
     assert core.naming.narrowed == ["torsion_crack"]
     first = next(w for _, v, w in out if v.findings)

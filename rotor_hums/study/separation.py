@@ -1,15 +1,15 @@
 """How far apart the fault kinds' signatures are at the noise the HUMS measures: the
 separation table of ``docs/hums.md`` (``python -m rotor_hums.study.separation``).
 
-For kind A (default magnitude, default location, blade 1 or a two-blade kind's default pair) the change it makes in the
-invariant features (:mod:`rotor_hums.features`) is explained by every hypothesis of the
-feature map (:class:`~rotor_hums.isolation.Isolator`, magnitude and location free); the
-**separation** of B from A is ``d = sqrt(r_B - r_A)``, ``r`` the whitened residual of the
-best hypothesis of A on its blades and of B on any: the whitened distance from A's
-signature to the nearest point of B's paths (two-blade kinds on their default pair). Whitening as the isolation's, by the noise of an
-``average_revs`` window against a learned baseline of ``learn_revs`` revolutions of a
-sensor profile (measured by running the HUMS core on a healthy stream), with the noise
-floor.
+For kind A (default magnitude, default location, blade 1 or a two-blade kind's default pair)
+the change it makes in the invariant features (:mod:`rotor_hums.features`) is explained by
+every hypothesis of the feature map (:class:`~rotor_hums.isolation.Isolator`, magnitude and
+location free); the **separation** of B from A is ``d = sqrt(r_B - r_A)``, ``r`` the
+whitened residual of the best hypothesis of A on its blades and of B on any: the whitened
+distance from A's signature to the nearest point of B's paths (two-blade kinds on their
+default pair). Whitening as the isolation's, by the noise of an ``average_revs`` window
+against a learned baseline of ``learn_revs`` revolutions of a sensor profile (measured by
+running the HUMS core on a healthy stream), with the noise floor.
 
 The posterior odds of A over B are ``exp(d^2)`` without noise and the noise moves ``d^2``
 by ``sqrt(2) d`` (one standard deviation), so A is named over B at ``credibility`` 0.9
@@ -28,14 +28,12 @@ from ..core import HumsCore
 from ..features import features_of
 from ..hums_config import HumsConfig
 from ..isolation import Isolator
-from ..isolation_types import FAULT_FAMILIES
+from ..isolation_types import FAULT_FAMILIES, SEPARABLE_DISTANCE
 from ..synthetic import schedule_stream, sensor_profile
 from .harness import fault_solution, feed, healthy_solution
 
 __all__ = ["SENSOR_SETS", "SEPARABLE_DISTANCE", "separation_rows", "window_noise"]
 
-#: ``d`` with ``d^2 - 2 sqrt(2) d = ln 9`` (module docstring)
-SEPARABLE_DISTANCE = float(np.sqrt(2.0) + np.sqrt(2.0 + np.log(9.0)))
 #: the sensor sets of the table: none (the sim's default, noiseless), the config profiles
 SENSOR_SETS = ("none", "dataset_sensors", "noisy_sensors")
 
