@@ -316,20 +316,23 @@ def bag_name(path) -> str:
 
 # ------------------------------------------------------------------------------ offline
 def load_feature_map(path=None, progress=None):
-    """The fault feature map: ``path`` (.npz) or the cached one at the default flight
-    condition (built and cached on first use, ~20-40 s)."""
-    from .maps.cache import cache_path, load_or_build
+    """What the HUMS scores with: the map ``path`` (.npz), or -- as ``hums_node`` with its
+    default ``feature_map_envelope`` -- the feature atlas over the flight envelope
+    (:func:`rotor_hums.maps.atlas_build.load_or_build_atlas`: every condition's map from the
+    cache, built and cached on first use, minutes)."""
+    from .maps.atlas_build import grid_conditions, load_or_build_atlas
+    from .maps.cache import cache_path
     from .maps.feature_map import FeatureMap
     if path:
         try:
             return FeatureMap.load(path)
         except (OSError, ValueError, KeyError) as e:
             raise BagError(f"cannot read feature map {path}: {e}") from None
-    cfg = HumsConfig()
-    p = cache_path(cfg.advance_ratio, cfg.thrust_coefficient_over_solidity)
-    if not p.is_file() and progress is not None:
-        progress(f"building the fault feature map (once; cached in {p.parent}) ...")
-    return load_or_build(cfg.advance_ratio, cfg.thrust_coefficient_over_solidity)
+    missing = [c for c in grid_conditions() if not cache_path(*c).is_file()]
+    if missing and progress is not None:
+        progress(f"building the feature atlas: {len(missing)} flight condition(s) "
+                 f"(once; cached in {cache_path(*missing[0]).parent}) ...")
+    return load_or_build_atlas()
 
 
 def _decode_truth(diag_msgs, path) -> GroundTruth:

@@ -450,3 +450,21 @@ def test_live_two_bags_right_and_feature_log(tmp_path, map_file):
         assert tuple(verds[-1].blades) == r.truth[1], lines
     cc = ev.results[0]
     assert cc.truth == ("compound_crack", (2,)) and cc.detection_s is not None
+
+
+@pytest.mark.node
+@pytest.mark.slow
+def test_the_default_scorer_is_the_atlas_offline_and_live(feature_atlas_ready):
+    """Without ``--feature-map`` rotor_evaluate scores with what hums_node uses: the atlas
+    over the envelope (from the session cache, ``$SH60_ROTOR_CACHE``), offline and live."""
+    from rotor_hums.maps.atlas import FeatureAtlas
+    from rotor_hums.maps.atlas_build import grid_conditions
+    from rotor_hums.ros.live_evaluate import evaluate_live
+    fm = E.load_feature_map()
+    assert isinstance(fm, FeatureAtlas) and len(fm.conditions) == len(grid_conditions())
+    bags = [BAGS / "torsion_crack", BAGS / "healthy_flight_ramp"]
+    r = _run([*bags, "-q"])
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert "building" not in r.stderr, r.stderr           # the session's atlas, not a build
+    ev = evaluate_live(bags, fm, rate=5.0, domain_id=DOMAIN)
+    assert ev.ok, "\n".join(E.result_line(x) for x in ev.results)

@@ -66,8 +66,8 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--learn-revs", type=int, default=d.learn_revs,
                     help=f"revolutions learned into the baseline (default {d.learn_revs})")
     ap.add_argument("--feature-map", default=None, metavar="NPZ",
-                    help="fault feature map file (default: the cached map at the default "
-                         "flight condition, built on first use)")
+                    help="one fault feature map file (default: the feature atlas over the "
+                         "flight envelope, as hums_node uses it: cached, built on first use)")
     ap.add_argument("--features-csv", default=None, metavar="PATH",
                     help="write the per-revolution harmonic features as CSV")
     ap.add_argument("--features-bag", default=None, metavar="PATH",
@@ -161,9 +161,8 @@ def run(args) -> int:
         if fbag is not None and len(paths) > 1:
             fbag.mkdir()
         if args.live:
-            from ..maps.cache import cache_path
-            map_file = args.feature_map or str(cache_path(config.advance_ratio,
-                                                          config.thrust_coefficient_over_solidity))
+            # the node gets the map object scored offline: the atlas unless a file is named
+            map_file = args.feature_map or fm
             logs = {}
             if fbag is not None or csv_out is not None:
                 tmp = Path(tempfile.mkdtemp(prefix="rotor_evaluate_"))

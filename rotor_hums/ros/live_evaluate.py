@@ -8,6 +8,7 @@ status without them gives one sure finding from ``fault_kind`` / ``fault_blades`
 from __future__ import annotations
 
 import math
+import os
 import threading
 import time
 from pathlib import Path
@@ -130,7 +131,9 @@ def evaluate_live(paths, feature_map_path, config: HumsConfig | None = None, *,
     """Replay each bag into an in-process :class:`~rotor_hums.ros.hums_node.HumsNode` and score
     its ``/diagnostics`` (see :mod:`rotor_hums.evaluate`).
 
-    ``feature_map_path``: the map ``.npz`` the node loads at start (no build in the loop);
+    ``feature_map_path``: the map ``.npz`` the node loads at start, or a loaded
+    :class:`~rotor_hums.maps.feature_map.FeatureMap` / :class:`~rotor_hums.maps.atlas.FeatureAtlas`
+    installed in the node (no build in the loop);
     ``publish_rate``: the node's ``/diagnostics`` rate in Hz of bag time (the resolution
     of the time to detection); ``feature_log_for(name)``: the node's ``feature_log`` path
     for a bag ('' = off). A SingleThreadedExecutor spins the node and the listener in a
@@ -144,6 +147,8 @@ def evaluate_live(paths, feature_map_path, config: HumsConfig | None = None, *,
     truths = {}
     for p in paths:
         truths[str(p)] = bag_io.ground_truth(p)
+    map_given = isinstance(feature_map_path, (str, os.PathLike))
+    map_param = str(feature_map_path) if map_given else "none"
     ctx = rclpy.Context()
     rclpy.init(context=ctx, args=[], domain_id=dom)
     try:                                  # the node's start-up INFO lines are noise here
@@ -164,11 +169,13 @@ def evaluate_live(paths, feature_map_path, config: HumsConfig | None = None, *,
                       Parameter("advance_ratio", value=float(config.advance_ratio)),
                       Parameter("thrust_coefficient_over_solidity",
                                 value=float(config.thrust_coefficient_over_solidity)),
-                      Parameter("feature_map", value=str(feature_map_path)),
+                      Parameter("feature_map", value=map_param),
                       Parameter("publish_rate", value=float(publish_rate)),
                       Parameter("feature_log", value=str(flog or ""))]
             hums = HumsNode(context=ctx, parameter_overrides=params,
                             enable_rosout=False, start_parameter_services=False)
+            if not map_given:
+                hums.core.set_feature_map(feature_map_path)
             lis = _Listener(ctx, f"rotor_evaluate_listener_{k}")
             ex = SingleThreadedExecutor(context=ctx)
             ex.add_node(hums)
@@ -178,7 +185,7 @@ def evaluate_live(paths, feature_map_path, config: HumsConfig | None = None, *,
             rep = None
             try:
                 if hums.core.map_state != "ready":
-                    raise BagError(f"feature map {feature_map_path}: {hums.core.map_state} "
+                    raise BagError(f"feature map {map_param}: {hums.core.map_state} "
                                    f"{hums.core.map_error}".strip())
                 info = bag_io.bag_info(p, require_rotor_topics=True)
                 topics = [t for t in DATA_TOPICS if t in info.topics]
