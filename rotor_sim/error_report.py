@@ -3,6 +3,7 @@ traceback)."""
 from __future__ import annotations
 
 import sys
+from collections.abc import Callable
 
 from .bag_io import BagError
 
@@ -18,3 +19,14 @@ def report_error(prog: str, exc: BaseException) -> int:
         return 2
     print(f"{prog}: error: {type(exc).__name__}: {' '.join(str(exc).split())}", file=sys.stderr)
     return 1
+
+
+def run_tool(prog: str, build_parser: Callable, run: Callable, argv=None) -> int:
+    """A console tool's ``main``: parse ``argv`` with ``build_parser()``, return
+    ``run(args)``; any error (Ctrl-C included) becomes one line and an exit status
+    (:func:`report_error`)."""
+    args = build_parser().parse_args(argv)
+    try:
+        return run(args)
+    except (KeyboardInterrupt, Exception) as e:  # noqa: BLE001 - one line, no traceback
+        return report_error(prog, e)

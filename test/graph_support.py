@@ -300,3 +300,66 @@ class GraphClient(_ProductGraphClient):
     def node_names(self) -> list:
         return self.node.get_node_names()
 
+
+class FlightConditionListener:
+    """``/rotor/flight_condition`` as a third process sees it, on the client's node (spun by
+    its executor thread): ``(stamp_ns, frame_id, mu, C_T/sigma, omega_rad_s)`` records."""
+
+    def __init__(self, client: GraphClient):
+        from geometry_msgs.msg import Vector3Stamped
+        from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+        from rotor_sim import wire
+        self.lock = threading.Lock()
+        self.msgs: list = []
+        qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
+                         history=HistoryPolicy.KEEP_LAST)
+        client.node.create_subscription(Vector3Stamped, wire.FLIGHT_CONDITION, self._cb, qos)
+
+    def _cb(self, m):
+        stamp = m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec
+        with self.lock:
+            self.msgs.append((stamp, m.header.frame_id, m.vector.x, m.vector.y, m.vector.z))
+
+    def snapshot(self) -> list:
+        with self.lock:
+            return list(self.msgs)
+
+
+@contextlib.contextmanager
+def sim_and_hums(domain_id: int, log_dir, client_name: str, feature_map_cache_dir):
+    """``rotor_sim_node`` (dataset sensors) and ``hums_node`` (the session's atlas) as
+    processes with a :class:`GraphClient`: yields ``(client, sim, hums)``, stops them."""
+    from rotor_sim.baseline import config_dir
+    env = graph_env(domain_id)
+    client = GraphClient(domain_id, name=client_name)
+    sensors = config_dir() / "params_dataset_sensors.yaml"
+    sim = NodeProcess("rotor_sim_node", ["--ros-args", "--params-file", str(sensors)],
+                      env=env, log_dir=log_dir)
+    hums = NodeProcess("hums_node", ["--ros-args", "-p",
+                                     f"feature_map_cache_dir:={feature_map_cache_dir}"],
+                       env=env, log_dir=log_dir)
+    try:
+        yield client, sim, hums
+    finally:
+        for p in (hums, sim):
+            p.stop(timeout=10.0)
+        client.close()
+
+
+def wait_isolation(client: GraphClient, procs, pred, timeout: float, what: str,
+                   since: float | None = None):
+    """The first isolation status (after ``since``) for which ``pred`` holds, while every
+    process of ``procs`` runs; the failure message shows the last statuses and logs."""
+    from rotor_sim import wire
+
+    def describe():
+        return client.describe((wire.TASK_ISOLATION, wire.TASK_DATA)) + "\n" + "\n".join(
+            p.tail() for p in procs)
+
+    def check():
+        for p in procs:
+            assert p.running(), f"{p.label} exited\n{p.tail()}"
+        s = client.latest(wire.TASK_ISOLATION, since)
+        return s if s is not None and pred(s) else None
+    return wait_for(check, timeout, what, describe=describe)

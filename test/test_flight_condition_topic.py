@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import json
 import math
-import threading
 
 import graph_support as gs
 import numpy as np
@@ -318,33 +317,11 @@ T_START = 120.0      # hang detectors (s), not performance bounds
 T_SWITCH = 60.0
 
 
-class FlightListener:
-    """``/rotor/flight_condition`` as a third process sees it (on the GraphClient's node,
-    spun by its executor thread)."""
-
-    def __init__(self, client: gs.GraphClient):
-        from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
-        self.lock = threading.Lock()
-        self.msgs: list = []
-        qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
-                         history=HistoryPolicy.KEEP_LAST)
-        client.node.create_subscription(Vector3Stamped, wire.FLIGHT_CONDITION, self._cb, qos)
-
-    def _cb(self, m):
-        with self.lock:
-            self.msgs.append((_ns(m.header.stamp), m.header.frame_id, m.vector.x, m.vector.y,
-                              m.vector.z))
-
-    def snapshot(self):
-        with self.lock:
-            return list(self.msgs)
-
-
 @pytest.fixture
 def sim_process(ros_domain_id, tmp_path):
     env = gs.graph_env(ros_domain_id)
     client = gs.GraphClient(ros_domain_id, name="flight_test_client")
-    listener = FlightListener(client)
+    listener = gs.FlightConditionListener(client)
     procs = []
 
     def start(exe, *args, label=None):

@@ -16,7 +16,6 @@ import graph_support as gs
 import pytest
 
 from rotor_sim import wire
-from rotor_sim.baseline import config_dir
 
 pytestmark = pytest.mark.node
 
@@ -35,42 +34,17 @@ def _values(status) -> dict:
 
 @pytest.fixture(scope="module")
 def pair(tmp_path_factory, feature_map_cache_dir, module_ros_domain_id):
-    env = gs.graph_env(module_ros_domain_id)
-    logs = tmp_path_factory.mktemp("flight_graph_logs")
-    client = gs.GraphClient(module_ros_domain_id, name="flight_graph_client")
-    sensors = config_dir() / "params_dataset_sensors.yaml"
-    sim = gs.NodeProcess("rotor_sim_node", ["--ros-args", "--params-file", str(sensors)],
-                         env=env, log_dir=logs)
-    hums = gs.NodeProcess("hums_node", ["--ros-args", "-p",
-                                        f"feature_map_cache_dir:={feature_map_cache_dir}"],
-                          env=env, log_dir=logs)
-    try:
-        yield client, sim, hums
-    finally:
-        for p in (hums, sim):
-            p.stop(timeout=10.0)
-        client.close()
-
-
-def _describe(client, procs):
-    return client.describe((wire.TASK_ISOLATION, wire.TASK_DATA)) + "\n" + "\n".join(
-        p.tail() for p in procs)
-
-
-def _wait(client, procs, pred, timeout, what, since=None):
-    def check():
-        for p in procs:
-            assert p.running(), f"{p.label} exited\n{p.tail()}"
-        s = client.latest(wire.TASK_ISOLATION, since)
-        return s if s is not None and pred(s) else None
-    return gs.wait_for(check, timeout, what, describe=lambda: _describe(client, procs))
+    with gs.sim_and_hums(module_ros_domain_id, tmp_path_factory.mktemp("flight_graph_logs"),
+                         "flight_graph_client", feature_map_cache_dir) as p:
+        yield p
 
 
 def test_flight_condition_changes_raise_no_alarm_and_a_later_fault_is_named(pair):
     client, sim, hums = pair
     procs = (sim, hums)
     healthy = (lambda s: _values(s).get("state") == "healthy" and gs.level_of(s) == 0)
-    _wait(client, procs, healthy, T_START + T_HEALTHY, "the HUMS to call the rotor healthy")
+    gs.wait_isolation(client, procs, healthy, T_START + T_HEALTHY,
+                      "the HUMS to call the rotor healthy")
     t_watch = time.monotonic()
     client.wait_for_parameter_services(SIM)
     for params in ({"advance_ratio": 0.32}, {"advance_ratio": 0.27},
@@ -83,11 +57,11 @@ def test_flight_condition_changes_raise_no_alarm_and_a_later_fault_is_named(pair
             v = _values(s)
             return (abs(float(v.get(name, "nan")) - value) < 1e-9
                     and v.get("flight_condition_source") == "topic")
-        _wait(client, procs, reports, T_VERDICT,
-              f"the HUMS to report {name} {value} from the flight-condition topic")
+        gs.wait_isolation(client, procs, reports, T_VERDICT,
+                          f"the HUMS to report {name} {value} from the flight-condition topic")
         time.sleep(HOLD_S)
     statuses = client.statuses(wire.TASK_ISOLATION, since=t_watch)
-    assert len(statuses) >= 3 * HOLD_S * 0.5, _describe(client, procs)   # ~1 Hz
+    assert len(statuses) >= 3 * HOLD_S * 0.5, client.describe()   # ~1 Hz
     alarms = [(t, s.message) for t, s in statuses if gs.level_of(s) != 0]
     assert not alarms, f"alarms while the flight condition changed: {alarms[:5]}"
     named = [s.message for _, s in statuses if _values(s).get("findings")]
@@ -103,6 +77,6 @@ def test_flight_condition_changes_raise_no_alarm_and_a_later_fault_is_named(pair
         v = _values(s)
         return (v.get("state") == "fault" and v.get("finding_1_kinds") == "chordwise_imbalance"
                 and v.get("finding_1_blades") == "3")
-    _, dt = _wait(client, procs, imbalance_on_3, T_VERDICT,
-                  "the HUMS to name chordwise imbalance on blade 3", since=t0)
+    _, dt = gs.wait_isolation(client, procs, imbalance_on_3, T_VERDICT,
+                              "the HUMS to name chordwise imbalance on blade 3", since=t0)
     gs.record("fault_to_verdict_after_flight_changes_s", round(dt, 2))

@@ -13,7 +13,6 @@ import pytest
 
 from rotor_hums.monitor.naming import alternations
 from rotor_sim import wire
-from rotor_sim.baseline import config_dir
 
 pytestmark = pytest.mark.node
 
@@ -27,35 +26,9 @@ WATCH_S = 20.0
 
 @pytest.fixture(scope="module")
 def pair(tmp_path_factory, feature_map_cache_dir, module_ros_domain_id):
-    env = gs.graph_env(module_ros_domain_id)
-    logs = tmp_path_factory.mktemp("naming_graph_logs")
-    client = gs.GraphClient(module_ros_domain_id, name="naming_graph_client")
-    sensors = config_dir() / "params_dataset_sensors.yaml"
-    sim = gs.NodeProcess("rotor_sim_node", ["--ros-args", "--params-file", str(sensors)],
-                         env=env, log_dir=logs)
-    hums = gs.NodeProcess("hums_node", ["--ros-args", "-p",
-                                        f"feature_map_cache_dir:={feature_map_cache_dir}"],
-                          env=env, log_dir=logs)
-    try:
-        yield client, sim, hums
-    finally:
-        for p in (hums, sim):
-            p.stop(timeout=10.0)
-        client.close()
-
-
-def _describe(client, procs):
-    return client.describe((wire.TASK_ISOLATION, wire.TASK_DATA)) + "\n" + "\n".join(
-        p.tail() for p in procs)
-
-
-def _wait(client, procs, pred, timeout, what, since=None):
-    def check():
-        for p in procs:
-            assert p.running(), f"{p.label} exited\n{p.tail()}"
-        s = client.latest(wire.TASK_ISOLATION, since)
-        return s if s is not None and pred(s) else None
-    return gs.wait_for(check, timeout, what, describe=lambda: _describe(client, procs))
+    with gs.sim_and_hums(module_ros_domain_id, tmp_path_factory.mktemp("naming_graph_logs"),
+                         "naming_graph_client", feature_map_cache_dir) as p:
+        yield p
 
 
 def test_a_crack_set_mid_flight_is_named_itself_and_the_naming_never_alternates(pair):
@@ -63,7 +36,8 @@ def test_a_crack_set_mid_flight_is_named_itself_and_the_naming_never_alternates(
     procs = (sim, hums)
     healthy = (lambda s: gs.status_values(s).get("state") == "healthy"
                and gs.level_of(s) == 0)
-    _wait(client, procs, healthy, T_START + T_HEALTHY, "the HUMS to call the rotor healthy")
+    gs.wait_isolation(client, procs, healthy, T_START + T_HEALTHY,
+                      "the HUMS to call the rotor healthy")
     client.wait_for_parameter_services(SIM)
     t0 = time.monotonic()
     res = client.set_parameters(SIM, {"faults": ["torsion_crack"], "torsion_crack.blade": 3})
@@ -73,8 +47,8 @@ def test_a_crack_set_mid_flight_is_named_itself_and_the_naming_never_alternates(
         v = gs.status_values(s)
         return (v.get("state") == "fault" and v.get("finding_1_kinds") == "torsion_crack"
                 and v.get("finding_1_blades") == "3")
-    _wait(client, procs, torsion_on_3, T_VERDICT,
-          "the HUMS to name the torsion crack itself on blade 3", since=t0)
+    gs.wait_isolation(client, procs, torsion_on_3, T_VERDICT,
+                      "the HUMS to name the torsion crack itself on blade 3", since=t0)
     time.sleep(WATCH_S)
     statuses = client.statuses(wire.TASK_ISOLATION, since=t0)
     named = [gs.status_values(s).get("finding_1_kinds") for _, s in statuses

@@ -21,14 +21,12 @@ from __future__ import annotations
 import json
 import math
 import subprocess
-import threading
 
 import graph_support as gs
 import pytest
 import yaml
 
 pytest.importorskip("rclpy")
-from geometry_msgs.msg import Vector3Stamped  # noqa: E402
 
 from rotor_sim import wire  # noqa: E402
 from rotor_sim.mission import installed_missions, load_mission  # noqa: E402
@@ -53,33 +51,11 @@ MISSION = {
 }
 
 
-def _ns(stamp):
-    return stamp.sec * 1_000_000_000 + stamp.nanosec
-
-
-class FlightListener:
-    def __init__(self, client: gs.GraphClient):
-        from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
-        self.lock = threading.Lock()
-        self.msgs: list = []
-        qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
-                         history=HistoryPolicy.KEEP_LAST)
-        client.node.create_subscription(Vector3Stamped, wire.FLIGHT_CONDITION, self._cb, qos)
-
-    def _cb(self, m):
-        with self.lock:
-            self.msgs.append((_ns(m.header.stamp), m.vector.x, m.vector.y, m.vector.z))
-
-    def snapshot(self):
-        with self.lock:
-            return list(self.msgs)
-
-
 @pytest.fixture
 def graph(ros_domain_id, tmp_path):
     env = gs.graph_env(ros_domain_id)
     client = gs.GraphClient(ros_domain_id, name="mission_test_client")
-    listener = FlightListener(client)
+    listener = gs.FlightConditionListener(client)
     procs = []
 
     def start(*args, exe="rotor_sim_node"):
@@ -112,7 +88,7 @@ def test_the_sim_flies_a_mission_file_and_reports_its_progress(graph, tmp_path):
     # one more revolution's worth of messages past the end
     gs.wait_for(lambda: len(listener.snapshot()) > 0, 10.0, "flight messages")
     msgs = listener.snapshot()
-    omega = msgs[0][3]
+    omega = msgs[0][4]
     t_rev = 2 * math.pi / omega
     player = MissionPlayer(mission, t_rev)
     # sample 0 (mission time 0): from any ground truth (its switch revolution and stamp;
@@ -122,7 +98,7 @@ def test_the_sim_flies_a_mission_file_and_reports_its_progress(graph, tmp_path):
                - int(truth[-1]["active_since_revolution"]) * t_rev * 1e9)
     assert (msgs[0][0] - t0) * 1e-9 < 8.0, "no message of the first hold arrived"
     seen = set()
-    for stamp, mu, ct, _ in msgs:
+    for stamp, _frame, mu, ct, _omega in msgs:
         t = (stamp - t0) * 1e-9 + 1e-6               # (the stamps are rounded to the ns)
         # the condition at this revolution, or (a request made within the revolution
         # before) the one of the revolution before: the switch is at a revolution boundary
@@ -131,7 +107,7 @@ def test_the_sim_flies_a_mission_file_and_reports_its_progress(graph, tmp_path):
         seen.add((mu, ct))
     # every step of the schedule was streamed, the ramp's included
     assert {player.state_at(t + 1e-6).condition for t in player.retrim_times()} <= seen
-    assert (msgs[-1][1], msgs[-1][2]) == (0.1, 0.0726)            # the end held
+    assert (msgs[-1][2], msgs[-1][3]) == (0.1, 0.0726)            # the end held
     # the fault: on the ground truth from the first revolution at or after its time
     faulted = [v for v in truth if v["faults"] == "track_split"]
     assert faulted, describe()

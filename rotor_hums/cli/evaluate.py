@@ -36,7 +36,7 @@ import tempfile
 from pathlib import Path
 
 from rotor_sim.bag_io import BagError
-from rotor_sim.error_report import report_error
+from rotor_sim.error_report import run_tool
 
 PROG = "rotor_evaluate"
 
@@ -239,11 +239,7 @@ def run(args) -> int:
 
 
 def main(argv=None) -> int:
-    args = build_parser().parse_args(argv)
-    try:
-        return run(args)
-    except (KeyboardInterrupt, Exception) as e:  # noqa: BLE001 - one line, no traceback
-        return report_error(PROG, e)
+    return run_tool(PROG, build_parser, run, argv)
 
 
 if __name__ == "__main__":

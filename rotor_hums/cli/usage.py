@@ -26,7 +26,7 @@ import json
 import math
 from pathlib import Path
 
-from rotor_sim.error_report import report_error
+from rotor_sim.error_report import run_tool
 
 PROG = "rotor_usage"
 #: the components in the report's column order (the sim's load channels)
@@ -156,11 +156,7 @@ def run(args) -> int:
 
 
 def main(argv=None) -> int:
-    args = build_parser().parse_args(argv)
-    try:
-        return run(args)
-    except (KeyboardInterrupt, Exception) as e:  # noqa: BLE001 - one line, no traceback
-        return report_error(PROG, e)
+    return run_tool(PROG, build_parser, run, argv)
 
 
 if __name__ == "__main__":
