@@ -16,7 +16,8 @@ Status names follow diagnostic_updater, ``"<node name>: <task>"`` with the tasks
 ``main_rotor/sensors`` (data). Values are plain numbers with the unit in the key.
 
 With ``raw_subscriptions`` (default) no callback runs per message: the data subscriptions
-belong to a companion node ``<node name>_intake`` that no executor spins, a 50 Hz
+belong to a hidden companion node ``_<node name>_intake`` that no executor spins
+(:func:`rotor_sim.ros.runtime.intake_node`), a 50 Hz
 steady-clock timer takes every queued serialised message in one loop, and the processing
 timer (``process_rate`` Hz) decodes the batch with numpy (:mod:`rotor_sim.codec.decode`), then
 joins, segments and fits. Otherwise each message object is copied into preallocated
@@ -51,7 +52,6 @@ from __future__ import annotations
 import bisect
 import time
 
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Vector3Stamped, WrenchStamped
 from rclpy.clock import Clock, ClockType
@@ -74,10 +74,6 @@ from ..params import HUMS_PARAMETERS, PARAMETERS, RUNTIME, hums_config, validate
 from ..reports import status_reports
 
 __all__ = ["PARAMETERS", "RUNTIME", "HumsNode", "main"]
-
-
-def _unused_callback(_msg) -> None:
-    """Callback of the intake subscriptions (never spun: their messages are taken)."""
 
 
 class HumsNode(Node):
@@ -121,13 +117,7 @@ class HumsNode(Node):
             # take every queued message in one loop (_take_all). An executor would wake and
             # dispatch once per message (~81 000/s at 100x real time), far more than the
             # whole budget; topics are resolved here so this node's remappings apply
-            self._intake = rclpy.create_node(
-                f"{self.get_name()}_intake", namespace=self.get_namespace(),
-                context=self.context, start_parameter_services=False, enable_rosout=False)
-            for typ, topic in types:
-                self._intake_subs.append((self._intake.create_subscription(
-                    typ, self.resolve_topic_name(topic), _unused_callback, qos, raw=True),
-                    typ))
+            self._intake, self._intake_subs = runtime.intake_node(self, types, qos)
         else:
             for (typ, topic), cb in zip(types, (self._on_tip, self._on_loads, self._on_hub,
                                                 self._on_flight)):

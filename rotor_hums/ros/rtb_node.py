@@ -37,7 +37,6 @@ import concurrent.futures
 import threading
 import time
 
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Vector3Stamped, WrenchStamped
 from rclpy.clock import Clock, ClockType
@@ -68,10 +67,6 @@ __all__ = ["RtbNode", "main", "run_live"]
 _RUNTIME = {s.name for s in rtb_parameter_specs() if not s.read_only}
 
 
-def _unused_callback(_msg) -> None:
-    """Callback of the intake subscriptions (never spun: their messages are taken)."""
-
-
 class RtbNode(Node):
     """Rotor track and balance from the rotor streams (see the module docstring)."""
 
@@ -97,15 +92,9 @@ class RtbNode(Node):
         self._lock = threading.Lock()
         # raw at the DDS level (an undecodable message must reach our code), on a companion
         # node that no executor spins; the take timer empties the queues in one loop
-        self._intake = rclpy.create_node(f"{self.get_name()}_intake",
-                                         namespace=self.get_namespace(), context=self.context,
-                                         start_parameter_services=False, enable_rosout=False)
-        self._subs = []
-        for typ, topic in ((JointState, wire.TIP_STATE), (WrenchStamped, wire.HUB_WRENCH),
-                           (Vector3Stamped, wire.FLIGHT_CONDITION)):
-            self._subs.append((self._intake.create_subscription(
-                typ, self.resolve_topic_name(topic), _unused_callback, DATA_QOS, raw=True),
-                typ))
+        self._intake, self._subs = runtime.intake_node(
+            self, ((JointState, wire.TIP_STATE), (WrenchStamped, wire.HUB_WRENCH),
+                   (Vector3Stamped, wire.FLIGHT_CONDITION)), DATA_QOS)
         self._raw: tuple[list, list, list] = ([], [], [])
         self.pub = self.create_publisher(DiagnosticArray, wire.DIAGNOSTICS, STATUS_QOS)
         self.create_service(Trigger, "~/restart_measurement", self._on_restart)

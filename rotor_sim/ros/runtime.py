@@ -43,6 +43,7 @@ from rclpy.exceptions import (
     ParameterAlreadyDeclaredException,
 )
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor, SingleThreadedExecutor
+from rclpy.node import HIDDEN_NODE_PREFIX
 from rclpy.signals import SignalHandlerOptions
 
 from ..blas import limit_blas_threads
@@ -78,6 +79,45 @@ def take_raw_messages(subscriptions, batches, limit: int) -> int:
                 lst.append(m[0])
                 n += 1
     return n
+
+
+def intake_node(node, topics, qos):
+    """A companion node holding raw (bytes) subscriptions of ``node`` that no executor spins.
+
+    The HUMS and RTB nodes take their streams in batches (:func:`take_raw_messages`) from
+    subscriptions on this companion. Its name is ``_<node's final name>_intake``: derived
+    from the name after any ``__node:=`` remap, so two renamed nodes never share one, and
+    hidden (rcl's ``_`` prefix) so ``ros2 node list`` and ``ros2 param list`` skip a node
+    that has no parameter services (nobody spins it; ``ros2 node list -a`` shows it). It
+    takes no global arguments (a launch file's ``__node:=`` would otherwise rename it to
+    the main node's name) but the main node's namespace, and each topic is resolved
+    through the main node, so its remaps (``-r /rotor/hub_wrench:=...``) apply.
+
+    Parameters
+    ----------
+    node : rclpy.node.Node
+        The main node.
+    topics : iterable of (message type, topic name)
+        The subscriptions, in the order of the returned list.
+    qos : rclpy.qos.QoSProfile
+        Their QoS.
+
+    Returns
+    -------
+    tuple
+        ``(companion node, [(subscription, message type), ...])``.
+    """
+    intake = rclpy.create_node(f"{HIDDEN_NODE_PREFIX}{node.get_name()}_intake",
+                               namespace=node.get_namespace(), context=node.context,
+                               use_global_arguments=False, start_parameter_services=False,
+                               enable_rosout=False)
+    subs = [(intake.create_subscription(typ, node.resolve_topic_name(topic), _never_called,
+                                        qos, raw=True), typ) for typ, topic in topics]
+    return intake, subs
+
+
+def _never_called(_msg) -> None:
+    """Callback of the intake subscriptions (never spun: their messages are taken)."""
 
 
 def abandonable(fn: Callable, *args, name: str) -> concurrent.futures.Future:
