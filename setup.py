@@ -47,7 +47,10 @@ setup(
         ('share/' + package_name + '/msg', glob('msg/*.msg')),
         ('share/' + package_name + '/launch',
          glob('launch/*.launch.py') + glob('launch/*.launch.xml')),
-    ],
+        # the reference dataset (rotor_evaluate's default, rotor_replay's examples)
+        ('share/' + package_name + '/bags', glob('bags/*.md') + glob('bags/*.json')),
+    ] + [('share/' + package_name + '/' + d, sorted(glob(d + '/*')))
+         for d in sorted(glob('bags/*')) if glob(d + '/metadata.yaml')],
     install_requires=['numpy', 'scipy', 'matplotlib', 'PyYAML', 'rosbags', 'rainflow'],
     extras_require={'test': ['pytest', 'mcap', 'mcap-ros2-support'],
                     'study': ['dask', 'distributed', 'pyarrow', 'pandas', 'statsmodels']},

@@ -50,6 +50,15 @@ def rtb_parameters(args: dict) -> dict:
             "revolutions_per_regime": int(args["revolutions_per_regime"])}
 
 
+def stop_launch(event, context):
+    """``on_exit`` of every node: the launch stops when any node exits (these nodes run
+    until stopped, so an exit is a failure -- a refused configuration exits 2 -- or a stop
+    the rest of the system must follow), naming the node and its exit status."""
+    from launch.actions import Shutdown
+    return Shutdown(reason=f"{event.process_name} exited with status {event.returncode}; "
+                    "stopping the launch")
+
+
 def _launch_nodes(context, *_, **__):
     from launch_ros.actions import Node
 
@@ -57,11 +66,14 @@ def _launch_nodes(context, *_, **__):
             for name, default, _ in ARGUMENTS}
     return [
         Node(package=PACKAGE, executable=SIM_EXECUTABLE, name=SIM_NODE_NAME,
-             output="screen", emulate_tty=True, parameters=[sim_parameters(args)]),
+             output="screen", emulate_tty=True, on_exit=stop_launch,
+             parameters=[sim_parameters(args)]),
         Node(package=PACKAGE, executable=HUMS_EXECUTABLE, name=HUMS_NODE_NAME,
-             output="screen", emulate_tty=True, parameters=[hums_parameters(args)]),
+             output="screen", emulate_tty=True, on_exit=stop_launch,
+             parameters=[hums_parameters(args)]),
         Node(package=PACKAGE, executable=RTB_EXECUTABLE, name=RTB_NODE_NAME,
-             output="screen", emulate_tty=True, parameters=[rtb_parameters(args)]),
+             output="screen", emulate_tty=True, on_exit=stop_launch,
+             parameters=[rtb_parameters(args)]),
     ]
 
 

@@ -175,6 +175,15 @@ def hums_parameters(args: dict) -> dict:
     return {"use_sim_time": sim_time(args), "baseline": hums_baseline(args)}
 
 
+def stop_launch(event, context):
+    """``on_exit`` of every node: the launch stops when any node exits (these nodes run
+    until stopped, so an exit is a failure -- a refused configuration exits 2 -- or a stop
+    the rest of the system must follow), naming the node and its exit status."""
+    from launch.actions import Shutdown
+    return Shutdown(reason=f"{event.process_name} exited with status {event.returncode}; "
+                    "stopping the launch")
+
+
 def _launch_nodes(context, *_, **__):
     from ament_index_python.packages import get_package_share_directory
     from launch_ros.actions import Node
@@ -185,10 +194,10 @@ def _launch_nodes(context, *_, **__):
     ns = args["namespace"].strip()
     return [
         Node(package=PACKAGE, executable=SIM_EXECUTABLE, name=SIM_NODE_NAME, namespace=ns,
-             output="screen", emulate_tty=True,
+             output="screen", emulate_tty=True, on_exit=stop_launch,
              parameters=[sim_parameters(args, share)]),
         Node(package=PACKAGE, executable=HUMS_EXECUTABLE, name=HUMS_NODE_NAME, namespace=ns,
-             output="screen", emulate_tty=True,
+             output="screen", emulate_tty=True, on_exit=stop_launch,
              parameters=[hums_parameters(args)]),
     ]
 

@@ -57,7 +57,7 @@
 
   <!-- rotor_sim_node, healthy rotor -->
   <node pkg="sh60_rotor" exec="rotor_sim_node" name="rotor_sim_node" namespace="$(var namespace)"
-        output="screen" if="$(var no_fault)">
+        output="screen" on_exit="shutdown" if="$(var no_fault)">
     <param from="$(find-pkg-share sh60_rotor)/config/params_$(var sensors).yaml"/>
     <param name="real_time_factor" value="$(eval &quot;float('$(var real_time_factor)')&quot;)"/>
     <param name="publish_clock" value="$(var sim_time)"/>
@@ -66,7 +66,7 @@
 
   <!-- rotor_sim_node, one fault at the paper's magnitude -->
   <node pkg="sh60_rotor" exec="rotor_sim_node" name="rotor_sim_node" namespace="$(var namespace)"
-        output="screen"
+        output="screen" on_exit="shutdown"
         if="$(eval &quot;not $(var no_fault) and $(var default_magnitude)&quot;)"
         ros_args="-p $(var blade_param):=$(var blade_value)">
     <param from="$(find-pkg-share sh60_rotor)/config/params_$(var sensors).yaml"/>
@@ -77,7 +77,7 @@
 
   <!-- rotor_sim_node, one fault at fault_magnitude -->
   <node pkg="sh60_rotor" exec="rotor_sim_node" name="rotor_sim_node" namespace="$(var namespace)"
-        output="screen"
+        output="screen" on_exit="shutdown"
         if="$(eval &quot;not $(var no_fault) and not $(var default_magnitude)&quot;)"
         ros_args="-p $(var blade_param):=$(var blade_value) -p $(var fault).magnitude:=$(eval &quot;repr(float('$(var fault_magnitude)'))&quot;)">
     <param from="$(find-pkg-share sh60_rotor)/config/params_$(var sensors).yaml"/>
@@ -87,7 +87,7 @@
   </node>
 
   <node pkg="sh60_rotor" exec="hums_node" name="hums_node" namespace="$(var namespace)"
-        output="screen">
+        output="screen" on_exit="shutdown">
     <param name="use_sim_time" value="$(var sim_time)"/>
     <param name="baseline" value="$(var hums_baseline_value)"/>
   </node>

@@ -39,13 +39,13 @@ import itertools
 import json
 import math
 import os
-import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from rotor_sim import bag_io, wire
 from rotor_sim.bag_io import BagError
+from rotor_sim.install_paths import share_dirs
 from rotor_sim.truth import GroundTruth
 from rotor_sim.wire import TASK_DATA, TASK_ISOLATION
 
@@ -270,22 +270,16 @@ def _bag_dirs_in(d: Path) -> list:
     return [found[n] for n in names]
 
 
+#: environment variable naming another dataset directory (bags with metadata.yaml)
+DATASET_ENV = "SH60_ROTOR_BAGS"
+
+
 def default_dataset_dirs() -> list:
-    """Where the reference dataset is looked for: the source tree's ``bags/``, then
-    ``<prefix>/share/sh60_rotor/bags`` of ``AMENT_PREFIX_PATH`` and this interpreter."""
-    dirs = [Path(__file__).resolve().parents[1] / "bags"]
-    prefixes = [p for p in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep) if p]
-    prefixes += [sys.prefix, sys.base_prefix]
-    for p in prefixes:
-        dirs.append(Path(p) / "share" / bag_io.PACKAGE / "bags")
-    here = Path(__file__).resolve().parent        # colcon: <prefix>/lib/pythonX.Y/site-packages
-    if len(here.parents) > 3:
-        dirs.append(here.parents[3] / "share" / bag_io.PACKAGE / "bags")
-    out = []
-    for d in dirs:
-        if d not in out:
-            out.append(d)
-    return out
+    """Where the reference dataset is looked for: ``$SH60_ROTOR_BAGS``, then
+    :func:`rotor_sim.install_paths.share_dirs` of ``bags`` (the source tree's ``bags/``, the
+    installed ``share/sh60_rotor/bags`` of the ament index and this interpreter)."""
+    dirs = [Path(os.environ[DATASET_ENV])] if os.environ.get(DATASET_ENV) else []
+    return dirs + [d for d in share_dirs("bags") if d not in dirs]
 
 
 def default_dataset() -> Path:
@@ -293,7 +287,8 @@ def default_dataset() -> Path:
         if d.is_dir() and any(d.glob("*/metadata.yaml")):
             return d
     raise BagError("no reference dataset found (looked in "
-                   + ", ".join(str(d) for d in default_dataset_dirs()) + "); name the bags")
+                   + ", ".join(str(d) for d in default_dataset_dirs()) + "); name the bags "
+                   f"or set {DATASET_ENV} to a directory of them")
 
 
 def expand_inputs(paths) -> list:

@@ -138,6 +138,10 @@ HUMS_PARAMETERS = [
               read_only=True),
 ]
 
+#: the valid values of ``baseline``, as a refusal reason spells them
+BASELINE_CHOICES = (", ".join(f"'{k}'" for k in BASELINE_MODES)
+                    + " or the path of a baseline JSON file")
+
 #: ``{name: spec}`` of :data:`HUMS_PARAMETERS`
 PARAMETERS = {s.name: s for s in HUMS_PARAMETERS}
 #: parameters that may change while running (the isolation settings; the others are read-only)
@@ -179,8 +183,7 @@ def validate_hums_parameters(params: Mapping[str, Any], strict: bool = True) -> 
                              "valid: " + ", ".join(PARAMETERS))
     p = schema_values(HUMS_PARAMETERS, params)
     if not p["baseline"]:
-        raise ValueError("baseline must be " + ", ".join(f"'{k}'" for k in BASELINE_MODES)
-                         + " or a path to a baseline file")
+        raise ValueError(f"baseline must be {BASELINE_CHOICES}")
     if p["baseline"] == "model" and p["feature_map"] == "none":
         raise ValueError("baseline 'model' needs the feature map (feature_map != 'none')")
     return p

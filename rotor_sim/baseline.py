@@ -10,7 +10,6 @@ import dataclasses
 import functools
 import io
 import os
-import sys
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -19,6 +18,7 @@ import yaml
 
 from . import units
 from .blade import Airfoil, BladeDefinition, PointMass, SectionTable
+from .install_paths import share_dirs
 
 
 def config_dir() -> Path:
@@ -30,14 +30,7 @@ def config_dir() -> Path:
     candidates = []
     if os.environ.get("SH60_ROTOR_CONFIG"):
         candidates.append(Path(os.environ["SH60_ROTOR_CONFIG"]))
-    here = Path(__file__).resolve().parent
-    candidates.append(here.parent / "config")
-    for prefix in [sys.prefix, *os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep)]:
-        if prefix:
-            candidates.append(Path(prefix) / "share" / "sh60_rotor" / "config")
-    # colcon installs the module under <prefix>/lib/pythonX.Y/site-packages
-    if len(here.parents) > 3:
-        candidates.append(here.parents[3] / "share" / "sh60_rotor" / "config")
+    candidates += share_dirs("config")
     for c in candidates:
         if (c / "sh60_rotor.yaml").is_file():
             return c

@@ -17,6 +17,7 @@ and ``hums_node`` (:mod:`rotor_hums.params`).
 """
 from __future__ import annotations
 
+import difflib
 import math
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
@@ -133,6 +134,90 @@ def check_value(spec: ParamSpec, v):
     if elem is int and lo is not None and not all(lo <= e <= hi for e in v):
         raise ValueError(f"{name}: each element must be within [{lo}, {hi}], got {short_repr(v)}")
     return list(v)
+
+
+def coerce_value(spec: ParamSpec, value):
+    """``value`` as the Python type of ``spec``, converting what the ROS tools send: an
+    integer for a double (``ros2 param set ... advance_ratio 0`` sends an integer),
+    integers in a double array (``[0, 2, 0, 0]``), an empty list of any element type for
+    an array (the CLI types ``[]`` as an empty bool array). Ranges are not checked here.
+    Linear in the size of ``value``.
+
+    Parameters
+    ----------
+    spec : ParamSpec
+        The declared parameter.
+    value
+        The value received (Python objects: bool, int, float, str or a list of them).
+
+    Returns
+    -------
+    object
+        The converted value.
+
+    Raises
+    ------
+    ValueError
+        Naming the parameter, the expected type and its description (the valid choices).
+    """
+    t = spec.type
+    ok: Any = None
+    if t == "bool":
+        ok = value if isinstance(value, bool) else None
+    elif t == "integer":
+        ok = value if isinstance(value, int) and not isinstance(value, bool) else None
+    elif t == "double":
+        ok = float(value) if isinstance(value, (int, float)) and not isinstance(value, bool) \
+            else None
+    elif t == "string":
+        ok = value if isinstance(value, str) else None
+    elif t == "double_array" and isinstance(value, (list, tuple)):
+        if all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value):
+            ok = [float(v) for v in value]
+    elif t.endswith("_array") and isinstance(value, (list, tuple)):
+        elem = int if t == "integer_array" else str
+        if all(isinstance(v, elem) and not isinstance(v, bool) for v in value):
+            ok = list(value)
+    if ok is None:
+        choices = f" (one of {', '.join(spec.choices)})" if spec.choices else ""
+        raise ValueError(f"{spec.name} must be {TYPE_WORDS.get(t, t)}{choices}, got "
+                         f"{short_repr(value)} ({type(value).__name__}); {spec.name}: "
+                         f"{spec.description}")
+    return ok
+
+
+def unknown_parameter_reason(names, valid, node_name: str) -> str:
+    """Why parameters a node does not declare are refused: names them (an empty name as
+    such), suggests the nearest declared names and points at the list.
+
+    Parameters
+    ----------
+    names : iterable of str
+        The undeclared names.
+    valid : sequence of str
+        The node's parameter names.
+    node_name : str
+        The node's (fully qualified) name, for the ``ros2 param list`` hint.
+
+    Returns
+    -------
+    str
+        One line.
+    """
+    valid = list(valid)
+    fqn = node_name if node_name.startswith("/") else "/" + node_name
+    names = sorted(set(names))
+    hints = []
+    for n in names:
+        close = difflib.get_close_matches(n, valid, n=2) if n else []
+        if close:
+            hints.append(f"{n!r}: did you mean {' or '.join(repr(c) for c in close)}?")
+    empty = " (an empty name)" if "" in names else ""
+    return (f"undeclared parameter(s) {', '.join(repr(n) for n in names)}{empty}: {fqn} has "
+            f"no such parameter and does not accept new ones. "
+            + (" ".join(hints) + " " if hints else "")
+            + f"Its {len(valid)} parameters: `ros2 param list {fqn}` (README "
+            "parameter table); valid: " + ", ".join(valid))
 
 
 def schema_values(specs: Iterable[ParamSpec], params: Mapping[str, Any],

@@ -10,13 +10,11 @@ schema (:mod:`rotor_hums.param_docs`).
 """
 from __future__ import annotations
 
-import difflib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
 from .adjustment_params import (
-    DOUBLE_ARRAY,
     adjustment_parameter_specs,
     validate_adjustment_parameters,
 )
@@ -35,12 +33,12 @@ from .flight import (
 )
 from .param_schema import (
     RCLPY_BUILTIN_PARAMETERS,
-    TYPE_WORDS,
     ParamSpec,
+    coerce_value,
     markdown_table,
     schema_values,
-    short_repr,
 )
+from .param_schema import unknown_parameter_reason as schema_unknown_reason
 from .stream import MIN_SAMPLES_PER_REV, NOISE_CHANNELS, Realism
 from .wire import SIM_NODE
 
@@ -123,15 +121,11 @@ def parameter_defaults(n_blades: int = N_BLADES) -> dict:
 
 
 def coerce_parameter(spec: ParamSpec, value):
-    """``value`` as the Python type of ``spec``, converting what the ROS tools send.
-
-    Conversions: an integer for a double (``ros2 param set ... advance_ratio 0`` sends an
-    integer), integers in a double array (``[0, 2, 0, 0]``); an empty list of any element
-    type for an array (the CLI types ``[]`` as an
-    empty bool array); for ``faults`` also a plain string (split at commas) and the
-    no-fault entries ``''``/``'none'`` dropped (:func:`rotor_sim.fault_params.fault_kinds`).
-    Ranges are not checked here (:func:`validate_parameters` does). Linear in the size of
-    ``value``.
+    """``value`` as the Python type of ``spec``: :func:`rotor_sim.param_schema.coerce_value`
+    (an integer for a double, integers in a double array, an empty list of any element
+    type), and for ``faults`` also a plain string (split at commas) and the no-fault entries
+    ``''``/``'none'`` dropped (:func:`rotor_sim.fault_params.fault_kinds`). Ranges are not
+    checked here (:func:`validate_parameters` does).
 
     Parameters
     ----------
@@ -150,39 +144,18 @@ def coerce_parameter(spec: ParamSpec, value):
     ValueError
         Naming the parameter, the expected type and its description (the valid choices).
     """
-    t = spec.type
-    ok: Any = None
-    if t == "bool":
-        ok = value if isinstance(value, bool) else None
-    elif t == "integer":
-        ok = value if isinstance(value, int) and not isinstance(value, bool) else None
-    elif t == "double":
-        ok = float(value) if isinstance(value, (int, float)) and not isinstance(value, bool) \
-            else None
-    elif t == "string":
-        ok = value if isinstance(value, str) else None
-    elif spec.name == "faults":
+    if spec.name == "faults" and spec.type.endswith("_array"):
         try:
             return fault_kinds(value)
         except ValueError:
-            ok = None
-    elif t == DOUBLE_ARRAY and isinstance(value, (list, tuple)):
-        if all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value):
-            ok = [float(v) for v in value]
-    elif t.endswith("_array") and isinstance(value, (list, tuple)):
-        elem = int if t == "integer_array" else str
-        if all(isinstance(v, elem) and not isinstance(v, bool) for v in value):
-            ok = list(value)
-    if ok is None:
-        raise ValueError(f"{spec.name} must be {TYPE_WORDS.get(t, t)}, got {short_repr(value)} "
-                         f"({type(value).__name__}); {spec.name}: {spec.description}")
-    return ok
+            pass
+    return coerce_value(spec, value)
 
 
-def unknown_parameter_reason(names, node_name: str = "/rotor_sim_node",
+def unknown_parameter_reason(names, node_name: str = "/" + SIM_NODE,
                              n_blades: int = N_BLADES) -> str:
-    """Refusal reason for parameters the node does not declare: names them, suggests the
-    nearest declared names and points at the list (``ros2 param list``).
+    """Refusal reason for parameters ``rotor_sim_node`` does not declare
+    (:func:`rotor_sim.param_schema.unknown_parameter_reason` over its schema).
 
     Parameters
     ----------
@@ -198,19 +171,8 @@ def unknown_parameter_reason(names, node_name: str = "/rotor_sim_node",
     str
         One line.
     """
-    valid = [s.name for s in all_parameter_specs(n_blades)]
-    fqn = node_name if node_name.startswith("/") else "/" + node_name
-    names = sorted(set(names))
-    hints = []
-    for n in names:
-        close = difflib.get_close_matches(n, valid, n=2)
-        if close:
-            hints.append(f"{n!r}: did you mean {' or '.join(repr(c) for c in close)}?")
-    return (f"undeclared parameter(s) {', '.join(repr(n) for n in names)}: {fqn} has "
-            f"no such parameter and does not accept new ones. "
-            + (" ".join(hints) + " " if hints else "")
-            + f"Its {len(valid)} parameters: `ros2 param list {fqn}` (README "
-            "parameter table); valid: " + ", ".join(valid))
+    return schema_unknown_reason(names, [s.name for s in all_parameter_specs(n_blades)],
+                                 node_name)
 
 
 @dataclass(frozen=True)

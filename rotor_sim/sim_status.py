@@ -83,6 +83,20 @@ class PublishingState:
     wall_elapsed_s: float | None = None
 
 
+def flying_text(tag: ActiveConfiguration) -> str:
+    """What a configuration streams, for the log: ``mu 0.300, C_T/sigma 0.0726; faults:
+    torsion_crack on blade 3 (...)`` (or ``healthy rotor``), then the adjustments."""
+    f = tag.flight
+    faults = "; ".join(truth.FaultTruth.from_spec(s).words() if not isinstance(
+        s, truth.FaultTruth) else s.words() for s in tag.faults)
+    text = (f"mu {f.advance_ratio:.3f}, C_T/sigma {f.thrust_coefficient_over_solidity:.4f}; "
+            + (f"faults: {faults}" if faults else "healthy rotor (no faults)"))
+    if tag.adjustments:
+        text += "; adjustments: " + ", ".join(
+            f"{a.kind} blade {a.blade} {float(a.amount):+g}" for a in tag.adjustments)
+    return text
+
+
 def _kinds(specs) -> str:
     return ",".join(s.kind for s in specs) or "none"
 

@@ -336,3 +336,26 @@ def test_setup_installs_the_launch_files():
     files = dict(SETUP["data_files"]).get("share/sh60_rotor/launch", [])
     assert sorted(files) == ["launch/rtb_demo.launch.py", "launch/sim_and_hums.launch.py",
                              "launch/sim_and_hums.launch.xml"]
+
+
+@pytest.mark.parametrize("path", sorted(LAUNCH_DIR.glob("*.launch.*")), ids=lambda p: p.name)
+def test_every_node_stops_the_launch_when_it_exits(path):
+    """A node that exits (a refused configuration exits 2) shuts the whole launch down with
+    a reason, instead of leaving the others running alone: ``on_exit`` on every node action
+    (Python: the file's ``stop_launch``, which returns a ``Shutdown`` naming the node and its
+    status; XML: ``on_exit="shutdown"``, launch's only XML form)."""
+    text = path.read_text()
+    if path.suffix == ".xml":
+        nodes = ET.fromstring(text).iter("node")
+        attrs = [n.get("on_exit") for n in nodes]
+        assert attrs and all(a == "shutdown" for a in attrs), attrs
+        return
+    tree = ast.parse(text, str(path))
+    calls = [n for n in ast.walk(tree) if isinstance(n, ast.Call)
+             and getattr(n.func, "id", "") == "Node"]
+    on_exit = [next((k.value for k in c.keywords if k.arg == "on_exit"), None) for c in calls]
+    assert calls and all(isinstance(v, ast.Name) and v.id == "stop_launch" for v in on_exit)
+    fn = next(n for n in tree.body if isinstance(n, ast.FunctionDef) and n.name == "stop_launch")
+    assert [a.arg for a in fn.args.args] == ["event", "context"]      # launch's on_exit call
+    src = ast.get_source_segment(text, fn)
+    assert "Shutdown(reason=" in src and "event.returncode" in src and "event.process_name" in src

@@ -133,6 +133,18 @@ def test_data_files_install_every_shipped_file():
     assert not missing, f'not installed by setup.py data_files: {missing}'
 
 
+def test_reference_bags_installed_under_share():
+    """Every file of the reference dataset (bags/) lands in share/<pkg>/bags/<bag>/, where
+    rotor_evaluate looks after `colcon build` (rotor_sim.install_paths)."""
+    data_files = dict(SETUP['data_files'])
+    shipped = sorted(f.relative_to(ROOT).as_posix() for f in (ROOT / 'bags').rglob('*')
+                     if f.is_file())
+    assert any(f.endswith('/metadata.yaml') for f in shipped)
+    for f in shipped:
+        dest = f'share/{PKG}/' + f.rsplit('/', 1)[0]
+        assert f in data_files.get(dest, []), f'{f} not installed under {dest}'
+
+
 @pytest.mark.parametrize('script', sorted(CONSOLE_SCRIPTS))
 def test_console_script_target_imports_and_is_callable(script):
     module_name, _, attr = CONSOLE_SCRIPTS[script].partition(':')

@@ -145,4 +145,43 @@ sleep 8
 kill -INT "$node_pid" 2>/dev/null || fail "installed rotor_sim_node exited early: $(tail -3 "$log")"
 wait "$node_pid" || fail "installed rotor_sim_node did not stop cleanly on SIGINT: $(tail -3 "$log")"
 
-echo "colcon-check: PASS ($layout layout; executables: ${scripts[*]}; launch: ${launch_files[*]})"
+# 9. The README's user commands from the install space, as a user meets them: a clean
+#    environment (only HOME, a system PATH and the underlay's AMENT_PREFIX_PATH -- the venv
+#    holding the ROS wheels, what /opt/ros/jazzy/setup.bash is on a ROS install), then
+#    `source install/setup.bash`, from a directory outside the checkout and the workspace.
+#    `ros2 run` is not installed here: each command runs the console script from
+#    lib/sh60_rotor, where `ros2 run sh60_rotor <exe>` finds it.
+outside="$(mktemp -d "${TMPDIR:-/tmp}/sh60_user.XXXXXX")"
+trap 'rm -rf "$outside"; [[ "${KEEP_WS:-0}" == 1 ]] || rm -rf "$WS"' EXIT
+user_cmd() {   # user_cmd <label> <command...>: run in the clean shell, log to $outside/<label>.log
+    local label="$1"; shift
+    env -i HOME="$HOME" PATH=/usr/local/bin:/usr/bin:/bin AMENT_PREFIX_PATH="$VENV" \
+        OPENBLAS_NUM_THREADS=1 ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST \
+        ROS_DOMAIN_ID="${USER_DOMAIN:-0}" bash -c '
+        set -e; source "$1/install/setup.bash"; cd "$2"; shift 2; exec "$@"' \
+        _ "$WS" "$outside" "$@" >"$outside/$label.log" 2>&1
+}
+user_run() {   # as user_cmd; a non-zero exit fails the check
+    local label="$1"
+    user_cmd "$@" || { tail -n 15 "$outside/$label.log"; shift
+                       fail "user command failed from the install space: $*"; }
+}
+lib="$PREFIX/lib/$PKG"
+share="$PREFIX/share/$PKG"
+USER_DOMAIN=$(python -c "import domain_coordinator as d; c = d.domain_id(); print(c.__enter__())")
+# rotor_trim: the trimmed baseline (README "Other tools")
+user_run trim "$lib/rotor_trim"
+# rotor_evaluate, no argument: the reference bags installed under share/sh60_rotor/bags,
+# found through the ament index (the README's CI command)
+[[ -f "$share/bags/torsion_crack/metadata.yaml" ]] || fail "reference bags not installed under share/$PKG/bags"
+user_run evaluate "$lib/rotor_evaluate" -q
+# rotor_replay on an installed bag (the README's `bags/torsion_crack`, from share/)
+user_run replay "$lib/rotor_replay" "$share/bags/torsion_crack" --rate 50
+# rotor_rtb demo, short: its three nodes found through the ament index (lib/sh60_rotor)
+# (exit 1 when one flight does not bring it within limits: the loop ran, which is the check)
+user_cmd rtb_demo "$lib/rotor_rtb" demo --regimes hover --revolutions 4 --flights 1 \
+    --timeout 900 || true
+grep -q "before / after (measured)" "$outside/rtb_demo.log" \
+    || { tail -n 15 "$outside/rtb_demo.log"; fail "rotor_rtb demo did not run its closed loop from the install space"; }
+
+echo "colcon-check: PASS ($layout layout; executables: ${scripts[*]}; launch: ${launch_files[*]}; user commands: rotor_trim, rotor_evaluate, rotor_replay, rotor_rtb demo)"

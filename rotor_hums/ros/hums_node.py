@@ -63,14 +63,22 @@ from rotor_sim import wire
 from rotor_sim.codec.diagnostics import serialize_diagnostic_array
 from rotor_sim.ros import runtime
 from rotor_sim.ros.diagnostics import to_diagnostic_array
-from rotor_sim.ros.params import declare_schema, parameter_change_handler
+from rotor_sim.ros.param_guard import ParameterGuard
+from rotor_sim.ros.params import parameter_change_handler
 from rotor_sim.ros.qos import STATUS_QOS, data_qos
 from rotor_sim.wire import HUMS_NODE
 
 from ..core import HumsCore
 from ..maps.background import BackgroundAtlasBuild, BackgroundBuild
 from ..maps.feature_map import FeatureMap
-from ..params import HUMS_PARAMETERS, PARAMETERS, RUNTIME, hums_config, validate_hums_parameters
+from ..params import (
+    BASELINE_CHOICES,
+    HUMS_PARAMETERS,
+    PARAMETERS,
+    RUNTIME,
+    hums_config,
+    validate_hums_parameters,
+)
 from ..reports import status_reports
 
 __all__ = ["PARAMETERS", "RUNTIME", "HumsNode", "main"]
@@ -93,11 +101,17 @@ class HumsNode(Node):
 
     def __init__(self, **kwargs):
         super().__init__(HUMS_NODE, **kwargs)
-        # the schema of rotor_hums.params: descriptors, then the offline validation
-        p = validate_hums_parameters(declare_schema(self, HUMS_PARAMETERS), strict=False)
+        # the schema of rotor_hums.params: descriptors, conversions, then the offline
+        # validation
+        guard = ParameterGuard(self, HUMS_PARAMETERS)
+        p = validate_hums_parameters(guard.declare(), strict=False)
         self.params = p
-        self.core = HumsCore(hums_config(p, node_name=self.get_name()))
-        self.add_on_set_parameters_callback(parameter_change_handler(
+        try:
+            self.core = HumsCore(hums_config(p, node_name=self.get_name()))
+        except OSError as exc:                        # the baseline file
+            raise ValueError(f"baseline {p['baseline']!r}: {exc.strerror or exc}; baseline "
+                             f"must be {BASELINE_CHOICES}") from None
+        guard.install(parameter_change_handler(
             PARAMETERS, lambda: self.params,
             lambda values: validate_hums_parameters(values, strict=False),
             self._apply_parameters))
@@ -141,6 +155,7 @@ class HumsNode(Node):
         self._map_build = None
         self._map_installed = None
         self._last_reports: tuple | None = None       # (status reports, stamp ns)
+        self._logged_verdict: tuple | None = None     # (state, findings) last logged
         feature_log = None
         if p["feature_log"]:
             # deferred: the bag writer (rosbags, ~0.13 s of imports) only with a feature_log
@@ -365,6 +380,7 @@ class HumsNode(Node):
         now_ns = self.get_clock().now().nanoseconds
         stale = stale and self._last_data_mono is not None
         verdict = self.core.evaluate()
+        self._log_verdict_change(verdict)
         self.feature_log.call("add_verdict", verdict, now_ns, stale)
         self._published_stale = stale
         reports = status_reports(self.core, stale=stale, stale_for_s=age, verdict=verdict,
@@ -375,6 +391,17 @@ class HumsNode(Node):
         self.pub.publish(serialize_diagnostic_array(reports, now_ns))
         self._last_publish_mono = time.monotonic()
         self._last_reports = (reports, now_ns)
+
+    def _log_verdict_change(self, verdict) -> None:
+        """INFO (WARN for a fault) when the verdict changes: its state or the faults it
+        names, not every publication."""
+        key = (verdict.state, tuple((tuple(f.kinds), tuple(f.blades))
+                                    for f in verdict.findings))
+        if key == self._logged_verdict:
+            return
+        self._logged_verdict = key
+        log = self.get_logger().warning if verdict.findings else self.get_logger().info
+        log(f"verdict: {verdict.state}: {verdict.message}")
 
     @property
     def last_published(self) -> DiagnosticArray | None:

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import dataclasses
 import os
-import shutil
 import signal
 import subprocess
 import sys
@@ -25,6 +24,7 @@ from rclpy.signals import SignalHandlerOptions
 from std_srvs.srv import Trigger
 
 from rotor_sim import wire
+from rotor_sim.install_paths import executable
 
 from ..rtb.parameters import (
     ADJUSTMENT_PARAMETERS,
@@ -44,16 +44,6 @@ __all__ = ["run_demo"]
 
 
 # ------------------------------------------------------------------ rotor_rtb demo
-def _executable(name: str) -> str:
-    p = Path(sys.prefix) / "bin" / name
-    if p.is_file() and os.access(p, os.X_OK):
-        return str(p)
-    found = shutil.which(name)
-    if found is None:
-        raise FileNotFoundError(f"{name} not installed in {sys.prefix}/bin nor on PATH")
-    return found
-
-
 class _Client:
     """The demo's own view of the graph: /diagnostics by task, SetParameters, Trigger."""
 
@@ -190,7 +180,7 @@ class _Demo:
         log = Path(os.environ.get("TMPDIR", "/tmp")) / f"rotor_rtb_demo_{os.getpid()}_{exe}.log"
         f = open(log, "wb")
         env = dict(os.environ, PYTHONUNBUFFERED="1", OPENBLAS_NUM_THREADS="1")
-        p = subprocess.Popen([_executable(exe), "--ros-args", *args], stdout=f,
+        p = subprocess.Popen([executable(exe), "--ros-args", *args], stdout=f,
                              stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, env=env,
                              start_new_session=True)
         self.procs.append((exe, p, log, f))

@@ -47,7 +47,8 @@ from std_srvs.srv import Trigger
 from rotor_sim import wire
 from rotor_sim.codec.diagnostics import serialize_diagnostic_array
 from rotor_sim.ros import runtime
-from rotor_sim.ros.params import declare_schema, parameter_change_handler, plain_value
+from rotor_sim.ros.param_guard import ParameterGuard
+from rotor_sim.ros.params import parameter_change_handler
 from rotor_sim.ros.qos import DATA_QOS, STATUS_QOS
 
 from ..rtb.acquisition import RtbAcquisition
@@ -82,11 +83,11 @@ class RtbNode(Node):
         #: an earlier flight's set (rotor_rtb live --previous): the learned update's "before"
         #: until this node has solved a set of its own
         self._previous = previous
-        self.params = {k: plain_value(v) for k, v in
-                       declare_schema(self, rtb_parameter_specs()).items()}
+        guard = ParameterGuard(self, rtb_parameter_specs())
+        self.params = guard.declare()
         self.settings: RtbSettings = rtb_settings(self.params)
         self.acq = RtbAcquisition(self.settings, freeze=True)
-        self.add_on_set_parameters_callback(parameter_change_handler(
+        guard.install(parameter_change_handler(
             self.params, lambda: self.params, rtb_settings, self._apply_parameters))
         self._on_solution = on_solution
         self._lock = threading.Lock()

@@ -74,12 +74,19 @@ from ..sim_baselines import (
     physics_api,
     stream_baseline,
 )
-from ..sim_params import all_parameter_specs, validate_parameters
-from ..sim_status import ActiveConfiguration, PublishingState, SolverState, sim_reports
+from ..sim_params import all_parameter_specs, coerce_parameter, validate_parameters
+from ..sim_status import (
+    ActiveConfiguration,
+    PublishingState,
+    SolverState,
+    flying_text,
+    sim_reports,
+)
 from ..stream import PeriodicStream
 from . import runtime
 from .diagnostics import to_diagnostic_array
 from .encoder import MessageEncoder, SimPublishers
+from .param_guard import ParameterGuard
 from .params import parameter_change_handler, to_parameters
 from .qos import DATA_QOS, STATUS_QOS
 from .sim_node_params import SimParameters
@@ -123,7 +130,9 @@ class RotorSimNode(SimParameters, Node):
 
     def _setup(self, autostart, publishers, start_ns):
         self._specs = {s.name: s for s in all_parameter_specs()}
-        self._declare_all()
+        # start-up values get the runtime conversions (a plain string for ``faults`` ...)
+        self._guard = ParameterGuard(self, self._specs.values(), coerce_parameter)
+        self._guard.declare()
         cfg = validate_parameters(self._current_values())
         self._cfg = cfg
         self.sim_time = cfg.publish_clock
@@ -178,17 +187,16 @@ class RotorSimNode(SimParameters, Node):
             except Exception as e:      # start streaming the healthy rotor, report ERROR
                 self._record_failure(e, cfg.faults)
         self.stream = PeriodicStream(sol, cfg.samples_per_rev, cfg.realism, tag=tag)
+        self._switches_logged = len(self.stream.switches)
+        self.get_logger().info(f"flying {flying_text(tag)}")
         # the encoder of the messages
         self._fixed_start = start_ns is not None
         st = self.stream
         self.encoder = MessageEncoder(st.n_blades, st.sample_period_s, st.samples_per_rev,
                                       time.time_ns() if start_ns is None else start_ns,
                                       clock=self.sim_time)
-        self._refusals = threading.local()
-        self.add_pre_set_parameters_callback(self._pre_set_parameters)
-        self._check_parameters = parameter_change_handler(
-            self._specs, self._current_values, validate_parameters, self._apply_parameters)
-        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self._guard.install(parameter_change_handler(
+            self._specs, self._current_values, validate_parameters, self._apply_parameters))
         self.srv_clear = self.create_service(Trigger, "~/clear_faults", self._on_clear_faults)
         # stream bookkeeping
         self.samples_published = 0
@@ -402,6 +410,11 @@ class RotorSimNode(SimParameters, Node):
         st = self.stream
         k0 = st.next_index
         b = st.next_block(n)
+        if len(st.switches) > self._switches_logged:     # a re-solved rotor switched in
+            for sw in st.switches[self._switches_logged:]:
+                self.get_logger().info(f"switched in at revolution {sw.revolution}: "
+                                       f"{flying_text(sw.tag)}")
+            self._switches_logged = len(st.switches)
         self._sim_time_s = (k0 + n) * st.sample_period_s
         enc = self.encoder.encode(b, k0, n)
         if enc is None:

@@ -41,6 +41,7 @@ from rclpy.exceptions import (
     InvalidParameterTypeException,
     InvalidParameterValueException,
     ParameterAlreadyDeclaredException,
+    ParameterUninitializedException,
 )
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor, SingleThreadedExecutor
 from rclpy.node import HIDDEN_NODE_PREFIX
@@ -281,7 +282,8 @@ def force_exit_after(seconds: float, who: str):
 def config_errors() -> tuple:
     """Exceptions that mean "invalid start-up configuration" (exit 2)."""
     return (ValueError, OSError, InvalidParameterValueException,
-            InvalidParameterTypeException, ParameterAlreadyDeclaredException)
+            InvalidParameterTypeException, ParameterAlreadyDeclaredException,
+            ParameterUninitializedException)
 
 
 def run(make_node: Callable, who: str, args=None, *, executor: str = "single",
