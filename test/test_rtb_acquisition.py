@@ -328,3 +328,46 @@ def test_wall_time_between_batches_changes_nothing(monkeypatch):
     monkeypatch.undo()
     assert len(sets) == 1
     _check_own(sets[0])
+
+
+@pytest.mark.parametrize("hub_from", [20, 100])
+def test_a_stream_starting_later_is_a_partial_start_not_bad_data(hub_from):
+    """The hub wrench subscription delivers its first sample ``hub_from`` samples after the
+    tip state's (DDS discovers each topic on its own): the revolutions before it are left
+    out as the streams' start, no bad revolution is counted, and the regime is measured as
+    itself. A non-finite value later, or one not at the start of its revolution, is bad."""
+    stream = _Stream([1] * 12)
+    acq = RtbAcquisition(_settings(), freeze=True)
+    sets = []
+    for r in range(len(stream.plan)):
+        st, pos, hub = stream.data(r)
+        k = r * N + np.arange(N)
+        acq.add_tip_states(st, NAMES, pos)
+        acq.add_hub(st[k >= hub_from], hub[k >= hub_from])
+        _feed_flight(acq, [stream.flight(r)])
+        done = acq.process()
+        if done is not None:
+            sets.append(done)
+    assert acq.quality["bad_revolutions"] == 0, acq.last_problem
+    assert acq.leading_partial_revolutions == math.ceil(hub_from / N)
+    assert REGIMES[1].name in acq.measured or sets
+    _check_own(acq.measured or {REGIMES[1].name: sets[-1][REGIMES[1].name]})
+
+
+def test_non_finite_values_after_the_start_are_bad_revolutions():
+    stream = _Stream([1] * 6)
+    acq = RtbAcquisition(_settings(), freeze=True)
+    for r in range(len(stream.plan)):
+        st, pos, hub = stream.data(r)
+        if r == 0:
+            hub = hub.copy()
+            hub[30:40, 2] = np.nan          # mid-revolution, before any clean revolution
+        if r == 3:
+            hub = hub.copy()
+            hub[:5, 2] = np.nan             # leading, but after clean revolutions
+        acq.add_tip_states(st, NAMES, pos)
+        acq.add_hub(st, hub)
+        _feed_flight(acq, [stream.flight(r)])
+        acq.process()
+    assert acq.quality["bad_revolutions"] == 2
+    assert acq.leading_partial_revolutions == 0

@@ -88,6 +88,15 @@ QUALITY_KEYS = ("malformed_messages", "missing_joint_messages", "nonfinite_value
                 "flight_conditions_dropped")
 
 
+def _nonfinite_only_leading(values) -> bool:
+    """Whether the non-finite rows of a revolution's ``(samples, channels)`` values all
+    come before its finite ones (a stream that had not begun yet), none after."""
+    v = np.asarray(values)
+    bad = ~np.isfinite(v.reshape(v.shape[0], -1)).all(axis=1)
+    first_good = int(np.argmin(bad)) if not bad.all() else bad.size
+    return not bad[first_good:].any()
+
+
 @dataclass
 class _Visit:
     regime: Regime | None
@@ -114,7 +123,10 @@ class RtbAcquisition:
     never measured. A *visit* is a run of consecutive revolutions in one regime:
     ``settle_revolutions`` are left out, then ``revolutions_per_regime`` clean ones are
     averaged (one measurement: :func:`rotor_hums.rtb.sensors.regime_measurement` over their
-    samples). A bad revolution (a non-finite value, an azimuth gap over
+    samples). Before the first clean revolution, one whose non-finite values all precede its
+    finite ones is the start of a stream that began later than the others: left out and
+    counted as ``leading_partial_revolutions``, not as bad data. A bad revolution (a
+    non-finite value, an azimuth gap over
     :data:`MAX_GAP_RAD`, or revolutions that never arrived) restarts the visit's
     collection and is counted; bad data never become a measurement.
 
@@ -159,6 +171,10 @@ class RtbAcquisition:
         #: revolutions with no flight condition at or before their start (before the first
         #: report, or its report forgotten): never measured
         self.unreported_revolutions = 0
+        #: revolutions at the start of the data in which a stream had not begun yet (its
+        #: columns non-finite up to its first sample): the streams' start, left out, not bad
+        self.leading_partial_revolutions = 0
+        self._clean_seen = False                   # a fully finite revolution arrived
 
     # -- input ------------------------------------------------------------------------
     def add_flight_conditions(self, stamps_ns, advance_ratio, ct_sigma,
@@ -387,10 +403,17 @@ class RtbAcquisition:
             self.quality["missing_revolutions"] += missing
             bad = f"{missing} revolution(s) never arrived"
         elif not np.all(np.isfinite(values)):
+            if not self._clean_seen and _nonfinite_only_leading(values):
+                # the subscriptions did not start together (DDS discovers each topic on
+                # its own): rows before a stream's first sample are a partial start
+                self.leading_partial_revolutions += 1
+                return None
             bad = "non-finite samples"
         elif max_azimuth_gap(np.sort(psi)) > MAX_GAP_RAD:
             self.quality["gap_revolutions"] += 1
             bad = "azimuth gap over 40 deg"
+        if not bad:
+            self._clean_seen = True
         if bad:
             self.quality["bad_revolutions"] += 1
             self.last_problem = f"revolution left out: {bad}"

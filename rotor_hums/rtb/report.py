@@ -178,6 +178,7 @@ def measurement_report(node_name: str, acq: RtbAcquisition, *, stale: bool = Fal
                    ("revolutions_seen", acq.revolutions),
                   ("revolutions_waiting_for_flight_condition", acq.waiting_revolutions),
                   ("unreported_revolutions", acq.unreported_revolutions),
+                  ("leading_partial_revolutions", acq.leading_partial_revolutions),
                    ("coefficients", coefficients)]
     if acq.flight is not None:
         pairs += [("advance_ratio", acq.flight[0]),
