@@ -292,7 +292,10 @@ def _data_report(core: HumsCore, stale: bool, stale_for_s: float, clock_warning:
               + core.hub.overflow),
              ("stream_restarts", core.joiner.restarts),
              ("averaging_restarts", core.averaging_restarts),
-             ("last_stamp_s", core.last_stamp_ns * 1e-9 if core.last_stamp_ns else None)]
+             # fixed decimals (ms): a Unix-epoch stamp in the general number format would
+             # read 1.79815e+09
+             ("last_stamp_s", f"{core.last_stamp_ns * 1e-9:.3f}" if core.last_stamp_ns
+              else None)]
     for h in health:
         vals += h.values
     if clock_warning:

@@ -147,8 +147,8 @@ class BagRecorder:
         span = ((self.last_ns - self.first_ns) * 1e-9
                 if self.first_ns is not None and self.last_ns is not None else 0.0)
         lines = [f"{self.writer.path} ({self.writer.storage}, compression "
-                 f"{self.writer.compression}): {sum(w.values())} messages, {span:.3f} s of "
-                 "bag time",
+                 f"{self.writer.compression}): {sum(w.values())} messages written in total, "
+                 f"{span:.3f} s of bag time",
                  f"  {'topic':<26} {'type':<36} {'received':>9} {'written':>9}"]
         for t, m in self.topics.items():
             lines.append(f"  {t:<26} {m:<36} {self.received[t]:>9} {w[t]:>9}")

@@ -63,7 +63,8 @@ def record(recorder, executor, stop, *, duration: float | None = None, log=None)
             break
         if log and now >= next_log:
             next_log = now + 5.0
-            log(f"{sum(recorder.written.values())} messages written")
+            # a running count: the summary at the end gives the total (drained included)
+            log(f"{sum(recorder.written.values())} messages written so far")
     drain(recorder, executor)
 
 
