@@ -20,6 +20,9 @@ Arguments (the XML twin, ``sim_and_hums.launch.xml``, declares the same ones):
 * ``use_sim_time`` -- simulated time at ``real_time_factor`` 1 too;
 * ``namespace`` -- of both nodes (node names and services; topics stay absolute:
   ``/rotor/...``, ``/diagnostics``);
+* ``aggregator`` -- ``true`` also starts ``diagnostic_aggregator``'s ``aggregator_node`` with
+  ``config/diagnostic_aggregator.yaml`` (``/diagnostics_agg``, what ``rqt_robot_monitor``
+  reads) where that package is installed;
 * ``hums_baseline`` -- the HUMS's undamaged reference: ``auto`` (``model`` when a fault
   is injected at start, as the model judges from the first window; else ``model+learn``,
   which learns the rotor but refuses a learned baseline that already holds a fault),
@@ -78,6 +81,9 @@ ARGUMENTS = (
     ("hums_baseline", "auto",
      "HUMS baseline: auto (model when a fault is injected at start, else model+learn), "
      "model+learn, learn, model or a baseline JSON path"),
+    ("aggregator", "false",
+     "also start diagnostic_aggregator's aggregator_node with config/diagnostic_aggregator.yaml "
+     "(/diagnostics_agg, for rqt_robot_monitor) where that package is installed"),
 )
 
 
@@ -184,6 +190,33 @@ def stop_launch(event, context):
                     "stopping the launch")
 
 
+#: the analyzers' package and executable, and the node name its parameter file is keyed by
+AGGREGATOR_PACKAGE = "diagnostic_aggregator"
+AGGREGATOR_EXECUTABLE = "aggregator_node"
+AGGREGATOR_NODE_NAME = "analyzers"
+AGGREGATOR_CONFIG = "diagnostic_aggregator.yaml"
+
+
+def aggregator_actions(args: dict, share_dir: str, namespace: str) -> list:
+    """``aggregator:=true``: diagnostic_aggregator's node with the package's analyzers where
+    that package is installed (found in the ament index), else a log line saying so."""
+    if not _bool("aggregator", args["aggregator"]):
+        return []
+    from ament_index_python.packages import PackageNotFoundError, get_package_prefix
+    from launch.actions import LogInfo
+    from launch_ros.actions import Node
+    try:
+        get_package_prefix(AGGREGATOR_PACKAGE)
+    except PackageNotFoundError:
+        return [LogInfo(msg=f"aggregator:=true but {AGGREGATOR_PACKAGE} is not installed: "
+                            "no /diagnostics_agg (rqt_robot_monitor shows nothing; "
+                            "rqt_runtime_monitor reads /diagnostics)")]
+    return [Node(package=AGGREGATOR_PACKAGE, executable=AGGREGATOR_EXECUTABLE,
+                 name=AGGREGATOR_NODE_NAME, namespace=namespace, output="screen",
+                 on_exit=stop_launch,
+                 parameters=[os.path.join(share_dir, "config", AGGREGATOR_CONFIG)])]
+
+
 def _launch_nodes(context, *_, **__):
     from ament_index_python.packages import get_package_share_directory
     from launch_ros.actions import Node
@@ -192,7 +225,7 @@ def _launch_nodes(context, *_, **__):
             for name, default, _ in ARGUMENTS}
     share = get_package_share_directory(PACKAGE)
     ns = args["namespace"].strip()
-    return [
+    return aggregator_actions(args, share, ns) + [
         Node(package=PACKAGE, executable=SIM_EXECUTABLE, name=SIM_NODE_NAME, namespace=ns,
              output="screen", emulate_tty=True, on_exit=stop_launch,
              parameters=[sim_parameters(args, share)]),

@@ -40,6 +40,8 @@
        description="namespace of both nodes (topics stay absolute: /rotor/..., /diagnostics)"/>
   <arg name="hums_baseline" default="auto"
        description="HUMS baseline: auto (model when a fault is injected at start, else model+learn), model+learn, learn, model or a baseline JSON path"/>
+  <arg name="aggregator" default="false"
+       description="also start diagnostic_aggregator's aggregator_node with config/diagnostic_aggregator.yaml (/diagnostics_agg, for rqt_robot_monitor) where that package is installed"/>
 
   <!-- simulated time: asked for, or implied by a real_time_factor other than 1 -->
   <let name="sim_time"
@@ -90,5 +92,13 @@
         output="screen" on_exit="shutdown">
     <param name="use_sim_time" value="$(var sim_time)"/>
     <param name="baseline" value="$(var hums_baseline_value)"/>
+  </node>
+
+  <!-- aggregator:=true: /diagnostics_agg for rqt_robot_monitor (needs diagnostic_aggregator
+       installed; the XML form cannot test for it, the Python file logs its absence) -->
+  <node pkg="diagnostic_aggregator" exec="aggregator_node" name="analyzers"
+        namespace="$(var namespace)" output="screen" on_exit="shutdown"
+        if="$(var aggregator)">
+    <param from="$(find-pkg-share sh60_rotor)/config/diagnostic_aggregator.yaml"/>
   </node>
 </launch>

@@ -139,8 +139,11 @@ def _const(tree, name):
 
 def test_python_launch_nodes_name_console_scripts_and_wire_names():
     tree = ast.parse(PY_FILE.read_text())
+    # the package's own nodes (the optional diagnostic_aggregator node is checked apart)
     calls = [n for n in ast.walk(tree) if isinstance(n, ast.Call)
-             and getattr(n.func, "id", getattr(n.func, "attr", None)) == "Node"]
+             and getattr(n.func, "id", getattr(n.func, "attr", None)) == "Node"
+             and any(k.arg == "package" and getattr(k.value, "id", "") == "PACKAGE"
+                     for k in n.keywords)]
     assert len(calls) == 2
     seen = {}
     for c in calls:
@@ -176,7 +179,8 @@ def test_python_launch_declares_every_argument():
     args = LP.ARGUMENTS
     names = [a[0] for a in args]
     assert names == ["fault", "fault_blade", "fault_magnitude", "sensors",
-                     "real_time_factor", "use_sim_time", "namespace", "hums_baseline"]
+                     "real_time_factor", "use_sim_time", "namespace", "hums_baseline",
+                     "aggregator"]
     assert all(isinstance(d, str) and desc for _, d, desc in args)
 
 
@@ -359,3 +363,26 @@ def test_every_node_stops_the_launch_when_it_exits(path):
     assert [a.arg for a in fn.args.args] == ["event", "context"]      # launch's on_exit call
     src = ast.get_source_segment(text, fn)
     assert "Shutdown(reason=" in src and "event.returncode" in src and "event.process_name" in src
+
+
+def test_aggregator_configuration_groups_each_node_by_its_status_prefix():
+    """config/diagnostic_aggregator.yaml: one GenericAnalyzer per node, matching (and
+    removing) the status-name prefix ``"<node name>: "`` of wire.status_name; keyed by the
+    aggregator node's own name, so no other node of a launch takes its keys; started by
+    ``aggregator:=true`` only (default off: no launch import, nothing added)."""
+    from rotor_hums.rtb.parameters import RTB_NODE
+    doc = yaml.safe_load((ROOT / "config" / LP.AGGREGATOR_CONFIG).read_text())
+    assert list(doc) == [LP.AGGREGATOR_NODE_NAME]
+    params = doc[LP.AGGREGATOR_NODE_NAME]["ros__parameters"]
+    groups = {k: v for k, v in params.items() if isinstance(v, dict)}
+    prefixes = sorted(p for g in groups.values() for p in g["find_and_remove_prefix"])
+    assert all(g["type"] == "diagnostic_aggregator/GenericAnalyzer" for g in groups.values())
+    want = sorted(wire.status_name(n, "") for n in (wire.SIM_NODE, wire.HUMS_NODE, RTB_NODE))
+    assert prefixes == want and len(groups) == 3
+    assert f"config/{LP.AGGREGATOR_CONFIG}" in {
+        f for files in dict(SETUP["data_files"]).values() for f in files}
+    assert LP.aggregator_actions({**DEFAULTS}, str(ROOT), "") == []
+    xml = [n for n in ET.parse(XML_FILE).getroot().iter("node")
+           if n.get("pkg") == LP.AGGREGATOR_PACKAGE]
+    assert len(xml) == 1 and xml[0].get("if") == "$(var aggregator)"
+    assert xml[0].get("name") == LP.AGGREGATOR_NODE_NAME

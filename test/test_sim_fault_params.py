@@ -154,7 +154,9 @@ def test_sim_parameters_validation():
 
 
 def _param_files():
-    return sorted(p for p in CONFIG.glob("*.yaml") if p.name != "sh60_rotor.yaml")
+    # the sim's parameter files: not the rotor data nor the aggregator's analyzers
+    return sorted(p for p in CONFIG.glob("*.yaml")
+                  if p.name not in ("sh60_rotor.yaml", "diagnostic_aggregator.yaml"))
 
 
 def test_config_files_exist_for_every_kind():

@@ -727,7 +727,9 @@ def test_faults_at_start_string_and_no_fault_values(arg, kinds):
 
 
 def _param_files():
-    return sorted(p for p in CONFIG.glob("*.yaml") if p.name != "sh60_rotor.yaml")
+    # the sim's parameter files: not the rotor data nor the aggregator's analyzers
+    return sorted(p for p in CONFIG.glob("*.yaml")
+                  if p.name not in ("sh60_rotor.yaml", "diagnostic_aggregator.yaml"))
 
 
 @pytest.mark.parametrize("path", _param_files(), ids=lambda p: p.name)

@@ -400,8 +400,12 @@ class HumsNode(Node):
         if key == self._logged_verdict:
             return
         self._logged_verdict = key
-        log = self.get_logger().warning if verdict.findings else self.get_logger().info
-        log(f"verdict: {verdict.state}: {verdict.message}")
+        text = f"verdict: {verdict.state}: {verdict.message}"
+        # two call sites: rclpy refuses a second severity from one call site
+        if verdict.findings:
+            self.get_logger().warning(text)
+        else:
+            self.get_logger().info(text)
 
     @property
     def last_published(self) -> DiagnosticArray | None:
