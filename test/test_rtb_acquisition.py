@@ -335,7 +335,8 @@ def test_a_stream_starting_later_is_a_partial_start_not_bad_data(hub_from):
     """The hub wrench subscription delivers its first sample ``hub_from`` samples after the
     tip state's (DDS discovers each topic on its own): the revolutions before it are left
     out as the streams' start, no bad revolution is counted, and the regime is measured as
-    itself. A non-finite value later, or one not at the start of its revolution, is bad."""
+    itself. A non-finite value once both streams have begun is bad, from the first sample
+    on too."""
     stream = _Stream([1] * 12)
     acq = RtbAcquisition(_settings(), freeze=True)
     sets = []
@@ -361,7 +362,7 @@ def test_non_finite_values_after_the_start_are_bad_revolutions():
         st, pos, hub = stream.data(r)
         if r == 0:
             hub = hub.copy()
-            hub[30:40, 2] = np.nan          # mid-revolution, before any clean revolution
+            hub[:40, 2] = np.nan            # from the start, once both streams have begun
         if r == 3:
             hub = hub.copy()
             hub[:5, 2] = np.nan             # leading, but after clean revolutions

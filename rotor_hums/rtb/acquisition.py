@@ -88,15 +88,6 @@ QUALITY_KEYS = ("malformed_messages", "missing_joint_messages", "nonfinite_value
                 "flight_conditions_dropped")
 
 
-def _nonfinite_only_leading(values) -> bool:
-    """Whether the non-finite rows of a revolution's ``(samples, channels)`` values all
-    come before its finite ones (a stream that had not begun yet), none after."""
-    v = np.asarray(values)
-    bad = ~np.isfinite(v.reshape(v.shape[0], -1)).all(axis=1)
-    first_good = int(np.argmin(bad)) if not bad.all() else bad.size
-    return not bad[first_good:].any()
-
-
 @dataclass
 class _Visit:
     regime: Regime | None
@@ -123,9 +114,9 @@ class RtbAcquisition:
     never measured. A *visit* is a run of consecutive revolutions in one regime:
     ``settle_revolutions`` are left out, then ``revolutions_per_regime`` clean ones are
     averaged (one measurement: :func:`rotor_hums.rtb.sensors.regime_measurement` over their
-    samples). Before the first clean revolution, one whose non-finite values all precede its
-    finite ones is the start of a stream that began later than the others: left out and
-    counted as ``leading_partial_revolutions``, not as bad data. A bad revolution (a
+    samples). A revolution whose non-finite rows are all stamped before the first sample of
+    the stream that began last is a partial start: left out and counted as
+    ``leading_partial_revolutions``, not as bad data. A bad revolution (a
     non-finite value, an azimuth gap over
     :data:`MAX_GAP_RAD`, or revolutions that never arrived) restarts the visit's
     collection and is counted; bad data never become a measurement.
@@ -174,7 +165,7 @@ class RtbAcquisition:
         #: revolutions at the start of the data in which a stream had not begun yet (its
         #: columns non-finite up to its first sample): the streams' start, left out, not bad
         self.leading_partial_revolutions = 0
-        self._clean_seen = False                   # a fully finite revolution arrived
+        self._first_ns: list = [None, None]        # first stamp of the tip, hub stream
 
     # -- input ------------------------------------------------------------------------
     def add_flight_conditions(self, stamps_ns, advance_ratio, ct_sigma,
@@ -235,6 +226,8 @@ class RtbAcquisition:
         bad = ~np.isfinite(rows[:, [0, *range(2, rows.shape[1])]])
         if bad.any():
             self._problem("nonfinite_values", int(bad.sum()), "non-finite tip state")
+        if self._first_ns[0] is None and st.size:
+            self._first_ns[0] = int(st.min())
         self.tach.extend(st, rows)
         self.last_stamp_ns = max(self.last_stamp_ns, int(st.max(initial=0)))
 
@@ -245,6 +238,8 @@ class RtbAcquisition:
         bad = ~np.isfinite(v)
         if bad.any():
             self._problem("nonfinite_values", int(bad.sum()), "non-finite hub wrench")
+        if self._first_ns[1] is None and st.size:
+            self._first_ns[1] = int(st.min())
         self.hub.extend(st, v)
 
     def add_serialized(self, tip=(), hub=(), flight=()) -> None:
@@ -385,6 +380,15 @@ class RtbAcquisition:
         """Complete revolutions waiting for their flight condition."""
         return len(self._waiting)
 
+    def _before_every_stream(self, values, stamps) -> bool:
+        """Whether every non-finite row of a revolution is stamped before the later of the
+        two streams' first samples (that stream had not begun: a partial start)."""
+        if None in self._first_ns:
+            return False
+        v = np.asarray(values)
+        bad = ~np.isfinite(v.reshape(v.shape[0], -1)).all(axis=1)
+        return bool(np.all(np.asarray(stamps)[bad] < max(self._first_ns)))
+
     def _revolution(self, psi, values, stamps, missing_total,
                     reg: Regime | None) -> dict | None:
         self.revolutions += 1
@@ -403,7 +407,7 @@ class RtbAcquisition:
             self.quality["missing_revolutions"] += missing
             bad = f"{missing} revolution(s) never arrived"
         elif not np.all(np.isfinite(values)):
-            if not self._clean_seen and _nonfinite_only_leading(values):
+            if self._before_every_stream(values, stamps):
                 # the subscriptions did not start together (DDS discovers each topic on
                 # its own): rows before a stream's first sample are a partial start
                 self.leading_partial_revolutions += 1
@@ -412,8 +416,6 @@ class RtbAcquisition:
         elif max_azimuth_gap(np.sort(psi)) > MAX_GAP_RAD:
             self.quality["gap_revolutions"] += 1
             bad = "azimuth gap over 40 deg"
-        if not bad:
-            self._clean_seen = True
         if bad:
             self.quality["bad_revolutions"] += 1
             self.last_problem = f"revolution left out: {bad}"
