@@ -43,6 +43,8 @@
        description="HUMS baseline: auto (model when a fault is injected at start, else model+learn), model+learn, learn, model or a baseline JSON path"/>
   <arg name="mission" default=""
        description="mission the sim flies: an installed mission name (e.g. training_flight; docs/usage.md lists them) or a mission file; '' = none"/>
+  <arg name="aggregator" default="false"
+       description="also start diagnostic_aggregator's aggregator_node with config/diagnostic_aggregator.yaml (/diagnostics_agg, for rqt_robot_monitor) where that package is installed"/>
 
   <!-- simulated time: asked for, or implied by a real_time_factor other than 1 -->
   <let name="sim_time"
@@ -60,7 +62,7 @@
 
   <!-- rotor_sim_node, healthy rotor -->
   <node pkg="sh60_rotor" exec="rotor_sim_node" name="rotor_sim_node" namespace="$(var namespace)"
-        output="screen" if="$(var no_fault)">
+        output="screen" on_exit="shutdown" if="$(var no_fault)">
     <param from="$(find-pkg-share sh60_rotor)/config/params_$(var sensors).yaml"/>
     <param name="real_time_factor" value="$(eval &quot;float('$(var real_time_factor)')&quot;)"/>
     <param name="publish_clock" value="$(var sim_time)"/>
@@ -70,7 +72,7 @@
 
   <!-- rotor_sim_node, one fault at the paper's magnitude -->
   <node pkg="sh60_rotor" exec="rotor_sim_node" name="rotor_sim_node" namespace="$(var namespace)"
-        output="screen"
+        output="screen" on_exit="shutdown"
         if="$(eval &quot;not $(var no_fault) and $(var default_magnitude)&quot;)"
         ros_args="-p $(var blade_param):=$(var blade_value)">
     <param from="$(find-pkg-share sh60_rotor)/config/params_$(var sensors).yaml"/>
@@ -82,7 +84,7 @@
 
   <!-- rotor_sim_node, one fault at fault_magnitude -->
   <node pkg="sh60_rotor" exec="rotor_sim_node" name="rotor_sim_node" namespace="$(var namespace)"
-        output="screen"
+        output="screen" on_exit="shutdown"
         if="$(eval &quot;not $(var no_fault) and not $(var default_magnitude)&quot;)"
         ros_args="-p $(var blade_param):=$(var blade_value) -p $(var fault).magnitude:=$(eval &quot;repr(float('$(var fault_magnitude)'))&quot;)">
     <param from="$(find-pkg-share sh60_rotor)/config/params_$(var sensors).yaml"/>
@@ -93,8 +95,16 @@
   </node>
 
   <node pkg="sh60_rotor" exec="hums_node" name="hums_node" namespace="$(var namespace)"
-        output="screen">
+        output="screen" on_exit="shutdown">
     <param name="use_sim_time" value="$(var sim_time)"/>
     <param name="baseline" value="$(var hums_baseline_value)"/>
+  </node>
+
+  <!-- aggregator:=true: /diagnostics_agg for rqt_robot_monitor (needs diagnostic_aggregator
+       installed; the XML form cannot test for it, the Python file logs its absence) -->
+  <node pkg="diagnostic_aggregator" exec="aggregator_node" name="analyzers"
+        namespace="$(var namespace)" output="screen" on_exit="shutdown"
+        if="$(var aggregator)">
+    <param from="$(find-pkg-share sh60_rotor)/config/diagnostic_aggregator.yaml"/>
   </node>
 </launch>

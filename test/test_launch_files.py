@@ -140,8 +140,11 @@ def _const(tree, name):
 
 def test_python_launch_nodes_name_console_scripts_and_wire_names():
     tree = ast.parse(PY_FILE.read_text())
+    # the package's own nodes (the optional diagnostic_aggregator node is checked apart)
     calls = [n for n in ast.walk(tree) if isinstance(n, ast.Call)
-             and getattr(n.func, "id", getattr(n.func, "attr", None)) == "Node"]
+             and getattr(n.func, "id", getattr(n.func, "attr", None)) == "Node"
+             and any(k.arg == "package" and getattr(k.value, "id", "") == "PACKAGE"
+                     for k in n.keywords)]
     assert len(calls) == 2
     seen = {}
     for c in calls:
@@ -178,7 +181,7 @@ def test_python_launch_declares_every_argument():
     names = [a[0] for a in args]
     assert names == ["fault", "fault_blade", "fault_magnitude", "sensors",
                      "real_time_factor", "use_sim_time", "namespace", "hums_baseline",
-                     "mission"]
+                     "mission", "aggregator"]
     assert all(isinstance(d, str) and desc for _, d, desc in args)
 
 
@@ -339,3 +342,49 @@ def test_setup_installs_the_launch_files():
     files = dict(SETUP["data_files"]).get("share/sh60_rotor/launch", [])
     assert sorted(files) == ["launch/rtb_demo.launch.py", "launch/sim_and_hums.launch.py",
                              "launch/sim_and_hums.launch.xml"]
+
+
+@pytest.mark.parametrize("path", sorted(LAUNCH_DIR.glob("*.launch.*")), ids=lambda p: p.name)
+def test_every_node_stops_the_launch_when_it_exits(path):
+    """A node that exits (a refused configuration exits 2) shuts the whole launch down with
+    a reason, instead of leaving the others running alone: ``on_exit`` on every node action
+    (Python: the file's ``stop_launch``, which returns a ``Shutdown`` naming the node and its
+    status; XML: ``on_exit="shutdown"``, launch's only XML form)."""
+    text = path.read_text()
+    if path.suffix == ".xml":
+        nodes = ET.fromstring(text).iter("node")
+        attrs = [n.get("on_exit") for n in nodes]
+        assert attrs and all(a == "shutdown" for a in attrs), attrs
+        return
+    tree = ast.parse(text, str(path))
+    calls = [n for n in ast.walk(tree) if isinstance(n, ast.Call)
+             and getattr(n.func, "id", "") == "Node"]
+    on_exit = [next((k.value for k in c.keywords if k.arg == "on_exit"), None) for c in calls]
+    assert calls and all(isinstance(v, ast.Name) and v.id == "stop_launch" for v in on_exit)
+    fn = next(n for n in tree.body if isinstance(n, ast.FunctionDef) and n.name == "stop_launch")
+    assert [a.arg for a in fn.args.args] == ["event", "context"]      # launch's on_exit call
+    src = ast.get_source_segment(text, fn)
+    assert "Shutdown(reason=" in src and "event.returncode" in src and "event.process_name" in src
+
+
+def test_aggregator_configuration_groups_each_node_by_its_status_prefix():
+    """config/diagnostic_aggregator.yaml: one GenericAnalyzer per node, matching (and
+    removing) the status-name prefix ``"<node name>: "`` of wire.status_name; keyed by the
+    aggregator node's own name, so no other node of a launch takes its keys; started by
+    ``aggregator:=true`` only (default off: no launch import, nothing added)."""
+    from rotor_hums.rtb.parameters import RTB_NODE
+    doc = yaml.safe_load((ROOT / "config" / LP.AGGREGATOR_CONFIG).read_text())
+    assert list(doc) == [LP.AGGREGATOR_NODE_NAME]
+    params = doc[LP.AGGREGATOR_NODE_NAME]["ros__parameters"]
+    groups = {k: v for k, v in params.items() if isinstance(v, dict)}
+    prefixes = sorted(p for g in groups.values() for p in g["find_and_remove_prefix"])
+    assert all(g["type"] == "diagnostic_aggregator/GenericAnalyzer" for g in groups.values())
+    want = sorted(wire.status_name(n, "") for n in (wire.SIM_NODE, wire.HUMS_NODE, RTB_NODE))
+    assert prefixes == want and len(groups) == 3
+    assert f"config/{LP.AGGREGATOR_CONFIG}" in {
+        f for files in dict(SETUP["data_files"]).values() for f in files}
+    assert LP.aggregator_actions({**DEFAULTS}, str(ROOT), "") == []
+    xml = [n for n in ET.parse(XML_FILE).getroot().iter("node")
+           if n.get("pkg") == LP.AGGREGATOR_PACKAGE]
+    assert len(xml) == 1 and xml[0].get("if") == "$(var aggregator)"
+    assert xml[0].get("name") == LP.AGGREGATOR_NODE_NAME

@@ -16,7 +16,8 @@ Status names follow diagnostic_updater, ``"<node name>: <task>"`` with the tasks
 ``main_rotor/sensors`` (data). Values are plain numbers with the unit in the key.
 
 With ``raw_subscriptions`` (default) no callback runs per message: the data subscriptions
-belong to a companion node ``<node name>_intake`` that no executor spins, a 50 Hz
+belong to a hidden companion node ``_<node name>_intake`` that no executor spins
+(:func:`rotor_sim.ros.runtime.intake_node`), a 50 Hz
 steady-clock timer takes every queued serialised message in one loop, and the processing
 timer (``process_rate`` Hz) decodes the batch with numpy (:mod:`rotor_sim.codec.decode`), then
 joins, segments and fits. Otherwise each message object is copied into preallocated
@@ -51,7 +52,6 @@ from __future__ import annotations
 import bisect
 import time
 
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Vector3Stamped, WrenchStamped
 from rclpy.clock import Clock, ClockType
@@ -63,21 +63,25 @@ from rotor_sim import wire
 from rotor_sim.codec.diagnostics import serialize_diagnostic_array
 from rotor_sim.ros import runtime
 from rotor_sim.ros.diagnostics import to_diagnostic_array
-from rotor_sim.ros.params import declare_schema, parameter_change_handler
+from rotor_sim.ros.param_guard import ParameterGuard
+from rotor_sim.ros.params import parameter_change_handler
 from rotor_sim.ros.qos import STATUS_QOS, data_qos
 from rotor_sim.wire import HUMS_NODE
 
 from ..core import HumsCore
 from ..maps.background import BackgroundAtlasBuild, BackgroundBuild
 from ..maps.feature_map import FeatureMap
-from ..params import HUMS_PARAMETERS, PARAMETERS, RUNTIME, hums_config, validate_hums_parameters
+from ..params import (
+    BASELINE_CHOICES,
+    HUMS_PARAMETERS,
+    PARAMETERS,
+    RUNTIME,
+    hums_config,
+    validate_hums_parameters,
+)
 from ..reports import status_reports
 
 __all__ = ["PARAMETERS", "RUNTIME", "HumsNode", "main"]
-
-
-def _unused_callback(_msg) -> None:
-    """Callback of the intake subscriptions (never spun: their messages are taken)."""
 
 
 class HumsNode(Node):
@@ -97,11 +101,17 @@ class HumsNode(Node):
 
     def __init__(self, **kwargs):
         super().__init__(HUMS_NODE, **kwargs)
-        # the schema of rotor_hums.params: descriptors, then the offline validation
-        p = validate_hums_parameters(declare_schema(self, HUMS_PARAMETERS), strict=False)
+        # the schema of rotor_hums.params: descriptors, conversions, then the offline
+        # validation
+        guard = ParameterGuard(self, HUMS_PARAMETERS)
+        p = validate_hums_parameters(guard.declare(), strict=False)
         self.params = p
-        self.core = HumsCore(hums_config(p, node_name=self.get_name()))
-        self.add_on_set_parameters_callback(parameter_change_handler(
+        try:
+            self.core = HumsCore(hums_config(p, node_name=self.get_name()))
+        except OSError as exc:                        # the baseline file
+            raise ValueError(f"baseline {p['baseline']!r}: {exc.strerror or exc}; baseline "
+                             f"must be {BASELINE_CHOICES}") from None
+        guard.install(parameter_change_handler(
             PARAMETERS, lambda: self.params,
             lambda values: validate_hums_parameters(values, strict=False),
             self._apply_parameters))
@@ -121,13 +131,7 @@ class HumsNode(Node):
             # take every queued message in one loop (_take_all). An executor would wake and
             # dispatch once per message (~81 000/s at 100x real time), far more than the
             # whole budget; topics are resolved here so this node's remappings apply
-            self._intake = rclpy.create_node(
-                f"{self.get_name()}_intake", namespace=self.get_namespace(),
-                context=self.context, start_parameter_services=False, enable_rosout=False)
-            for typ, topic in types:
-                self._intake_subs.append((self._intake.create_subscription(
-                    typ, self.resolve_topic_name(topic), _unused_callback, qos, raw=True),
-                    typ))
+            self._intake, self._intake_subs = runtime.intake_node(self, types, qos)
         else:
             for (typ, topic), cb in zip(types, (self._on_tip, self._on_loads, self._on_hub,
                                                 self._on_flight)):
@@ -151,6 +155,7 @@ class HumsNode(Node):
         self._map_build = None
         self._map_installed = None
         self._last_reports: tuple | None = None       # (status reports, stamp ns)
+        self._logged_verdict: tuple | None = None     # (state, findings) last logged
         feature_log = None
         if p["feature_log"]:
             # deferred: the bag writer (rosbags, ~0.13 s of imports) only with a feature_log
@@ -375,6 +380,7 @@ class HumsNode(Node):
         now_ns = self.get_clock().now().nanoseconds
         stale = stale and self._last_data_mono is not None
         verdict = self.core.evaluate()
+        self._log_verdict_change(verdict)
         self.feature_log.call("add_verdict", verdict, now_ns, stale)
         self._published_stale = stale
         reports = status_reports(self.core, stale=stale, stale_for_s=age, verdict=verdict,
@@ -385,6 +391,21 @@ class HumsNode(Node):
         self.pub.publish(serialize_diagnostic_array(reports, now_ns))
         self._last_publish_mono = time.monotonic()
         self._last_reports = (reports, now_ns)
+
+    def _log_verdict_change(self, verdict) -> None:
+        """INFO (WARN for a fault) when the verdict changes: its state or the faults it
+        names, not every publication."""
+        key = (verdict.state, tuple((tuple(f.kinds), tuple(f.blades))
+                                    for f in verdict.findings))
+        if key == self._logged_verdict:
+            return
+        self._logged_verdict = key
+        text = f"verdict: {verdict.state}: {verdict.message}"
+        # two call sites: rclpy refuses a second severity from one call site
+        if verdict.findings:
+            self.get_logger().warning(text)
+        else:
+            self.get_logger().info(text)
 
     @property
     def last_published(self) -> DiagnosticArray | None:

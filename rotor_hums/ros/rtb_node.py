@@ -37,7 +37,6 @@ import concurrent.futures
 import threading
 import time
 
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Vector3Stamped, WrenchStamped
 from rclpy.clock import Clock, ClockType
@@ -48,7 +47,8 @@ from std_srvs.srv import Trigger
 from rotor_sim import wire
 from rotor_sim.codec.diagnostics import serialize_diagnostic_array
 from rotor_sim.ros import runtime
-from rotor_sim.ros.params import declare_schema, parameter_change_handler, plain_value
+from rotor_sim.ros.param_guard import ParameterGuard
+from rotor_sim.ros.params import parameter_change_handler
 from rotor_sim.ros.qos import DATA_QOS, STATUS_QOS
 
 from ..rtb.acquisition import RtbAcquisition
@@ -68,10 +68,6 @@ __all__ = ["RtbNode", "main", "run_live"]
 _RUNTIME = {s.name for s in rtb_parameter_specs() if not s.read_only}
 
 
-def _unused_callback(_msg) -> None:
-    """Callback of the intake subscriptions (never spun: their messages are taken)."""
-
-
 class RtbNode(Node):
     """Rotor track and balance from the rotor streams (see the module docstring)."""
 
@@ -87,25 +83,19 @@ class RtbNode(Node):
         #: an earlier flight's set (rotor_rtb live --previous): the learned update's "before"
         #: until this node has solved a set of its own
         self._previous = previous
-        self.params = {k: plain_value(v) for k, v in
-                       declare_schema(self, rtb_parameter_specs()).items()}
+        guard = ParameterGuard(self, rtb_parameter_specs())
+        self.params = guard.declare()
         self.settings: RtbSettings = rtb_settings(self.params)
         self.acq = RtbAcquisition(self.settings, freeze=True)
-        self.add_on_set_parameters_callback(parameter_change_handler(
+        guard.install(parameter_change_handler(
             self.params, lambda: self.params, rtb_settings, self._apply_parameters))
         self._on_solution = on_solution
         self._lock = threading.Lock()
         # raw at the DDS level (an undecodable message must reach our code), on a companion
         # node that no executor spins; the take timer empties the queues in one loop
-        self._intake = rclpy.create_node(f"{self.get_name()}_intake",
-                                         namespace=self.get_namespace(), context=self.context,
-                                         start_parameter_services=False, enable_rosout=False)
-        self._subs = []
-        for typ, topic in ((JointState, wire.TIP_STATE), (WrenchStamped, wire.HUB_WRENCH),
-                           (Vector3Stamped, wire.FLIGHT_CONDITION)):
-            self._subs.append((self._intake.create_subscription(
-                typ, self.resolve_topic_name(topic), _unused_callback, DATA_QOS, raw=True),
-                typ))
+        self._intake, self._subs = runtime.intake_node(
+            self, ((JointState, wire.TIP_STATE), (WrenchStamped, wire.HUB_WRENCH),
+                   (Vector3Stamped, wire.FLIGHT_CONDITION)), DATA_QOS)
         self._raw: tuple[list, list, list] = ([], [], [])
         self.pub = self.create_publisher(DiagnosticArray, wire.DIAGNOSTICS, STATUS_QOS)
         self.create_service(Trigger, "~/restart_measurement", self._on_restart)

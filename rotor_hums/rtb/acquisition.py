@@ -114,7 +114,10 @@ class RtbAcquisition:
     never measured. A *visit* is a run of consecutive revolutions in one regime:
     ``settle_revolutions`` are left out, then ``revolutions_per_regime`` clean ones are
     averaged (one measurement: :func:`rotor_hums.rtb.sensors.regime_measurement` over their
-    samples). A bad revolution (a non-finite value, an azimuth gap over
+    samples). A revolution whose non-finite rows are all stamped before the first sample of
+    the stream that began last is a partial start: left out and counted as
+    ``leading_partial_revolutions``, not as bad data. A bad revolution (a
+    non-finite value, an azimuth gap over
     :data:`MAX_GAP_RAD`, or revolutions that never arrived) restarts the visit's
     collection and is counted; bad data never become a measurement.
 
@@ -159,6 +162,10 @@ class RtbAcquisition:
         #: revolutions with no flight condition at or before their start (before the first
         #: report, or its report forgotten): never measured
         self.unreported_revolutions = 0
+        #: revolutions at the start of the data in which a stream had not begun yet (its
+        #: columns non-finite up to its first sample): the streams' start, left out, not bad
+        self.leading_partial_revolutions = 0
+        self._first_ns: list = [None, None]        # first stamp of the tip, hub stream
 
     # -- input ------------------------------------------------------------------------
     def add_flight_conditions(self, stamps_ns, advance_ratio, ct_sigma,
@@ -219,6 +226,8 @@ class RtbAcquisition:
         bad = ~np.isfinite(rows[:, [0, *range(2, rows.shape[1])]])
         if bad.any():
             self._problem("nonfinite_values", int(bad.sum()), "non-finite tip state")
+        if self._first_ns[0] is None and st.size:
+            self._first_ns[0] = int(st.min())
         self.tach.extend(st, rows)
         self.last_stamp_ns = max(self.last_stamp_ns, int(st.max(initial=0)))
 
@@ -229,6 +238,8 @@ class RtbAcquisition:
         bad = ~np.isfinite(v)
         if bad.any():
             self._problem("nonfinite_values", int(bad.sum()), "non-finite hub wrench")
+        if self._first_ns[1] is None and st.size:
+            self._first_ns[1] = int(st.min())
         self.hub.extend(st, v)
 
     def add_serialized(self, tip=(), hub=(), flight=()) -> None:
@@ -369,6 +380,15 @@ class RtbAcquisition:
         """Complete revolutions waiting for their flight condition."""
         return len(self._waiting)
 
+    def _before_every_stream(self, values, stamps) -> bool:
+        """Whether every non-finite row of a revolution is stamped before the later of the
+        two streams' first samples (that stream had not begun: a partial start)."""
+        if None in self._first_ns:
+            return False
+        v = np.asarray(values)
+        bad = ~np.isfinite(v.reshape(v.shape[0], -1)).all(axis=1)
+        return bool(np.all(np.asarray(stamps)[bad] < max(self._first_ns)))
+
     def _revolution(self, psi, values, stamps, missing_total,
                     reg: Regime | None) -> dict | None:
         self.revolutions += 1
@@ -387,6 +407,11 @@ class RtbAcquisition:
             self.quality["missing_revolutions"] += missing
             bad = f"{missing} revolution(s) never arrived"
         elif not np.all(np.isfinite(values)):
+            if self._before_every_stream(values, stamps):
+                # the subscriptions did not start together (DDS discovers each topic on
+                # its own): rows before a stream's first sample are a partial start
+                self.leading_partial_revolutions += 1
+                return None
             bad = "non-finite samples"
         elif max_azimuth_gap(np.sort(psi)) > MAX_GAP_RAD:
             self.quality["gap_revolutions"] += 1
