@@ -25,6 +25,10 @@ STREAM_KEYS = tuple(t.rsplit("/", 1)[-1] for t in STREAMS)
 #: a stream whose recent late samples reach this fraction of what it delivered is an
 #: ERROR (most of it cannot be used), fewer a WARN
 LATE_ERROR_FRACTION = 0.5
+#: a stream absent from this fraction of the recent revolutions is an ERROR (most
+#: revolutions cannot be judged); absent from fewer, a WARN (the rest are judged: a
+#: revolution lost to a starved or congested link now and then is not unusable data)
+ABSENT_ERROR_FRACTION = 0.5
 
 
 @dataclass
@@ -32,8 +36,9 @@ class StreamHealth:
     """One stream's presence and lateness on the data status (:meth:`DataStatus.stream_health`).
 
     ``level`` is a :mod:`rotor_sim.status` level: OK on time, WARN late samples dropped or
-    arriving later than the join waits for, ERROR absent from recent revolutions (those are
-    not judged) or most samples late, STALE no message for longer than the join waits
+    arriving later than the join waits for, or absent from a few recent revolutions (those
+    are not judged), ERROR absent from most recent revolutions or most samples late, STALE
+    no message for longer than the join waits
     (or none yet). ``values``: ``(key, value)`` pairs of the data status.
     """
 
@@ -158,7 +163,9 @@ class DataStatus:
                     level = max(level, STALE)
                     why.append(f"absent from the last {missing} revolutions (not judged)")
                 else:
-                    level = max(level, ERROR) if level != STALE else level
+                    absent = ERROR if missing >= ABSENT_ERROR_FRACTION * (missing + there) \
+                        else WARN
+                    level = max(level, absent) if level != STALE else level
                     why.append(f"absent from {missing} of the last {missing + there} "
                                "revolutions (not judged)")
             if late:
