@@ -139,7 +139,8 @@ def test_an_unknown_mission_is_refused_naming_the_installed_ones(graph):
 
 USAGE_MISSION = {
     "name": "usage_check",
-    "segments": [_hold(8, 0.0, 0.072, "hover"),
+    # a long hover: the HUMS joins the flying sim (start-up seconds of the hover unseen)
+    "segments": [_hold(20, 0.0, 0.072, "hover"),
                  {"ramp": {"duration_s": 3, "to": {"advance_ratio": 0.25}}},
                  _hold(12, 0.25, 0.0726, "level_mid")],
 }
@@ -161,15 +162,21 @@ def test_the_hums_reports_usage_live_and_rotor_usage_gives_its_totals(graph, tmp
     path = tmp_path / "usage_check.yaml"
     path.write_text(yaml.safe_dump(USAGE_MISSION))
     bag = tmp_path / "flight_bag"
-    # the HUMS on the wall clock: its statuses go on once the sim has stopped
-    hums = start("-p", "feature_map:=none", exe="hums_node")
-    rec = gs.NodeProcess("rotor_record", ["-o", str(bag)],
+    # the recorder subscribes first and the HUMS joins the flying sim: the sim's publishers
+    # match the recorder in their first discovery, the HUMS later, so the bag holds every
+    # sample the live node counts (volatile QoS: a late subscriber misses what went before)
+    rec = gs.NodeProcess("rotor_record", ["-o", str(bag), "--discovery-wait", "0"],
                          env=gs.graph_env(client.domain_id), log_dir=tmp_path,
                          label="rotor_record")
     procs.append(rec)
-    gs.wait_for(lambda: wire.HUMS_NODE in client.node_names(), 120.0, "hums_node",
+    gs.wait_for(lambda: all(client.node.count_subscribers(t) >= 1 for t in wire.DATA_TOPICS),
+                120.0, "the recorder to subscribe to the streams",
                 describe=lambda: "\n".join(p.tail() for p in procs))
     sim = start("-p", f"mission:={path}", "-p", "publish_clock:=true")
+    gs.wait_for(lambda: client.latest(wire.TASK_MISSION) is not None, 120.0,
+                "the mission to start", describe=lambda: "\n".join(p.tail() for p in procs))
+    # the HUMS on the wall clock: its statuses go on once the sim has stopped
+    hums = start("-p", "feature_map:=none", exe="hums_node")
 
     def describe():
         return client.describe() + "\n" + "\n".join(p.tail() for p in procs)
@@ -224,7 +231,7 @@ def test_the_hums_reports_usage_live_and_rotor_usage_gives_its_totals(graph, tmp
     assert whole["mission"] == "usage_check"
     missed = whole["flight_time_s"] - float(live["flight_time_s"])
     gs.record("usage_bag_minus_live_flight_time_s", round(missed, 4))
-    assert missed > -1e-3                  # the recorder started first and stopped last
+    assert missed > -1e-3                  # the recorder subscribed first and stopped last
     half_sample_ns = 0.5 * 2 * math.pi / 27.0522 / 64 * 1e9
     start = int(whole["end_ns"] - float(live["flight_time_s"]) * 1e9 - half_sample_ns)
     flight = rotor_usage("--start-ns", str(start))
