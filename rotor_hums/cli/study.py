@@ -1,6 +1,7 @@
 """rotor_study: detection studies on Dask -- POD curves and a90/95 per fault kind,
-false-alarm rates of healthy flights, any parameter sweep, and the HUMS feature maps built
-as a study; a Markdown report with PNG plots in the output directory.
+false-alarm rates of healthy flights, any parameter sweep, the usage of missions (regimes,
+fatigue damage per flight hour, healthy and faulted) and the HUMS feature maps built as a
+study; a Markdown report with PNG plots in the output directory.
 
 Each study runs on a ``LocalCluster`` sized to the machine, or on an existing cluster with
 ``--scheduler tcp://host:8786`` (or ``$SH60_DASK_SCHEDULER``); its records are kept as
@@ -21,11 +22,14 @@ from ..study.designs import (
     FULL,
     POD_NOISES,
     QUICK,
+    USAGE_FAULTS,
+    USAGE_NOISE,
     false_alarm_spec,
     parse_factor,
     pilot_spec,
     refined_spec,
     resolve_kinds,
+    usage_spec,
 )
 from ..study.flights import FLIGHT_PROFILES
 from ..study.progress import ProgressBar
@@ -141,6 +145,25 @@ def cmd_sweep(args) -> int:
     return 0
 
 
+def _names(text: str) -> list[str]:
+    return [x.strip() for x in text.split(",") if x.strip()]
+
+
+def cmd_usage(args) -> int:
+    if args.seeds is not None and args.seeds < 1:
+        raise ValueError(f"--seeds must be >= 1, got {args.seeds}")
+    missions = _names(args.missions) if args.missions else None
+    spec = usage_spec(missions, _names(args.faults), args.noise, args.seeds, args.quick,
+                      args.seed)
+    t0 = time.monotonic()
+    print(f"{len(expand(spec))} mission flights", file=sys.stderr)
+    store = run_study(spec, args.output / "records", scheduler=args.scheduler,
+                      n_workers=args.workers, progress=_bar(args, "flights"))
+    _write_meta(args.output, _meta(args, "usage", [store], time.monotonic() - t0))
+    print(write_report(args.output))
+    return 0
+
+
 def cmd_feature_map(args) -> int:
     t0 = time.monotonic()
     with open_client(args.scheduler, args.workers) as client:
@@ -173,6 +196,9 @@ def write_report(directory: Path) -> Path:
         return report.alarm_report(records("flights"), d, meta)
     if kind == "sweep":
         return report.sweep_report(records("records"), meta["factors"], d, meta)
+    if kind == "usage":
+        from ..study.usage_report import usage_report
+        return usage_report(records("records"), d, meta)
     raise StoreError(f"{meta_path}: unknown study {kind!r}")
 
 
@@ -189,6 +215,8 @@ def build_parser() -> argparse.ArgumentParser:
                                  "  rotor_study false-alarms --quick\n"
                                  "  rotor_study sweep --factor kind=torsion_crack,none "
                                  "--factor noise_scale=1,2\n"
+                                 "  rotor_study usage --missions training_flight "
+                                 "--faults none,freeplay_pitch_control@2\n"
                                  "  rotor_study report rotor_study_pod\n\n"
                                  "a cluster: start `dask scheduler` on one host and `dask "
                                  "worker tcp://host:8786 --nthreads 1`\non each (this package "
@@ -236,6 +264,22 @@ def build_parser() -> argparse.ArgumentParser:
                    help="isolate with the feature atlas (default: when a task needs it)")
     _common(p, "rotor_study_sweep")
     p.set_defaults(func=cmd_sweep)
+
+    p = sub.add_parser("usage", help="missions flown as the sim flies them: time in "
+                                     "regime, fatigue damage per flight hour, healthy vs "
+                                     "faulted, a fleet roll-up")
+    p.add_argument("--missions", default=None, metavar="M1,M2",
+                   help="installed mission names or mission files, comma-separated "
+                        "(default: every installed mission; --quick: cruise_check)")
+    p.add_argument("--faults", default=",".join(USAGE_FAULTS), metavar="F1,F2",
+                   help="none (healthy), mission (its own fault events) or <kind>[@<blade>] "
+                        f"(from the start), comma-separated (default {','.join(USAGE_FAULTS)})")
+    p.add_argument("--seeds", type=int, default=None,
+                   help="noise seeds per mission and fault (default 2; --quick 1)")
+    p.add_argument("--noise", default=USAGE_NOISE, choices=SENSOR_PROFILES,
+                   help=f"sensor profile of the loads (default {USAGE_NOISE})")
+    _common(p, "rotor_study_usage")
+    p.set_defaults(func=cmd_usage)
 
     p = sub.add_parser("feature-map", help="build the HUMS feature map (or --atlas) as a "
                                            "study on the cluster, into the cache")

@@ -166,3 +166,57 @@ def parse_factor(text: str) -> tuple[str, list]:
         else:
             out.append(v)
     return name, out
+
+
+#: the usage study's missions with ``--quick`` (the short check flight) and without
+#: (every installed mission: rotor_sim.mission.installed_missions)
+USAGE_QUICK_MISSIONS = ("cruise_check",)
+#: the usage study's fault choices by default: healthy, and the missions' own events
+USAGE_FAULTS = ("none", "mission")
+#: noise seeds per (mission, fault) with ``--quick`` and without
+USAGE_SEEDS = {True: 1, False: 2}
+#: the sensor profile of the usage flights (the dataset's sensors)
+USAGE_NOISE = "dataset_sensors"
+
+
+def parse_usage_fault(text: str) -> dict:
+    """A usage fault choice -> its task fields: ``none`` (healthy), ``mission`` (the
+    mission's own fault events), ``<kind>`` or ``<kind>@<blade>`` (present from the start,
+    the kind's default magnitude; ``ValueError`` naming the valid choices)."""
+    from .spec import MISSION_FAULTS
+    t = text.strip()
+    if t.lower() in ("none", "healthy"):
+        return {}
+    if t == MISSION_FAULTS:
+        return {"kind": MISSION_FAULTS}
+    kind, sep, blade = t.partition("@")
+    if kind not in FAULT_KINDS:
+        raise ValueError(f"unknown usage fault {t!r}; valid: none, {MISSION_FAULTS}, "
+                         "<kind>[@<blade>] with kind one of " + ", ".join(FAULT_KINDS))
+    if not sep:
+        return {"kind": kind}
+    if blade not in ("1", "2", "3", "4"):
+        raise ValueError(f"usage fault {t!r}: blade must be one of 1, 2, 3, 4, got {blade!r}")
+    return {"kind": kind, "blade": int(blade)}
+
+
+def usage_spec(missions=None, faults=USAGE_FAULTS, noise: str = USAGE_NOISE,
+               seeds: int | None = None, quick: bool = False, seed: int = 0) -> StudySpec:
+    """The usage study: every mission (names or files; default by ``quick``) x fault
+    choice (:func:`parse_usage_fault`), ``seeds`` noise seeds each."""
+    from rotor_sim.mission import installed_missions
+
+    from .spec import resolve_mission
+    if missions is None:
+        missions = list(USAGE_QUICK_MISSIONS if quick else installed_missions())
+    missions = [str(m) for m in missions]
+    if not missions:
+        raise ValueError("a usage study needs at least one mission; valid: "
+                         + ", ".join(installed_missions()))
+    for m in missions:
+        resolve_mission(m)
+    choices = [parse_usage_fault(f) for f in faults]
+    pts = [{"mission": m, "noise": noise, **c} for m in missions for c in choices]
+    return StudySpec("usage", design="points", points=pts,
+                     seeds=USAGE_SEEDS[bool(quick)] if seeds is None else int(seeds),
+                     seed=seed)

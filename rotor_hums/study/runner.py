@@ -10,7 +10,8 @@ more threads per worker only contend for the GIL); ``scheduler='tcp://host:8786'
 this package installed (nothing else: the feature map is sent to them). ``scheduler=
 'serial'`` runs them in this process (the reference a cluster run is compared with).
 
-The feature map comes from the cache; a missing map is built on the same cluster first
+The feature map comes from the cache (none for a study of usage tasks only: they run no
+HUMS core); a missing map is built on the same cluster first
 (the map build as a study: one Dask task per solve, :func:`obtain_feature_map`). The
 atlas over the flight envelope is used when a task flies off the default condition or a
 profile that leaves it (or when asked).
@@ -40,6 +41,11 @@ FLUSH_S = 30.0
 def _init_worker() -> None:
     from ..maps.executor import init_worker
     init_worker()
+
+
+def needs_map(tasks) -> bool:
+    """Whether any task runs the HUMS core (a usage task, ``mission`` set, does not)."""
+    return any(not t.mission for t in tasks)
 
 
 def needs_atlas(tasks) -> bool:
@@ -137,17 +143,20 @@ def run_study(spec: StudySpec, directory, scheduler: str | None = None,
             progress(finished + len(pending), total)
 
     groups = group_tasks(todo)
+    with_map = needs_map(todo)
     if scheduler == "serial" and client is None:
         _init_worker()
-        fm = obtain_feature_map(use_atlas, progress=map_progress)
+        fm = obtain_feature_map(use_atlas, progress=map_progress) if with_map else None
         for g in groups:
             pending.extend(run_group(g, fm))
             flush()
         flush(True)
         return store
     with open_client(scheduler, n_workers, client) as c:
-        fm = obtain_feature_map(use_atlas, executor=c, progress=map_progress)
-        fm_future = c.scatter(fm, broadcast=True)
+        fm_future = None
+        if with_map:
+            fm = obtain_feature_map(use_atlas, executor=c, progress=map_progress)
+            fm_future = c.scatter(fm, broadcast=True)
         # the groups with the most tasks first: they are the longest
         order = sorted(range(len(groups)), key=lambda i: -len(groups[i]))
         futures = [c.submit(run_group, groups[i], fm_future, pure=False) for i in order]

@@ -12,12 +12,16 @@ finished tasks on a re-run. A task's noise seed is a hash of its design point an
 spec's ``seed``, not of its position in the design, so a point keeps its seed (and id)
 when the other factors' lists change.
 
-Two kinds of task: a *detection* task (``flight_revs`` 0) learns a baseline, streams the
+Three kinds of task: a *detection* task (``flight_revs`` 0) learns a baseline, streams the
 rotor with its fault and scores the one verdict after ``average_revs``; a *healthy
 flight* (``kind`` None, ``flight_revs`` > 0) learns a baseline and then flies
 ``flight_revs`` revolutions of the profile ``flight_profile``
 (:data:`rotor_hums.study.flights.FLIGHT_PROFILES`), one verdict per non-overlapping
-averaging window, counting the alarms (the false-alarm studies).
+averaging window, counting the alarms (the false-alarm studies); a *usage flight*
+(``mission`` set: an installed mission's name or a mission file) flies the mission as the
+sim does, healthy (``kind`` None), with its own fault events (``kind``
+:data:`MISSION_FAULTS`) or with one fault present from the start (``kind``, ``blade``,
+``magnitude_factor``), through the usage tracker (:mod:`rotor_hums.study.usage_task`).
 """
 from __future__ import annotations
 
@@ -49,7 +53,13 @@ TASK_FIELDS = {
     "flight_revs": 0,
     "flight_profile": "steady",
     "seed": 0,
+    "mission": "",
 }
+#: the ``kind`` of a usage task that flies its mission's own fault events (at their times)
+MISSION_FAULTS = "mission"
+#: fields added after studies were committed: left out of a task's id while at their
+#: default, so the ids (and the stores keyed on them) of the tasks before them stay
+LATER_FIELDS = ("mission",)
 DESIGNS = ("grid", "random", "points")
 
 
@@ -69,18 +79,39 @@ class Task:
     flight_revs: int = 0
     flight_profile: str = "steady"
     seed: int = 0
+    mission: str = ""
 
     @property
     def id(self) -> str:
-        """Stable id: SHA-256 (16 hex) of the fields as canonical JSON."""
-        return _digest(asdict(self))
+        """Stable id: SHA-256 (16 hex) of the fields as canonical JSON (a field of
+        :data:`LATER_FIELDS` at its default left out)."""
+        d = asdict(self)
+        for k in LATER_FIELDS:
+            if d[k] == TASK_FIELDS[k]:
+                del d[k]
+        return _digest(d)
 
     @property
     def physics_key(self) -> tuple:
         """What the rotor solution depends on (tasks sharing it share one solve: the
         runner sends them to the same worker)."""
         return (self.kind, self.magnitude_factor, self.blade, self.location,
-                self.advance_ratio, self.ct_sigma, self.flight_profile, self.flight_revs > 0)
+                self.advance_ratio, self.ct_sigma, self.flight_profile, self.flight_revs > 0,
+                self.mission)
+
+
+def resolve_mission(name: str):
+    """The :class:`~rotor_sim.mission.Mission` of an installed name or a mission file
+    (``ValueError`` naming the installed missions, or the file's problem)."""
+    from pathlib import Path
+
+    from rotor_sim.mission import installed_missions, load_mission
+
+    from ..usage.regimes import REGIME_NAMES
+    if str(name) not in installed_missions() and not Path(str(name)).is_file():
+        raise ValueError(f"unknown mission {name!r}; valid: "
+                         + ", ".join(installed_missions()) + " or a mission file")
+    return load_mission(str(name), regime_names=REGIME_NAMES)
 
 
 def _digest(d: dict) -> str:
@@ -149,9 +180,13 @@ class StudySpec:
         if any(int(v) < 0 for v in self.factors.get("flight_revs", [])):
             raise ValueError("flight_revs must be >= 0 (0: a detection task)")
         for kind in self.factors.get("kind", []):
-            if kind is not None and kind not in FAULT_KINDS:
+            if kind is not None and kind != MISSION_FAULTS and kind not in FAULT_KINDS:
                 raise ValueError(f"unknown fault kind {kind!r}; valid: None (healthy), "
+                                 f"{MISSION_FAULTS} (a mission's own faults), "
                                  + ", ".join(FAULT_KINDS))
+        for m in self.factors.get("mission", []):
+            if m:
+                resolve_mission(m)
         if self.seeds < 1:
             raise ValueError(f"seeds must be >= 1, got {self.seeds}")
         if self.design == "random" and self.n_random < 1:

@@ -56,8 +56,12 @@ def run_task(task: Task, feature_map=None, atlas: bool = False) -> dict:
     ('right', 'right_ambiguous', 'healthy', 'wrong', 'poor_match'); for a healthy rotor
     'healthy' is right and an alarm is 'false_alarm'. ``detected``: the verdict names
     something. ``feature_map``: the map or atlas to isolate with (default the cached one,
-    the atlas with ``atlas``).
+    the atlas with ``atlas``). A usage task (``mission`` set) is
+    :func:`rotor_hums.study.usage_task.run_usage_task`'s (it needs no map).
     """
+    if task.mission:
+        from .usage_task import run_usage_task
+        return run_usage_task(task)
     from ..core import HumsCore
     from ..hums_config import HumsConfig
     from ..synthetic import sensor_profile
