@@ -30,11 +30,11 @@ def _order(faults) -> list:
 
 
 def mission_rows(records) -> list[dict]:
-    """Per mission (first-appearance order): flight hours and revolutions, time per
+    """Per mission (in name order): flight hours and revolutions, time per
     regime, regime accuracy (mean and least over its flights), damage per flight hour per
     component and fault choice (mean over seeds)."""
     rows = []
-    for mission in dict.fromkeys(records.mission):
+    for mission in sorted(set(records.mission)):
         d = records[records.mission == mission]
         rates = {f: {c: float(g[usage_key("damage_per_hour", c)].mean())
                      for c in LOAD_CHANNELS}

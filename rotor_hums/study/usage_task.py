@@ -18,9 +18,9 @@ through a :class:`~rotor_hums.core.HumsCore`: the core hands its tracker exactly
 flight-condition messages and load batches its intake accepts, and a synthetic stream has
 nothing the intake would refuse (finite values, ordered stamps), so the core would add its
 harmonic analysis (about a quarter of the usage's cost per revolution, docs/usage.md) and
-change no usage number. Per revolution the flight condition goes first, then that
-revolution's loads (booked to the regime recognised), as ``hums_node`` and
-``rotor_usage`` take them.
+change no usage number. Each revolution's flight condition goes in before its loads, which
+are booked to the regime recognised, as ``hums_node`` and ``rotor_usage`` take them (in
+runs of one regime: :func:`track_stream`).
 
 Fault choices (``Task.kind``): None, the mission flown healthy (its fault events left
 out); :data:`~rotor_hums.study.spec.MISSION_FAULTS`, its own fault events at their times;
@@ -29,6 +29,7 @@ default (the mission's events left out).
 """
 from __future__ import annotations
 
+import copy
 import math
 import time
 from collections.abc import Iterator
@@ -52,6 +53,8 @@ __all__ = ["CHUNK_REVS", "mission_pieces", "mission_stream", "run_usage_task",
 CHUNK_REVS = 2000
 #: blades of the sim's rotor (the load joints streamed)
 N_BLADES = 4
+#: most revolutions of loads handed to the tracker in one call (:func:`track_stream`)
+LOAD_BATCH_REVS = 64
 
 
 def usage_columns(n_blades: int = N_BLADES) -> tuple[str, ...]:
@@ -160,25 +163,44 @@ def mission_stream(pieces, omega_rad_s: float, noise=None, drop: float = 0.0, rn
 _LOAD_COLUMNS = [DEFAULT_LAYOUT.index[n] for n in load_joint_names(N_BLADES)]
 
 
-def track_stream(tracker: UsageTracker, s, nominal=None) -> int:
-    """Feed one :class:`~rotor_hums.synthetic.ScheduledStream` into ``tracker``, one
-    revolution at a time (its flight condition, then its loads); returns how many of its
-    revolutions were recognised as ``nominal`` (a sequence of regime names, one per
-    revolution of ``s``; 0 without)."""
+def track_stream(tracker: UsageTracker, s, nominal=None,
+                 batch_revs: int = LOAD_BATCH_REVS) -> int:
+    """Feed one :class:`~rotor_hums.synthetic.ScheduledStream` into ``tracker``; returns
+    how many of its revolutions were recognised as ``nominal`` (a sequence of regime
+    names, one per revolution of ``s``; 0 without).
+
+    Each revolution's flight condition goes in before its loads, and its loads are booked
+    to the regime recognised at it, as with one revolution per call; the loads go in runs
+    of revolutions of one regime (at most ``batch_revs``), found by a look-ahead
+    recogniser on the same flight conditions (the tracker's own is the same deterministic
+    one: checked after every run), because the per-call cost of the 12 channels dominates
+    one revolution's samples. The totals do not depend on the batching (the rainflow
+    count is exact under any; the time is the stamps' span).
+    """
     names = load_joint_names(N_BLADES)
     starts = np.searchsorted(s.stamp_ns, s.flight_stamp_ns)
     ends = np.r_[starts[1:], len(s)]
     loads = s.values[:, _LOAD_COLUMNS]
-    hits = 0
-    for r in range(starts.size):
-        tracker.add_flight_conditions(s.flight_stamp_ns[r:r + 1],
-                                      s.flight_advance_ratio[r:r + 1],
-                                      s.flight_ct_sigma[r:r + 1], [s.omega])
-        if nominal is not None:
-            hits += tracker.regime == nominal[r]
-        a, b = starts[r], ends[r]
-        if b > a:
-            tracker.add_loads(s.stamp_ns[a:b], names, loads[a:b])
+    look = copy.deepcopy(tracker.regimes)
+    omega = np.full(starts.size, s.omega)
+    regimes = [look.update(int(t) * 1e-9, float(mu), float(ct), s.omega)
+               for t, mu, ct in zip(s.flight_stamp_ns, s.flight_advance_ratio,
+                                    s.flight_ct_sigma)]
+    hits = sum(r == n for r, n in zip(regimes, nominal)) if nominal is not None else 0
+    a = 0
+    while a < starts.size:
+        b = a + 1
+        while b < starts.size and b - a < batch_revs and regimes[b] == regimes[a]:
+            b += 1
+        tracker.add_flight_conditions(s.flight_stamp_ns[a:b], s.flight_advance_ratio[a:b],
+                                      s.flight_ct_sigma[a:b], omega[a:b])
+        if tracker.regime != regimes[a]:
+            raise RuntimeError(f"look-ahead regime {regimes[a]} is not the tracker's "
+                               f"{tracker.regime}")
+        if ends[b - 1] > starts[a]:
+            tracker.add_loads(s.stamp_ns[starts[a]:ends[b - 1]], names,
+                              loads[starts[a]:ends[b - 1]])
+        a = b
     return int(hits)
 
 
