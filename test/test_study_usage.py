@@ -179,6 +179,9 @@ def test_a_track_split_raises_the_flap_bending_damage_rate_of_its_blades(serial)
     k = usage_key("damage_per_hour", "flap_moment_15")
     assert early[k] > 1.5 * healthy[k]
     assert early.fault == "track_split@1+3" and early.magnitude == pytest.approx(0.635)
+    assert early.fault_events == "track_split@1+3 0.635 deg at 0 s"
+    assert late.fault_events == "track_split@1+3 0.635 deg at 10 s"
+    assert healthy.fault_events == "none"
 
 
 def test_the_report_gives_the_rates_and_the_ratio(serial, tmp_path):
@@ -198,7 +201,7 @@ def test_a_local_cluster_of_two_workers_gives_the_serial_records(serial, tmp_pat
     dask = run_study(spec, tmp_path / "dask", n_workers=2).table()
     assert list(dask.task_id) == list(records.task_id) and len(dask) == len(FAULTS)
     for c in usage_columns():
-        if c in ("task_id", "mission_name", "fault", "unit", "cpu_s"):
+        if c in ("task_id", "mission_name", "fault", "fault_events", "unit", "cpu_s"):
             if c != "cpu_s":
                 assert list(dask[c]) == list(records[c]), c
             continue
@@ -210,6 +213,12 @@ def test_a_local_cluster_of_two_workers_gives_the_serial_records(serial, tmp_pat
     run_study(spec, d, scheduler="serial")
     assert len(list(store.parts.glob("part-*.parquet"))) == n_parts
     assert len(expand(spec)) == len(records)
+
+
+def test_a_mission_fault_choice_without_a_mission_is_refused():
+    from rotor_hums.study.spec import StudySpec
+    with pytest.raises(ValueError, match="needs a mission"):
+        expand(StudySpec("x", factors={"kind": [MISSION_FAULTS]}))
 
 
 def _study(args, timeout=900):

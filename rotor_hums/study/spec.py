@@ -220,6 +220,9 @@ def expand(spec: StudySpec) -> list[Task]:
         # a random design may draw a point twice: its draws are told apart by their index
         tag = {**p, "spec_seed": spec.seed, **({"draw": i} if spec.design == "random" else {})}
         base = int(_digest(tag), 16) % 2**40
+        if p.get("kind") == MISSION_FAULTS and not p.get("mission"):
+            raise ValueError(f"kind {MISSION_FAULTS!r} (a mission's own fault events) needs "
+                             f"a mission; got the point {p}")
         for s in range(spec.seeds):
             tasks.append(Task(**{**p, "seed": base + s}))
     return tasks

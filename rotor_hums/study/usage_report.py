@@ -47,7 +47,8 @@ def mission_rows(records) -> list[dict]:
                      "accuracy": float(d.regime_accuracy.mean()),
                      "accuracy_min": float(d.regime_accuracy.min()),
                      "exceedances": int(d.exceedances_total.sum()),
-                     "faults": _order(rates), "rates": rates})
+                     "faults": _order(rates), "rates": rates,
+                     "events": {f: str(g.fault_events.iloc[0]) for f, g in d.groupby("fault")}})
     return rows
 
 
@@ -107,6 +108,8 @@ def usage_report(records, directory, meta: dict | None = None) -> Path:
                   f"flight, {row['flights']} flights; regime accuracy "
                   f"{100 * row['accuracy']:.1f} % (least {100 * row['accuracy_min']:.1f} %); "
                   f"{row['exceedances']} limit-load exceedances.", ""]
+        lines += ["Faults flown: " + "; ".join(f"`{f}`: {row['events'][f]}"
+                                               for f in row["faults"]) + ".", ""]
         spent = [[r, f"{t:.1f}"] for r, t in row["time_s"].items() if t > 0]
         lines += [_md_table(["regime", "time (s)"], spent), ""]
         head = ["component"] + [f"{f} (1/h)" for f in row["faults"]] + \

@@ -59,14 +59,15 @@ LOAD_BATCH_REVS = 64
 
 def usage_columns(n_blades: int = N_BLADES) -> tuple[str, ...]:
     """The record's columns beyond the task's fields, in order: the mission's name (the
-    task's ``mission`` may be a file), the fault as flown, the
+    task's ``mission`` may be a file), the fault as flown (its label, the events flown
+    with their times, the magnitude and unit of a fault from the start), the
     flight, time per regime, the regime accuracy, per joint damage (Miner sum), damage per
     flight hour and exceedances, per component the damage per flight hour of its most
     used blade, and the task's CPU seconds."""
     joints = load_joint_names(n_blades)
-    return (("task_id", "mission_name", "fault", "magnitude", "unit", "flight_time_s",
-             "flight_hours", "revolutions", "regime_accuracy", "samples_skipped", "damage_max",
-             "exceedances_total")
+    return (("task_id", "mission_name", "fault", "fault_events", "magnitude", "unit",
+             "flight_time_s", "flight_hours", "revolutions", "regime_accuracy",
+             "samples_skipped", "damage_max", "exceedances_total")
             + tuple(usage_key("time_s", r) for r in REGIME_NAMES)
             + tuple(usage_key(q, j) for q in ("damage", "damage_per_hour", "exceedances")
                     for j in joints)
@@ -88,6 +89,19 @@ def task_faults(task: Task) -> tuple[tuple | None, str, float, str]:
     faults, _, magnitude, unit = _fault(task)
     kind, blades, _, _ = faults[0]
     return tuple(faults), f"{kind}@{'+'.join(map(str, blades))}", magnitude, unit
+
+
+def fault_events(mission, faults) -> str:
+    """The faults a flight carries, in words: ``kind@blades magnitude unit at t s`` per
+    event (``; ``-joined), ``none`` without."""
+    from rotor_sim.faults import FAULT_KINDS
+    if faults is None:
+        items = [(e.spec.kind, e.spec.blades, e.spec.magnitude, e.at_s)
+                 for e in mission.faults]
+    else:
+        items = [(k, b, m, 0.0) for k, b, m, _ in faults]
+    return "; ".join(f"{k}@{'+'.join(map(str, b))} {m:g} {FAULT_KINDS[k].unit} at {t:g} s"
+                     for k, b, m, t in items) or "none"
 
 
 def mission_pieces(mission, revolution_period_s: float, faults=None) -> list:
@@ -227,7 +241,8 @@ def run_usage_task(task: Task) -> dict:
         hits += track_stream(tracker, s, nominal[r0:r0 + n])
         r0 += n
     rec = {**asdict(task), "task_id": task.id, "mission_name": mission.name, "fault": fault,
-           "magnitude": magnitude, "unit": unit}
+           "fault_events": fault_events(mission, faults), "magnitude": magnitude,
+           "unit": unit}
     rec.update(usage_record_values(tracker.summary(), hits / max(n_revs, 1)))
     rec["cpu_s"] = time.process_time() - t0
     return rec
