@@ -226,3 +226,18 @@ def expand(spec: StudySpec) -> list[Task]:
         for s in range(spec.seeds):
             tasks.append(Task(**{**p, "seed": base + s}))
     return tasks
+
+
+def applied_fault(task: Task):
+    """The fault a task applies: ``(faults for fault_solution, truth [(kind, blades)],
+    magnitude, unit)`` (the kind's default magnitude times the task's factor, clipped to
+    the kind's range; a two-blade kind on its pair, the other pair for an even blade)."""
+    assert task.kind is not None
+    k = FAULT_KINDS[task.kind]
+    lo, hi = k.magnitude_range
+    magnitude = float(min(max(task.magnitude_factor * k.default_magnitude, lo), hi))
+    blades = tuple(k.default_blades) if len(k.default_blades) > 1 else (int(task.blade),)
+    if len(blades) > 1 and task.blade % 2 == 0:         # track split: the other pair
+        blades = (2, 4)
+    return [(task.kind, blades, magnitude, task.location)], [(task.kind, blades)], \
+        magnitude, k.unit

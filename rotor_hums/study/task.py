@@ -14,9 +14,7 @@ import functools
 import time
 from dataclasses import asdict
 
-from rotor_sim.faults import FAULT_KINDS
-
-from .spec import Task
+from .spec import Task, applied_fault
 
 #: the record's columns beyond the task's fields (the store's schema): the fault as
 #: applied (magnitude in its unit), the verdict (state, level, outcome, whether anything
@@ -30,19 +28,6 @@ RESULT_COLUMNS = ("task_id", "magnitude", "unit", "state", "level", "outcome", "
 def _cached_feature_map(atlas: bool):
     from .harness import study_feature_map
     return study_feature_map(atlas=atlas)
-
-
-def _fault(task: Task):
-    """``(faults for fault_solution, truth [(kind, blades)], magnitude, unit)``."""
-    assert task.kind is not None
-    k = FAULT_KINDS[task.kind]
-    lo, hi = k.magnitude_range
-    magnitude = float(min(max(task.magnitude_factor * k.default_magnitude, lo), hi))
-    blades = tuple(k.default_blades) if len(k.default_blades) > 1 else (int(task.blade),)
-    if len(blades) > 1 and task.blade % 2 == 0:         # track split: the other pair
-        blades = (2, 4)
-    return [(task.kind, blades, magnitude, task.location)], [(task.kind, blades)], \
-        magnitude, k.unit
 
 
 def _named(findings) -> str:
@@ -89,7 +74,7 @@ def run_task(task: Task, feature_map=None, atlas: bool = False) -> dict:
         if task.kind is None:
             sol, truth = healthy_solution(mu, ct), []
         else:
-            faults, truth, rec["magnitude"], rec["unit"] = _fault(task)
+            faults, truth, rec["magnitude"], rec["unit"] = applied_fault(task)
             sol = fault_solution(faults, mu, ct)
         _, v = run_case(fm, sol, noise=noise, seed=int(task.seed),
                         average_revs=int(task.average_revs), drop=prof.drop)

@@ -44,7 +44,7 @@ from ..channels import DEFAULT_LAYOUT
 from ..usage.fatigue import HOUR_S
 from ..usage.regimes import REGIME_NAMES
 from ..usage.tracker import UsageTracker, usage_key
-from .spec import MISSION_FAULTS, Task, resolve_mission
+from .spec import MISSION_FAULTS, Task, applied_fault, resolve_mission
 
 __all__ = ["CHUNK_REVS", "mission_pieces", "mission_stream", "run_usage_task",
            "track_stream", "usage_columns"]
@@ -85,8 +85,7 @@ def task_faults(task: Task) -> tuple[tuple | None, str, float, str]:
         return (), "none", 0.0, ""
     if task.kind == MISSION_FAULTS:
         return None, MISSION_FAULTS, 0.0, ""
-    from .task import _fault
-    faults, _, magnitude, unit = _fault(task)
+    faults, _, magnitude, unit = applied_fault(task)
     kind, blades, _, _ = faults[0]
     return tuple(faults), f"{kind}@{'+'.join(map(str, blades))}", magnitude, unit
 
