@@ -169,9 +169,12 @@ def test_flat_plate_model_of_the_tool():
 
 
 def test_the_tool_regenerates_the_committed_tables(tmp_path):
-    """Skipped without NeuralFoil and AeroSandbox (not project requirements)."""
-    pytest.importorskip("neuralfoil")
-    pytest.importorskip("aerosandbox")
+    """The generator tool against the committed tables. It needs NeuralFoil and AeroSandbox,
+    which only the tool uses (not project requirements): skipped where they are not
+    installed; the committed tables are checked against thin-airfoil theory above."""
+    why = "the table generator's solver is not installed (tool-only dependency)"
+    pytest.importorskip("neuralfoil", reason=why)
+    pytest.importorskip("aerosandbox", reason=why)
     tool = _load_tool()
     assert tool.main(["--out", str(tmp_path)]) == 0
     for name in TABLES:
