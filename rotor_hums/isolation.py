@@ -109,6 +109,20 @@ class _Fit:
     v: np.ndarray
 
 
+class _Whitened:
+    """The path segments ``base (G, E)`` whitened by ``w (E,)``, row by row on demand:
+    ``seg[g]`` is ``base[g] * w`` (the whole ``(G, E)`` product is never formed; the row
+    products :meth:`Isolator._scan` needs come from matrix-vector products instead)."""
+
+    __slots__ = ("base", "w")
+
+    def __init__(self, base: np.ndarray, w: np.ndarray):
+        self.base, self.w = base, w
+
+    def __getitem__(self, idx):
+        return self.base[idx] * self.w
+
+
 class Isolator:
     """Matches change patterns against a :class:`~rotor_hums.maps.feature_map.FeatureMap`."""
 
@@ -122,6 +136,13 @@ class Isolator:
         self.hypotheses = with_midpoints(feature_map.candidates())
         paths = path_segments(self.hypotheses, self.features, settings.extrapolation)
         self._S0, self._D = paths.S0, paths.D                 # (G, E)
+        # real views (G, 2E), real and imaginary parts interleaved, and their row products:
+        # a whitened product sum_e a_e b_e w_e^2 is then one matrix-vector product with w^2
+        S0r = np.ascontiguousarray(self._S0).view(np.float64)
+        Dr = np.ascontiguousarray(self._D).view(np.float64)
+        self._S0r, self._Dr = S0r, Dr
+        # (3 G, 2E): one 2-D matrix, so that the product with w^2 is one BLAS call
+        self._products = np.concatenate([S0r * S0r, Dr * Dr, Dr * S0r])
         self._m0, self._dm = paths.m0, paths.dm
         self._tlo, self._thi = paths.t_lo, paths.t_hi
         self._owner = paths.owner
@@ -163,30 +184,33 @@ class Isolator:
         n_real = int(ok.sum() * 2 - ok[:, 0].sum())             # steady terms are real
         return ok, w, x, noise_r, max(n_real - 1, 1)
 
-    @staticmethod
-    def _context(S0, D):
-        """Row products of the whitened segments: ``(S0r, Dr, |S0|^2, |D|^2, D.S0)`` with
-        ``S0r``, ``Dr`` the ``(G, 2E)`` real views (real and imaginary parts interleaved)."""
-        S0r = np.ascontiguousarray(S0).view(np.float64)
-        Dr = np.ascontiguousarray(D).view(np.float64)
-        return (S0r, Dr, np.einsum("ge,ge->g", S0r, S0r), np.einsum("ge,ge->g", Dr, Dr),
-                np.einsum("ge,ge->g", Dr, S0r))
+    def _whiten(self, w):
+        """The whitened segments and their row products for the weights ``w (E,)``:
+        ``(S0, D, dd)``, ``S0``, ``D`` :class:`_Whitened` views and ``dd (G,)`` the
+        ``|D|^2`` of each segment; ``|S0|^2`` and ``Re(D . S0)`` are kept for
+        :meth:`_scan` (three matrix-vector products of the unwhitened row products with
+        ``w^2``)."""
+        w2 = np.repeat(np.asarray(w, dtype=float), 2)          # (2E,), the real views' order
+        ss, dd, ds0 = (self._products @ (w2 * w2)).reshape(3, -1)   # (3, G)
+        S0, D = _Whitened(self._S0, w), _Whitened(self._D, w)
+        self._ctx_cache = (S0, w2, ss, dd, ds0)
+        return S0, D, dd
 
     def _scan(self, y, S0, D, dd):
         """Best segment point of every hypothesis on the whitened target ``y (E,)``:
         ``(r (K,), seg (K,), t (G,))``. Two matrix-vector products on the real views
-        (:meth:`_context`, cached for the segments of this call)."""
+        with the weights of :meth:`_whiten` (whose segments ``S0`` must be these)."""
         cache = self._ctx_cache
         if cache is None or cache[0] is not S0:
-            cache = self._ctx_cache = (S0, self._context(S0, D))
-        S0r, Dr, ss, dd, ds0 = cache[1]
-        yr = np.ascontiguousarray(y).view(np.float64)
-        s0y = S0r @ yr
-        dy = Dr @ yr - ds0                                      # Re(D . (y - S0))
+            raise ValueError("segments not whitened by this isolator's last _whiten")
+        _, w2, ss, dd, ds0 = cache
+        yr = np.ascontiguousarray(y).view(np.float64) * w2
+        s0y = self._S0r @ yr
+        dy = self._Dr @ yr - ds0                                  # Re(D . (y - S0))
         with np.errstate(invalid="ignore", divide="ignore"):
             t = np.where(dd > 0, dy / dd, 0.0)
         t = np.clip(t, self._tlo, self._thi)
-        yy = float(yr @ yr)
+        yy = float(np.vdot(y, y).real)
         # |y - S0 - t D|^2 = |y - S0|^2 - 2 t Re(D . (y - S0)) + t^2 |D|^2
         r = yy - 2 * s0y + ss - 2 * t * dy + t * t * dd
         r = np.maximum(r, 0.0)
@@ -199,8 +223,7 @@ class Isolator:
         """Best point of every hypothesis: ``(r (K,), magnitude (K,), |x|^2, dof, noise_r)``,
         ``noise_r`` the residual expected from the noise alone."""
         ok, w, x, noise_r, dof = self._prepare(delta, sigma)
-        S0, D = self._S0 * w, self._D * w
-        dd = (D.real ** 2).sum(axis=1) + (D.imag ** 2).sum(axis=1)
+        S0, D, dd = self._whiten(w)
         r, sel, t = self._scan(x, S0, D, dd)
         self._last = (sel, t, ok)
         mag = self._m0[sel] + t[sel] * self._dm[sel]
@@ -238,8 +261,7 @@ class Isolator:
         c, n = np.unravel_index(int(np.argmax(np.nan_to_num(norm))), norm.shape)
         largest = (self.layout.names[c], int(n), float(norm[c, n]))
         ok, w, x, noise_r, dof = self._prepare(delta, sigma)
-        S0, D = self._S0 * w, self._D * w
-        dd = (D.real ** 2).sum(axis=1) + (D.imag ** 2).sum(axis=1)
+        S0, D, dd = self._whiten(w)
         r, sel, t = self._scan(x, S0, D, dd)
         order = np.argsort(r)
         r_min = float(r[order[0]])

@@ -341,7 +341,11 @@ def _tamper(p, edit):
         meta = json.loads(str(f["meta"]))
         arrays = {k: f[k] for k in f.files if k != "meta"}
     edit(meta)
-    meta["checksum"] = content_checksum(arrays, meta)
+    try:
+        meta["checksum"] = content_checksum(FeatureMap._from_content(meta, arrays)._arrays(),
+                                            meta)
+    except ValueError:
+        pass                      # metadata that no longer fits the arrays: nothing to sum
     np.savez_compressed(p, meta=np.array(json.dumps(meta)), **arrays)
 
 
@@ -359,7 +363,9 @@ TAMPERING = {
     "location on an unlocated kind": (lambda m: _entry(m, "chordwise_imbalance").update(
         location=0.5), "is not a located kind"),
     "entry renamed": (lambda m: _entry(m, "torsion_crack@0.80").update(
-        id="torsion_crack@0.81"), "malformed"),
+        id="torsion_crack@0.81"), "holds"),
+    "signatures shape beyond the array": (lambda m: _entry(m, "torsion_crack@0.80").update(
+        signatures_shape=[99, 99, 99]), "malformed"),
 }
 
 

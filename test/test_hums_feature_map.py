@@ -41,7 +41,7 @@ from rotor_hums.maps.feature_map import (
     entry_id,
 )
 from rotor_hums.maps.rotation import rotate_blade_sets, rotate_phasors
-from rotor_hums.maps.sources import tree_digest
+from rotor_hums.maps.sources import DIGEST_FILE, tree_digest
 from rotor_sim.api import solve_with_faults
 from rotor_sim.faults import FAULT_KINDS, FaultSpec
 
@@ -182,6 +182,7 @@ def test_cache_key_covers_the_files_that_make_the_map(monkeypatch, tmp_path):
     read = []
     real = cache.map_source_files
     monkeypatch.setattr(cache, "map_source_files", lambda: read.append(1) or real())
+    monkeypatch.setattr(cache, "default_cache_dir", lambda: tmp_path / "cache")  # no memo
     clear_digests()
     try:
         key = cache_key()
@@ -194,9 +195,61 @@ def test_cache_key_covers_the_files_that_make_the_map(monkeypatch, tmp_path):
         copy.write_bytes(src.read_bytes() + b"\n# edited\n")
         monkeypatch.setattr(cache, "map_source_files",
                             lambda: [copy if f == src else f for f in real()])
+        real_stats = cache.package_file_stats
+        monkeypatch.setattr(cache, "package_file_stats",   # what the memo sees of the edit
+                            lambda: real_stats() + [["edited", 1, 1]])
         assert cache_key() == key
         clear_digests()
         assert cache_key() != key
+    finally:
+        clear_digests()
+
+
+def test_a_checkout_memoises_its_digest_against_its_files(monkeypatch, tmp_path):
+    """A checkout's code digest is read back from the memo in the cache directory while
+    no package file changed (size, modification time), recomputed when any did, and
+    correct whatever the memo holds or whether it can be written."""
+    import shutil
+    roots = {}
+    for name in ("rotor_sim", "rotor_hums"):
+        roots[name] = tmp_path / "tree" / name
+        shutil.copytree(Path(cache._PACKAGES[name]), roots[name],
+                        ignore=shutil.ignore_patterns("__pycache__", "*.pyc", DIGEST_FILE))
+    monkeypatch.setattr(cache, "_PACKAGES", roots)
+    monkeypatch.setattr(cache, "BUILT_DIGEST", tmp_path / "absent.txt")
+    memo_dir = tmp_path / "cache"
+    monkeypatch.setattr(cache, "default_cache_dir", lambda: memo_dir)
+    read = []
+    real = cache.map_source_files
+    monkeypatch.setattr(cache, "map_source_files", lambda: read.append(1) or real())
+
+    def digest():
+        clear_digests()
+        n = len(read)
+        d = code_digest()
+        return d, len(read) - n
+
+    try:
+        d0, reads = digest()
+        assert reads == 1 and d0 == tree_digest(tmp_path / "tree")
+        assert (memo_dir / cache.DIGEST_MEMO).is_file()
+        assert digest() == (d0, 0)                        # unchanged files: the memo
+        f = roots["rotor_hums"] / "maps" / "feature_map.py"
+        f.write_text(f.read_text() + "\n# edited\n")     # a map source changes
+        d1, reads = digest()
+        assert reads == 1 and d1 != d0 and d1 == tree_digest(tmp_path / "tree")
+        g = roots["rotor_hums"] / "cli" / "evaluate.py"     # not a map source
+        g.write_text(g.read_text() + "\n# edited\n")
+        assert digest() == (d1, 1)
+        assert digest() == (d1, 0)
+        for bad in ("{", "[]", json.dumps({"version": 0, "digest": "0" * 64,
+                                           "files": cache.package_file_stats()})):
+            (memo_dir / cache.DIGEST_MEMO).write_text(bad)
+            assert digest() == (d1, 1)
+        blocked = tmp_path / "a_file"
+        blocked.write_text("")
+        monkeypatch.setattr(cache, "default_cache_dir", lambda: blocked / "cache")
+        assert digest() == (d1, 1) and digest() == (d1, 1)   # no memo: correct anyway
     finally:
         clear_digests()
 

@@ -36,6 +36,7 @@ import tempfile
 from pathlib import Path
 
 from rotor_sim.bag_io import BagError
+from rotor_sim.blas import limit_blas_threads
 from rotor_sim.error_report import run_tool
 
 PROG = "rotor_evaluate"
@@ -102,6 +103,7 @@ def _history_lines(r) -> list:
 
 
 def run(args) -> int:
+    limit_blas_threads(1)     # small matrix-vector products: threads only contend
     from .. import evaluate as ev_mod
     from ..hums_config import HumsConfig
     from ..records import CsvExport, FeatureLog

@@ -26,6 +26,7 @@ import json
 import math
 from pathlib import Path
 
+from rotor_sim.blas import limit_blas_threads
 from rotor_sim.error_report import run_tool
 
 PROG = "rotor_usage"
@@ -121,6 +122,7 @@ def write_png(f, path: Path) -> None:
 
 
 def run(args) -> int:
+    limit_blas_threads(1)     # small matrix-vector products: threads only contend
     from rotor_sim import bag_io
     from rotor_sim.bags.types import USAGE_REPORT, USAGE_TOPIC
 

@@ -12,8 +12,11 @@ build time: ``setup.py``'s ``build_py`` hashes the sources it installs into
 :data:`BUILT_DIGEST` (:mod:`rotor_hums.maps.sources`), and a process only reads it. A
 checkout, an editable install (``pip install -e``, ``colcon build --symlink-install``) has
 no such file, since its sources change under it: there the digest is computed from the
-sources on first use, once per process (``functools.cache``, ~0.15 s), so it always
-follows them. The configuration files are hashed once per process as well (their
+sources on first use, once per process (``functools.cache``), so it always follows them,
+and memoised in the cache directory (:data:`DIGEST_MEMO`) against the size and
+modification time of every package source file: a process whose sources are unchanged
+since the last computation reads the digest back (a few milliseconds of ``stat`` calls
+instead of parsing the imports of ~50 modules, ~0.3 s); any change recomputes it. The configuration files are hashed once per process as well (their
 directory is chosen at run time, ``$SH60_ROTOR_CONFIG``); the physics reads them once per
 process too (:func:`rotor_sim.baseline.load_config`).
 
@@ -29,6 +32,7 @@ import functools
 import hashlib
 import json
 import logging
+import os
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -51,6 +55,10 @@ _PACKAGES = {"rotor_sim": Path(rotor_sim.__file__).resolve().parent,
 #: the code digest of an installed copy, written at build time by ``setup.py``
 #: (:data:`~rotor_hums.maps.sources.DIGEST_FILE`; absent in a checkout)
 BUILT_DIGEST = Path(__file__).with_name(DIGEST_FILE)
+#: the memo of a checkout's code digest, in the cache directory (see the module docstring)
+DIGEST_MEMO = "code_digest_memo.json"
+#: the memo's format; a memo of another format is recomputed
+DIGEST_MEMO_VERSION = 1
 
 
 def map_source_files(roots=MAP_SOURCE_ROOTS) -> list[Path]:
@@ -61,16 +69,61 @@ def map_source_files(roots=MAP_SOURCE_ROOTS) -> list[Path]:
     return source_files(_PACKAGES, roots)
 
 
+def package_file_stats() -> list[list]:
+    """``[name, directory, [[relative path, size, mtime_ns], ...]]`` of every ``.py`` file of
+    both packages, sorted: what a checkout's code digest memo is validated against."""
+    out = []
+    for name, root in sorted(_PACKAGES.items()):
+        files = []
+        for d, subdirs, names in os.walk(root):
+            subdirs[:] = sorted(x for x in subdirs if x != "__pycache__")
+            for n in sorted(names):
+                if n.endswith(".py"):
+                    st = os.stat(os.path.join(d, n))
+                    files.append([os.path.relpath(os.path.join(d, n), root), st.st_size,
+                                  st.st_mtime_ns])
+        out.append([name, str(root), files])
+    return out
+
+
+def _memoised_digest(memo_dir: Path | None = None) -> str:
+    """A checkout's code digest through the memo :data:`DIGEST_MEMO` in ``memo_dir``
+    (default :func:`default_cache_dir`): read back when every package file's size and
+    modification time are those recorded with it, else computed from
+    :func:`map_source_files` and recorded (best effort: a cache directory that cannot be
+    written only costs the recomputation next time)."""
+    memo = Path(memo_dir or default_cache_dir()) / DIGEST_MEMO
+    stats = package_file_stats()
+    try:
+        rec = json.loads(memo.read_text())
+        if (rec.get("version") == DIGEST_MEMO_VERSION and rec.get("files") == stats
+                and isinstance(rec.get("digest"), str) and len(rec["digest"]) == 64):
+            return rec["digest"]
+    except (OSError, ValueError, AttributeError):
+        pass
+    digest = files_digest(map_source_files())
+    try:
+        memo.parent.mkdir(parents=True, exist_ok=True)
+        tmp = memo.with_name(f"{memo.name}.{os.getpid()}.tmp")
+        tmp.write_text(json.dumps({"version": DIGEST_MEMO_VERSION, "digest": digest,
+                                   "files": stats}))
+        os.replace(tmp, memo)
+    except OSError as e:
+        log.debug("code digest memo not written (%s): %s", memo, e)
+    return digest
+
+
 @functools.cache
 def code_digest() -> str:
     """SHA-256 hex digest of the map's source files: the one written at build time
     (:data:`BUILT_DIGEST`) when there is one, else computed from
-    :func:`map_source_files`. Once per process (see the module docstring)."""
+    :func:`map_source_files` (through the memo :data:`DIGEST_MEMO`). Once per process
+    (see the module docstring)."""
     try:
         built = BUILT_DIGEST.read_text().strip()
     except OSError:
         built = ""
-    return built or files_digest(map_source_files())
+    return built or _memoised_digest()
 
 
 @functools.cache

@@ -42,8 +42,9 @@ from ..channels import DEFAULT_LAYOUT, ChannelLayout
 from .rotation import rotate_blade_sets, rotate_phasors
 
 #: bump when the map's content or layout changes (3: content checksum in the metadata;
-#: 4: located entries, ``location`` per entry, arrays named by entry id)
-MAP_VERSION = 4
+#: 4: located entries, ``location`` per entry, arrays named by entry id; 5: the file packs
+#: every entry's magnitudes and signatures into one array each, see :meth:`FeatureMap.save`)
+MAP_VERSION = 5
 #: relative tolerance of the flight-condition check of a loaded map
 FLIGHT_RTOL = 1e-9
 
@@ -226,19 +227,32 @@ class FeatureMap:
                 "interpolation": self.interpolation,
                 "entries": [{"id": eid, "kind": e.kind, "location": e.location,
                              "blades": list(e.blades), "unit": e.unit,
-                             "solve_time_s": e.solve_time_s}
+                             "solve_time_s": e.solve_time_s,
+                             "magnitudes_shape": list(np.shape(e.magnitudes)),
+                             "signatures_shape": list(np.shape(e.signatures))}
                             for eid, e in self.entries.items()]}
 
+    def _file_arrays(self) -> dict:
+        """The arrays of a map file: the baseline, and every entry's magnitudes and
+        signatures raveled and concatenated in entry order into ``magnitudes`` and
+        ``signatures`` (their shapes in the metadata): three members instead of two per
+        entry, since reading an ``.npz`` costs a zip member and a parsed header per array."""
+        es = list(self.entries.values())
+        return {"baseline": np.asarray(self.baseline),
+                "magnitudes": np.concatenate([np.ravel(e.magnitudes) for e in es] or [[]]),
+                "signatures": np.concatenate([np.ravel(e.signatures) for e in es]
+                                             or [np.zeros(0, complex)])}
+
     def save(self, path) -> Path:
-        """Write a compressed ``.npz`` (arrays plus a JSON ``meta`` string with the content
-        checksum); written to a temporary name and renamed, so a reader never sees half."""
+        """Write a compressed ``.npz`` (:meth:`_file_arrays` plus a JSON ``meta`` string with
+        the content checksum of :meth:`_arrays`); written to a temporary name and renamed,
+        so a reader never sees half."""
         p = Path(path)
         p.parent.mkdir(parents=True, exist_ok=True)
         meta = self._meta()
-        arrays = self._arrays()
-        meta["checksum"] = content_checksum(arrays, meta)
+        meta["checksum"] = content_checksum(self._arrays(), meta)
         tmp = p.with_name(p.name + f".{os.getpid()}.tmp.npz")
-        np.savez_compressed(tmp, meta=np.array(json.dumps(meta)), **arrays)
+        np.savez_compressed(tmp, meta=np.array(json.dumps(meta)), **self._file_arrays())
         tmp.replace(p)
         return p
 
@@ -276,7 +290,7 @@ class FeatureMap:
             fm = cls._from_content(meta, arrays)
         except (KeyError, TypeError, ValueError) as exc:
             raise FeatureMapError(f"{path}: malformed feature map ({exc!r})") from None
-        if meta.get("checksum") != content_checksum(arrays, meta):
+        if meta.get("checksum") != content_checksum(fm._arrays(), meta):
             raise FeatureMapError(f"{path}: content checksum mismatch (corrupt or edited)")
         problem = fm.validate()
         if problem:
@@ -291,15 +305,30 @@ class FeatureMap:
 
     @classmethod
     def _from_content(cls, meta: dict, arrays: dict) -> FeatureMap:
+        """The map of a file's metadata and arrays (:meth:`_file_arrays`); ValueError,
+        KeyError or TypeError where they do not fit together."""
         entries = {}
+        packed = {k: np.asarray(arrays[k]).ravel() for k in ("magnitudes", "signatures")}
+        at = {k: 0 for k in packed}
         for e in meta["entries"]:
             eid, loc = str(e["id"]), e["location"]
             if eid in entries:
                 raise ValueError(f"entry {eid!r} twice")
+            parts = {}
+            for k in packed:
+                shape = tuple(int(n) for n in e[f"{k}_shape"])
+                n = int(np.prod(shape))
+                if min(shape, default=0) < 0 or at[k] + n > packed[k].size:
+                    raise ValueError(f"entry {eid!r}: {k} shape {shape} beyond the array")
+                parts[k] = packed[k][at[k]:at[k] + n].reshape(shape)
+                at[k] += n
             entries[eid] = MapEntry(str(e["kind"]), tuple(int(b) for b in e["blades"]),
-                                    arrays[f"{eid}.magnitudes"], arrays[f"{eid}.signatures"],
+                                    parts["magnitudes"], parts["signatures"],
                                     str(e["unit"]), float(e["solve_time_s"]),
                                     None if loc is None else float(loc))
+        for k, arr in packed.items():
+            if at[k] != arr.size:
+                raise ValueError(f"{arr.size - at[k]} {k} values belong to no entry")
         return cls(dict(meta["flight"]), arrays["baseline"], entries, str(meta["key"]),
                    int(meta["n_blades"]), tuple(meta["channels"]),
                    float(meta["build_time_s"]), dict(meta["failed"]),
