@@ -16,9 +16,10 @@ sources on first use, once per process (``functools.cache``), so it always follo
 and memoised in the cache directory (:data:`DIGEST_MEMO`) against the size and
 modification time of every package source file: a process whose sources are unchanged
 since the last computation reads the digest back (a few milliseconds of ``stat`` calls
-instead of parsing the imports of ~50 modules, ~0.3 s); any change recomputes it. The configuration files are hashed once per process as well (their
-directory is chosen at run time, ``$SH60_ROTOR_CONFIG``); the physics reads them once per
-process too (:func:`rotor_sim.baseline.load_config`).
+instead of parsing the imports of ~50 modules, ~0.3 s); any change recomputes it. The
+configuration files are hashed once per process as well (their directory is chosen at
+run time, ``$SH60_ROTOR_CONFIG``); the physics reads them once per process too
+(:func:`rotor_sim.baseline.load_config`).
 
 A cached map is still checked when it is read (:meth:`~rotor_hums.maps.feature_map.FeatureMap.load`:
 format version, content checksum, shapes, key, flight condition):
