@@ -239,7 +239,8 @@ class FeatureMap:
         entry, since reading an ``.npz`` costs a zip member and a parsed header per array."""
         es = list(self.entries.values())
         return {"baseline": np.asarray(self.baseline),
-                "magnitudes": np.concatenate([np.ravel(e.magnitudes) for e in es] or [[]]),
+                "magnitudes": np.concatenate([np.ravel(e.magnitudes) for e in es]
+                                             or [np.zeros(0)]),
                 "signatures": np.concatenate([np.ravel(e.signatures) for e in es]
                                              or [np.zeros(0, complex)])}
 
