@@ -101,8 +101,11 @@ def baseline_solution(flight: FlightCondition = FlightCondition()):
             cached = baseline_cache.load(flight)
             if cached is None or not cached.same_stream(base):
                 if cached is not None:
-                    _log.warning("cached sim baseline differs from the solved one: "
-                                 "replacing the cache")
+                    # another process's solve of the same key differs at the roundoff of
+                    # its warm start and BLAS: not a user's concern, the stream swaps to
+                    # this solve at a revolution boundary either way
+                    _log.debug("cached sim baseline differs from this process's solve: "
+                               "replacing the cache")
                 baseline_cache.save(base)
         return base
 
