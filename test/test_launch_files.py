@@ -367,6 +367,47 @@ def test_every_node_stops_the_launch_when_it_exits(path):
     assert "Shutdown(reason=" in src and "event.returncode" in src and "event.process_name" in src
 
 
+@pytest.mark.parametrize("path", sorted(LAUNCH_DIR.glob("*.launch.py")), ids=lambda p: p.name)
+def test_a_node_error_fails_the_launch_and_a_clean_exit_shuts_it_down(path, monkeypatch):
+    """``stop_launch`` with launch's two actions stood in for (launch is not installable
+    here; ``ros2 launch`` itself was run by hand, docs/ros_interface.md): status 0 is a
+    ``Shutdown`` naming the node, an error status an ``OpaqueFunction`` raising
+    ``NodeFailed`` with that reason (launch then shuts down and exits 1), and an exit while
+    the launch is already shutting down does nothing."""
+    import sys
+    import types
+    actions = types.ModuleType("launch.actions")
+
+    class Shutdown:
+        def __init__(self, reason=""):
+            self.reason = reason
+
+    class OpaqueFunction:
+        def __init__(self, function):
+            self.function = function
+    actions.Shutdown, actions.OpaqueFunction = Shutdown, OpaqueFunction
+    launch_pkg = types.ModuleType("launch")
+    launch_pkg.actions = actions
+    monkeypatch.setitem(sys.modules, "launch", launch_pkg)
+    monkeypatch.setitem(sys.modules, "launch.actions", actions)
+    spec = importlib.util.spec_from_file_location(path.stem.replace(".", "_"), path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    running, stopping = types.SimpleNamespace(is_shutdown=False), \
+        types.SimpleNamespace(is_shutdown=True)
+
+    def exited(status):
+        return types.SimpleNamespace(process_name="rotor_sim_node-1", returncode=status)
+    clean = mod.stop_launch(exited(0), running)
+    assert isinstance(clean, Shutdown) and "rotor_sim_node-1 exited with status 0" in clean.reason
+    failed = mod.stop_launch(exited(2), running)
+    assert isinstance(failed, OpaqueFunction)
+    with pytest.raises(mod.NodeFailed, match="rotor_sim_node-1 exited with status 2"):
+        failed.function(running)
+    assert mod.stop_launch(exited(-2), stopping) is None
+    assert mod.stop_launch(exited(2), stopping) is None
+
+
 def test_aggregator_configuration_groups_each_node_by_its_status_prefix():
     """config/diagnostic_aggregator.yaml: one GenericAnalyzer per node, matching (and
     removing) the status-name prefix ``"<node name>: "`` of wire.status_name; keyed by the

@@ -154,3 +154,54 @@ def _group_members(pgid: int) -> list[int]:
         if int(fields[2]) == pgid and fields[0] != "Z":
             out.append(int(d))
     return out
+
+
+def _numpy_loaded(pid: int) -> bool:
+    """Whether process ``pid`` has numpy's core extension mapped: it is inside its imports."""
+    try:
+        with open(f"/proc/{pid}/maps") as f:
+            return "_multiarray_umath" in f.read()
+    except OSError:
+        return False
+
+
+@pytest.mark.parametrize("exe", ["rotor_sim_node", "hums_node", "rtb_node"])
+def test_a_node_stopped_while_it_imports_exits_0_without_a_traceback(exe, ros_domain_id,
+                                                                       tmp_path):
+    """SIGINT while the node is still importing (numpy loaded, the node not yet built: what
+    ``ros2 launch`` sends a node when another one failed at start) ends it with exit 0 and
+    no ``KeyboardInterrupt`` traceback. Where the import is already over when the signal
+    lands, the node's own handling gives the same; which phase it was is recorded."""
+    env = gs.graph_env(ros_domain_id, SH60_ROTOR_CACHE=tmp_path / "cache")
+    node = gs.NodeProcess(exe, [], env=env, log_dir=tmp_path, label=f"{exe}_importing")
+    try:
+        gs.wait_for(lambda: _numpy_loaded(node.proc.pid) or not node.running(), START_S,
+                    f"{exe} importing numpy", describe=node.tail)
+        node.send(signal.SIGINT)
+        rc, dt = node.wait_exit(HANG_S)
+        started = "started" if "INFO" in node.stderr() + node.stdout() else "importing"
+        gs.record(f"exit while importing[{exe}]", {"returncode": rc, "seconds": round(dt, 3),
+                                                   "phase_at_signal": started})
+        assert rc == 0, node.tail(60)
+        assert "Traceback" not in node.stderr() + node.stdout(), node.tail(60)
+    finally:
+        node.stop()
+
+
+def test_the_entry_point_turns_an_interrupted_import_into_exit_0(monkeypatch):
+    """In-process: an import interrupted by Ctrl-C is exit status 0, and ``main`` is not
+    called; an import that succeeds calls the module's ``main`` with the arguments."""
+    import importlib
+    import types
+
+    from rotor_sim.ros import node_entry
+    calls = []
+
+    def interrupted(name):
+        raise KeyboardInterrupt
+    monkeypatch.setattr(importlib, "import_module", interrupted)
+    assert node_entry.run_node_main("rotor_hums.ros.hums_node", ["x"]) == 0
+    fake = types.SimpleNamespace(main=lambda args: calls.append(args) or 7)
+    monkeypatch.setattr(importlib, "import_module", lambda name: fake)
+    assert node_entry.run_node_main("rotor_hums.ros.hums_node", ["x"]) == 7
+    assert calls == [["x"]]
