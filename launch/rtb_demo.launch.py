@@ -20,6 +20,9 @@ The helpers below need no ``launch`` import, so the tests check them without lau
 """
 from __future__ import annotations
 
+# a node's exit ends the launch (an error exit fails it: ros2 launch exits 1)
+from rotor_sim.ros.launch_support import NodeFailed, stop_launch  # noqa: F401
+
 PACKAGE = "sh60_rotor"
 SIM_EXECUTABLE = "rotor_sim_node"
 HUMS_EXECUTABLE = "hums_node"
@@ -48,33 +51,6 @@ def rtb_parameters(args: dict) -> dict:
     return {"use_sim_time": True,
             "regimes": [r.strip() for r in args["regimes"].split(",") if r.strip()],
             "revolutions_per_regime": int(args["revolutions_per_regime"])}
-
-
-class NodeFailed(RuntimeError):
-    """A launched node exited with an error status: raised in the launch so that launch
-    shuts everything down with this reason and ``ros2 launch`` exits 1 (a ``Shutdown``
-    action alone stops the launch with exit status 0)."""
-
-
-def stop_launch(event, context):
-    """``on_exit`` of every node: the launch stops when any node exits (these nodes run
-    until stopped, so an exit is a failure -- a refused configuration exits 2 -- or a stop
-    the rest of the system must follow), naming the node and its exit status. A clean exit
-    (status 0: the node was stopped) is a ``Shutdown``; an error status raises
-    :class:`NodeFailed` in the launch, which makes ``ros2 launch`` shut the rest down and
-    exit 1, so a script or CI job starting the launch sees the failure. Once the launch is
-    shutting down, an exit is the shutdown's own doing (a node stopped while it was still
-    importing exits with the signal's status) and changes nothing."""
-    from launch.actions import OpaqueFunction, Shutdown
-    if context.is_shutdown:
-        return None          # the launch is stopping already, by its own signals to the nodes
-    reason = f"{event.process_name} exited with status {event.returncode}; stopping the launch"
-    if not event.returncode:
-        return Shutdown(reason=reason)
-
-    def fail(_context):
-        raise NodeFailed(reason)
-    return OpaqueFunction(function=fail)
 
 
 def _launch_nodes(context, *_, **__):

@@ -361,10 +361,14 @@ def test_every_node_stops_the_launch_when_it_exits(path):
              and getattr(n.func, "id", "") == "Node"]
     on_exit = [next((k.value for k in c.keywords if k.arg == "on_exit"), None) for c in calls]
     assert calls and all(isinstance(v, ast.Name) and v.id == "stop_launch" for v in on_exit)
-    fn = next(n for n in tree.body if isinstance(n, ast.FunctionDef) and n.name == "stop_launch")
-    assert [a.arg for a in fn.args.args] == ["event", "context"]      # launch's on_exit call
-    src = ast.get_source_segment(text, fn)
-    assert "Shutdown(reason=" in src and "event.returncode" in src and "event.process_name" in src
+    imported = {a.name for n in tree.body if isinstance(n, ast.ImportFrom)
+                and n.module == "rotor_sim.ros.launch_support" for a in n.names}
+    assert "stop_launch" in imported                                  # the one shared helper
+    import inspect
+
+    from rotor_sim.ros import launch_support
+    assert list(inspect.signature(launch_support.stop_launch).parameters) == \
+        ["event", "context"]                                          # launch's on_exit call
 
 
 @pytest.mark.parametrize("path", sorted(LAUNCH_DIR.glob("*.launch.py")), ids=lambda p: p.name)
