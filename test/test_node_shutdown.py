@@ -188,20 +188,37 @@ def test_a_node_stopped_while_it_imports_exits_0_without_a_traceback(exe, ros_do
         node.stop()
 
 
-def test_the_entry_point_turns_an_interrupted_import_into_exit_0(monkeypatch):
-    """In-process: an import interrupted by Ctrl-C is exit status 0, and ``main`` is not
-    called; an import that succeeds calls the module's ``main`` with the arguments."""
+def test_the_entry_point_takes_a_stop_during_the_import_as_exit_0(monkeypatch):
+    """In-process: a SIGINT or SIGTERM raised while the module imports (here, by the import
+    itself) is held until the import is done, taken off the queue, and the entry point
+    returns 0 without calling ``main``; without one, ``main`` gets the arguments; a real
+    import error stays an error, and the signal mask is restored in every case."""
     import importlib
+    import threading
     import types
 
     from rotor_sim.ros import node_entry
     calls = []
-
-    def interrupted(name):
-        raise KeyboardInterrupt
-    monkeypatch.setattr(importlib, "import_module", interrupted)
-    assert node_entry.run_node_main("rotor_hums.ros.hums_node", ["x"]) == 0
     fake = types.SimpleNamespace(main=lambda args: calls.append(args) or 7)
+    mask = signal.pthread_sigmask(signal.SIG_BLOCK, [])
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        def stopped_while_importing(name, sig=sig):
+            # to this thread (the test process has others), where it is blocked: pending
+            # until the import is over
+            signal.pthread_kill(threading.get_ident(), sig)
+            return fake
+        monkeypatch.setattr(importlib, "import_module", stopped_while_importing)
+        assert node_entry.run_node_main("rotor_hums.ros.hums_node", ["x"]) == 0
+        assert not signal.sigpending() & node_entry.STOP_SIGNALS
+        assert signal.pthread_sigmask(signal.SIG_BLOCK, []) == mask
+    assert calls == []
     monkeypatch.setattr(importlib, "import_module", lambda name: fake)
     assert node_entry.run_node_main("rotor_hums.ros.hums_node", ["x"]) == 7
     assert calls == [["x"]]
+
+    def missing(name):
+        raise ImportError("No module named 'rclpy'")
+    monkeypatch.setattr(importlib, "import_module", missing)
+    with pytest.raises(ImportError, match="rclpy"):
+        node_entry.run_node_main("rotor_hums.ros.hums_node", ["x"])
+    assert signal.pthread_sigmask(signal.SIG_BLOCK, []) == mask
