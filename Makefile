@@ -5,9 +5,14 @@ BIN    := $(VENV)/bin
 
 export MPLBACKEND = Agg
 export OPENBLAS_NUM_THREADS ?= 1
-# pytest-xdist workers of `make test` / `make test-fast`, one test file each at a time
-# (module fixtures start their nodes once); 0 runs the suite in this process
-TEST_WORKERS ?= 2
+# pytest-xdist workers, one test file each at a time (module fixtures start their nodes
+# once); 0 runs the suite in this process. `make test`: four on a 2-core machine, since the
+# node tests spend much of their time waiting on the graph (real-time streams, discovery)
+# and two workers left the cores a quarter idle (fresh clone, atlas built in the run: 2
+# workers 773 s wall for 1.56 cores, 4 workers 589 s for 1.87). `make test-fast` is
+# in-process numerics: two (4 workers: 133-139 s, 2: 117-124 s)
+TEST_WORKERS ?= 4
+FAST_TEST_WORKERS ?= 2
 PYTEST_PARALLEL = -n $(TEST_WORKERS) --dist loadfile
 
 .PHONY: venv demo test test-fast lint types check docs bench colcon-check clean
@@ -27,9 +32,9 @@ demo: $(VENV)/.stamp
 test: $(VENV)/.stamp
 	$(BIN)/python -m pytest -q $(PYTEST_PARALLEL)
 
-# everyday tier (about 1.5 minutes): no slow physics, no ROS graph
+# everyday tier (about 2 minutes): no slow physics, no ROS graph
 test-fast: $(VENV)/.stamp
-	$(BIN)/python -m pytest -q $(PYTEST_PARALLEL) -m "not slow and not node and not bench"
+	$(BIN)/python -m pytest -q -n $(FAST_TEST_WORKERS) --dist loadfile -m "not slow and not node and not bench"
 
 lint: $(VENV)/.stamp
 	$(BIN)/ruff check .
