@@ -10,7 +10,7 @@ export OPENBLAS_NUM_THREADS ?= 1
 # node tests spend much of their time waiting on the graph (real-time streams, discovery)
 # and two workers left the cores a quarter idle (fresh clone, atlas built in the run: 2
 # workers 773 s wall for 1.56 cores, 4 workers 589 s for 1.87). `make test-fast` is
-# in-process numerics: two (4 workers: 133-139 s, 2: 117-124 s)
+# CPU-bound numerics: two (side by side, 4 workers 133-139 s, 2 workers 117-124 s)
 TEST_WORKERS ?= 4
 FAST_TEST_WORKERS ?= 2
 PYTEST_PARALLEL = -n $(TEST_WORKERS) --dist loadfile
@@ -32,7 +32,7 @@ demo: $(VENV)/.stamp
 test: $(VENV)/.stamp
 	$(BIN)/python -m pytest -q $(PYTEST_PARALLEL)
 
-# everyday tier (about 2 minutes): no slow physics, no ROS graph
+# everyday tier (about 1.2 minutes): no slow physics, no ROS graph
 test-fast: $(VENV)/.stamp
 	$(BIN)/python -m pytest -q -n $(FAST_TEST_WORKERS) --dist loadfile -m "not slow and not node and not bench"
 

@@ -137,6 +137,7 @@ def test_hard_case_needs_the_fallback():
     assert not sol.converged
 
 
+@pytest.mark.slow                     # a fine manual continuation: 4 s, full suite only
 def test_fallback_is_taken_and_matches_a_fine_manual_continuation():
     """The hard case solves through the continuation (the fractions it took end at 1), and
     its solution is the one a fine manual continuation (40 equal steps) reaches."""

@@ -107,6 +107,7 @@ def test_the_likelihood_ratio_a90_95_matches_a_brute_force_profile():
     assert f.a90 < f.a90_95
 
 
+@pytest.mark.slow                     # profile likelihood over many fits: 5 s, full suite only
 def test_nearly_separated_data_give_a_likelihood_ratio_value_within_the_sizes_tested():
     # one miss among the hits and one hit among the misses, between sizes of a sharp
     # detection threshold

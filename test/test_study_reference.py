@@ -21,6 +21,7 @@ STUDIES = Path(__file__).resolve().parents[1] / "studies" / "reference"
 POD_RTOL = 1e-6
 
 
+@pytest.mark.slow                     # rebuilds a whole study report: 6 s, full suite only
 @pytest.mark.parametrize("name", ["pod_quick", "false_alarms"])
 def test_committed_report_is_its_records_report(tmp_path, name):
     src = STUDIES / name
