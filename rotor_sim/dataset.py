@@ -23,6 +23,13 @@ changes (faults, flight condition) and the revolution whose first sample streams
 * ``two_faults``: ``chordwise_imbalance`` on blade 2 and ``friction_pitch_control`` on
   blade 4 at the paper magnitudes (``config/scenario_two_faults.yaml``), switched in
   together (one ``faults`` change) after the healthy revolutions.
+* ``torsion_crack_off_grid``: the torsion crack of ``config/fault_torsion_crack.yaml`` at
+  mu 0.22 / C_T/sigma 0.065 (:data:`OFF_GRID_FLIGHT`, set at start-up), between the feature
+  atlas's grid nodes, so the HUMS judges with interpolated signatures.
+* ``stiffness_defect_mu_ramp``: the stiffness defect of
+  ``config/fault_stiffness_defect.yaml`` switched in at the default condition, then mu
+  stepped 0.31 ... 0.36 every 2 revolutions from 4 revolutions after the onset
+  (:data:`FAULT_RAMP_ADVANCE_RATIOS`), the last held 16 revolutions.
 
 :mod:`rotor_sim.ros.capture` streams a scenario through the real :class:`RotorSimNode` code
 (its own block publishing into serialising sinks, in simulated time, flat out) and
@@ -73,6 +80,20 @@ RAMP_STEP_REVS = 2
 #: ... then the step: mu to STEP_ADVANCE_RATIO (C_T/sigma kept), held STEP_HOLD_REVS
 STEP_ADVANCE_RATIO = 0.25
 STEP_HOLD_REVS = 16
+#: a fault off the feature atlas's grid nodes (mu 0.1 / 0.2 / 0.3 / 0.4 by C_T/sigma 0.06 /
+#: 0.0726 / 0.09): the flight condition the node starts at
+OFF_GRID = "torsion_crack_off_grid"
+OFF_GRID_KIND = "torsion_crack"
+OFF_GRID_FLIGHT = {"advance_ratio": 0.22, "thrust_coefficient_over_solidity": 0.065}
+#: a fault during a mu ramp: mu set to each value, one every FAULT_RAMP_STEP_REVS revolutions
+#: from FAULT_RAMP_START_REVS after the onset (C_T/sigma kept), the last held STEP_HOLD_REVS
+FAULT_RAMP = "stiffness_defect_mu_ramp"
+FAULT_RAMP_KIND = "stiffness_defect"
+FAULT_RAMP_ADVANCE_RATIOS = (0.31, 0.32, 0.33, 0.34, 0.35, 0.36)
+FAULT_RAMP_START_REVS = 4
+FAULT_RAMP_STEP_REVS = 2
+#: the scenarios streamed at more than the default flight condition (README, tests)
+EXTENDED = (FLIGHT_RAMP, TWO_FAULTS, OFF_GRID, FAULT_RAMP)
 
 
 @dataclass(frozen=True)
@@ -95,6 +116,9 @@ class Scenario:
         changes, in order.
     tail_revs : int or None
         Revolutions after the last change (None: the dataset's ``fault_revs``).
+    start_flight : dict
+        Flight-condition parameters set at start-up (``advance_ratio``,
+        ``thrust_coefficient_over_solidity``); empty: the default condition.
     description : str
         What the bag shows, for the manifest and README.
     """
@@ -106,6 +130,7 @@ class Scenario:
     kinds: tuple = ()
     flight_changes: tuple = ()
     tail_revs: int | None = None
+    start_flight: dict = field(default_factory=dict)
     description: str = ""
 
     @property
@@ -212,7 +237,8 @@ def _fault_settings(params: dict, kinds) -> dict:
 
 def scenarios(cfg: Path | None = None, seed_base: int = SEED_BASE) -> list[Scenario]:
     """Healthy first, then the fault kinds in Table 1 order (``FAULT_KINDS``), then
-    :data:`FLIGHT_RAMP` and :data:`TWO_FAULTS`; seeds ``seed_base + i`` in that order."""
+    :data:`FLIGHT_RAMP`, :data:`TWO_FAULTS`, :data:`OFF_GRID` and :data:`FAULT_RAMP`; seeds
+    ``seed_base + i`` in that order."""
     cfg = cfg or config_dir()
     out = [Scenario(HEALTHY, None, {}, seed_base,
                     description="the healthy rotor at the default flight condition")]
@@ -241,6 +267,25 @@ def scenarios(cfg: Path | None = None, seed_base: int = SEED_BASE) -> list[Scena
         f"{f['kind']} on blade {','.join(map(str, f['blades']))} ({f['magnitude']:g} "
         f"{f['unit']})" for f in two.faults()) + ", switched in together after the healthy "
         "revolutions"))
+    i += 2
+    p = _ros_parameters(cfg / f"fault_{OFF_GRID_KIND}.yaml")
+    mu, ct = OFF_GRID_FLIGHT["advance_ratio"], OFF_GRID_FLIGHT["thrust_coefficient_over_solidity"]
+    out.append(Scenario(
+        OFF_GRID, OFF_GRID_KIND, _fault_settings(p, [OFF_GRID_KIND]), seed_base + i,
+        start_flight=dict(OFF_GRID_FLIGHT),
+        description=(f"{OFF_GRID_KIND} switched in after the healthy revolutions, all at mu "
+                     f"{mu:g} / C_T/sigma {ct:g}, between the feature atlas's grid nodes")))
+    p = _ros_parameters(cfg / f"fault_{FAULT_RAMP_KIND}.yaml")
+    steps = tuple((FAULT_RAMP_START_REVS + k * FAULT_RAMP_STEP_REVS, {"advance_ratio": mu})
+                  for k, mu in enumerate(FAULT_RAMP_ADVANCE_RATIOS))
+    out.append(Scenario(
+        FAULT_RAMP, FAULT_RAMP_KIND, _fault_settings(p, [FAULT_RAMP_KIND]), seed_base + i + 1,
+        flight_changes=steps, tail_revs=STEP_HOLD_REVS,
+        description=(
+            f"{FAULT_RAMP_KIND} switched in at the default condition, then mu stepped "
+            f"{FAULT_RAMP_ADVANCE_RATIOS[0]:g} ... {FAULT_RAMP_ADVANCE_RATIOS[-1]:g} every "
+            f"{FAULT_RAMP_STEP_REVS} revolutions from {FAULT_RAMP_START_REVS} revolutions "
+            f"after the onset (C_T/sigma kept), the last held {STEP_HOLD_REVS} revolutions")))
     return out
 
 
@@ -254,9 +299,11 @@ def scenario(name: str, cfg: Path | None = None, seed_base: int = SEED_BASE) -> 
 
 def node_parameters(s: Scenario, cfg: Path | None = None) -> dict:
     """Start-up parameters of the sim for ``s``: sensors, the faults' settings (not yet
-    active), the seed, simulated time flat out (the default flight condition)."""
+    active), its start-up flight condition (none: the default), the seed, simulated time
+    flat out."""
     p = sensor_parameters(cfg)
     p.update(s.settings)
+    p.update(s.start_flight)
     p.update({"seed": int(s.seed), "publish_clock": True, "real_time_factor": 0.0})
     return p
 
@@ -329,7 +376,9 @@ def readme_text(doc: dict) -> str:
             if t not in topics:
                 topics.append(t)
     total = doc["total_size_bytes"]
-    extended = [e for e in entries if e["scenario"] in (FLIGHT_RAMP, TWO_FAULTS)]
+    extended = [e for e in entries if e["scenario"] in EXTENDED]
+    other_flight = [e["bag"] for e in entries if e["scenario"] in (FLIGHT_RAMP, OFF_GRID,
+                                                                    FAULT_RAMP)]
     lines = [
         "# bags/ — reference rosbag2 dataset",
         "",
@@ -340,7 +389,8 @@ def readme_text(doc: dict) -> str:
         "* Format: rosbag2 version 9, "
         f"{st['storage']} storage ({st['compression']} chunk compression), standard "
         "common_interfaces types only: `ros2 bag play bags/<bag>` works on a ROS 2 install.",
-        f"* Flight condition (every bag but `{FLIGHT_RAMP}`): advance ratio "
+        "* Flight condition (every bag but "
+        + ", ".join(f"`{b}`" for b in other_flight) + "): advance ratio "
         f"{st['advance_ratio']}, C_T/sigma "
         f"{st['thrust_coefficient_over_solidity']}; {st['samples_per_rev']} samples/rev "
         f"({st['sample_rate_hz']:.2f} Hz, rotor speed {st['rotor_speed_rad_s']:.4f} rad/s).",

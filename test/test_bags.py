@@ -53,8 +53,9 @@ def _truth_label(e):
 def test_manifest_covers_every_scenario():
     names = [e["bag"] for e in ENTRIES]
     assert names == [s.name for s in dataset.scenarios()]
-    single = [e for e in ENTRIES if len(e["faults"]) == 1]
+    single = [e for e in ENTRIES if len(e["faults"]) == 1 and e["bag"] not in dataset.EXTENDED]
     assert sorted(e["fault"] for e in single) == sorted(FAULT_KINDS)
+    assert [e["bag"] for e in ENTRIES if e["bag"] in dataset.EXTENDED] == list(dataset.EXTENDED)
     assert [e["bag"] for e in ENTRIES if not e["faults"]] == ["healthy", dataset.FLIGHT_RAMP]
     blades = [e["blades"] for e in single if e["fault"] != "track_split"]
     assert {b[0] for b in blades} == {1, 2, 3, 4} and all(len(b) == 1 for b in blades)
@@ -68,7 +69,7 @@ def test_manifest_covers_every_scenario():
     ramp = next(e for e in ENTRIES if e["bag"] == dataset.FLIGHT_RAMP)
     assert ramp["revolutions"] == 52 and len(ramp["schedule"]) == 11
     assert len({e["seed"] for e in ENTRIES}) == len(ENTRIES)
-    # 15 bags of ~1.3 MB (the flight ramp 1.4 MB): small enough for the repository
+    # 17 bags of ~1.3 MB (the flight ramp 1.4 MB): small enough for the repository
     total = sum(p.stat().st_size for p in BAGS.rglob("*") if p.is_file())
     assert total < 25e6, f"dataset {total / 1e6:.1f} MB"
     readme = (BAGS / "README.md").read_text()

@@ -1,8 +1,10 @@
 """rotor_evaluate: the HUMS scored against the reference dataset (the CI check).
 
-* offline: every committed bag gets the right verdict, kind and blade(s) (two faults: both,
-  each on its blade; the flight-condition ramp: healthy throughout), detected after the
-  onset and never before it (fast: the messages go straight into the HUMS core);
+* offline, with the feature atlas the node uses: every committed bag gets the right
+  verdict, kind and blade(s) (two faults: both, each on its blade; the flight-condition
+  ramp: healthy throughout; a fault between the atlas's grid nodes and one during a mu
+  ramp: named), detected after the onset and never before it (fast: the messages go
+  straight into the HUMS core);
 * the scoring rule on hand-made verdicts: ambiguity groups, extra and missing findings,
   several faults in any order;
 * the CLI: exit 0 on the dataset, 1 when a verdict is wrong (a bag whose recorded truth
@@ -55,8 +57,12 @@ def map_file(fm):
 
 
 @pytest.fixture(scope="module")
-def offline(fm):
-    return E.evaluate_offline(E.expand_inputs([BAGS]), fm)
+def offline(feature_atlas_ready):
+    """The dataset scored as CI's ``rotor_evaluate`` and ``hums_node`` score: with the
+    atlas over the envelope (the session's, validated on load)."""
+    from rotor_hums.maps.atlas_build import load_or_build_atlas
+    atlas = load_or_build_atlas(cache_dir=feature_atlas_ready)
+    return E.evaluate_offline(E.expand_inputs([BAGS]), atlas)
 
 
 def _label(e):
@@ -108,9 +114,12 @@ def test_offline_every_reference_bag_is_right(offline):
     assert ev.revs_per_s > 0, E.summary_line(ev)
 
 
+@pytest.mark.slow
 def test_extended_scenarios_are_in_the_dataset(offline):
     """The flight ramp streams several flight conditions and is called healthy; the
-    two-fault bag's truth lists both faults and both are named, each on its blade."""
+    two-fault bag's truth lists both faults and both are named, each on its blade; the
+    off-grid bag streams one condition between the grid nodes and names its crack alone;
+    the fault-during-a-ramp bag streams seven and holds its defect on its blade."""
     ramp = next(r for r in offline.results if r.name == "healthy_flight_ramp")
     e = next(x for x in ENTRIES if x["bag"] == "healthy_flight_ramp")
     assert len({(f["advance_ratio"], f["thrust_coefficient_over_solidity"])
@@ -121,8 +130,27 @@ def test_extended_scenarios_are_in_the_dataset(offline):
                                             ("friction_pitch_control", (4,)))
     assert sorted(two.findings) == [(("chordwise_imbalance",), (2,)),
                                     (("friction_pitch_control",), (4,))]
+    from rotor_hums.maps.atlas_build import MAP_ADVANCE_RATIOS, MAP_CT_SIGMAS
+    from rotor_sim import dataset
+    off = next(x for x in ENTRIES if x["bag"] == dataset.OFF_GRID)
+    conds = {(f["advance_ratio"], f["thrust_coefficient_over_solidity"])
+             for f in off["flight_conditions"]}
+    assert conds == {(0.22, 0.065)}
+    assert 0.22 not in MAP_ADVANCE_RATIOS and 0.065 not in MAP_CT_SIGMAS
+    ramp = next(x for x in ENTRIES if x["bag"] == dataset.FAULT_RAMP)
+    mus = [f["advance_ratio"] for f in ramp["flight_conditions"]]
+    assert sorted(set(mus)) == [0.3, *dataset.FAULT_RAMP_ADVANCE_RATIOS]
+    off_r = next(x for x in offline.results if x.name == dataset.OFF_GRID)
+    assert sorted(off_r.findings) == [(("torsion_crack",), (3,))], E.result_line(off_r)
+    # the defect through the ramp: one finding on its blade holding it (alone, or with the
+    # kinds of its family it is not separable from at the interpolated conditions)
+    ramp_r = next(x for x in offline.results if x.name == dataset.FAULT_RAMP)
+    (kinds, blades), = ramp_r.findings
+    assert blades == (1,) and "stiffness_defect" in kinds, E.result_line(ramp_r)
+    assert ramp_r.false_alarms == 0 and off_r.false_alarms == 0
 
 
+@pytest.mark.slow
 def test_verdict_history_is_per_revolution(offline):
     r = next(x for x in offline.results if x.name == "torsion_crack")
     revs = [s.revolution for s in r.steps]

@@ -258,6 +258,36 @@ def test_two_faults_capture_truth_lists_both(extended_bags):
     assert json.loads((out / "manifest.json").read_text())["format"] == dataset.DATASET_FORMAT
 
 
+@pytest.mark.node
+def test_a_subset_into_a_dataset_keeps_its_other_bags(extended_bags, tmp_path,
+                                                      module_ros_domain_id):
+    """A scenario generated into an existing dataset joins its manifest (scenario order),
+    streaming its start-up flight condition between the atlas's grid nodes; a subset made
+    with other settings is refused before any bag is touched."""
+    import shutil
+
+    from rotor_sim.bag_io import BagError
+    from rotor_sim.ros.dataset_capture import generate_dataset
+    src, _ = extended_bags
+    out = tmp_path / "dataset"
+    shutil.copytree(src, out)
+    doc = generate_dataset(out, [dataset.OFF_GRID], log=lambda s: None,
+                           domain_id=module_ros_domain_id)
+    names = [e["bag"] for e in doc["bags"]]
+    assert names == [dataset.FLIGHT_RAMP, dataset.TWO_FAULTS, dataset.OFF_GRID]
+    assert [e["bag"] for e in json.loads((out / "manifest.json").read_text())["bags"]] == names
+    assert f"`{dataset.OFF_GRID}`" in (out / "README.md").read_text()
+    fl, _ = _flight_per_revolution(out / dataset.OFF_GRID)
+    assert len(fl) == 48 and {(mu, ct) for _, mu, ct, _ in fl} == {(0.22, 0.065)}
+    truth = bag_io.ground_truth(out / dataset.OFF_GRID)
+    assert truth.onset_revolution == 16 and truth.label == ("torsion_crack", (3,))
+    before = {p: p.stat().st_mtime_ns for p in out.rglob("*") if p.is_file()}
+    with pytest.raises(BagError, match="other settings.*healthy_revolutions"):
+        generate_dataset(out, [dataset.OFF_GRID], healthy_revs=8, force=True,
+                         log=lambda s: None, domain_id=module_ros_domain_id)
+    assert {p: p.stat().st_mtime_ns for p in out.rglob("*") if p.is_file()} == before
+
+
 # ------------------------------------------------------------------------------ HUMS intake
 @pytest.mark.node
 @pytest.mark.parametrize("raw", [True, False], ids=["raw intake", "typed callbacks"])

@@ -13,7 +13,8 @@
 * calibration: in the bins of stated probability >= 0.9 the observed fraction right is
   within a 3-sigma binomial tolerance of the stated mean.
 
-The scoring rule itself is checked on hand-made findings.
+The scoring rule and the alternation count of the scenario study are checked on hand-made
+findings.
 """
 import functools
 
@@ -21,7 +22,7 @@ import hums_support as hs
 import pytest
 
 from rotor_hums.isolation_types import Finding
-from rotor_hums.study import decisions, harness, rates
+from rotor_hums.study import decisions, harness, rates, scenarios
 
 
 def _f(kinds, blades, p=None):
@@ -123,3 +124,15 @@ def test_stated_probabilities_are_calibrated_where_they_are_high():
     assert high, t.table()
     for _lo, _hi, _n, mean, observed, tol in high:
         assert abs(observed - mean) <= tol, t.table()
+
+
+def test_alternations_count_returns_to_an_answer_left():
+    a = ((("torsion_crack",), (3,)),)
+    b = ((("compound_crack",), (3,)),)
+    group = ((("torsion_crack", "compound_crack"), (3,)),)
+    assert scenarios.alternations([]) == 0
+    assert scenarios.alternations([a, a, a]) == 0
+    assert scenarios.alternations([group, group, a, a]) == 0       # a group narrows: fine
+    assert scenarios.alternations([a, b, a]) == 1                  # kind A -> B -> A
+    assert scenarios.alternations([a, group, a]) == 1              # kind -> group -> kind
+    assert scenarios.alternations([a, b, a, b]) == 2

@@ -30,7 +30,7 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--force", action="store_true", help="replace existing bags")
     ap.add_argument("--scenarios", default="",
                     help="comma-separated subset (default all: healthy, every fault kind, "
-                         "healthy_flight_ramp, two_faults)")
+                         + ", ".join(dataset.EXTENDED) + ")")
     ap.add_argument("--healthy-revs", type=int, default=dataset.HEALTHY_REVS,
                     help=f"healthy revolutions before the fault (default {dataset.HEALTHY_REVS})")
     ap.add_argument("--fault-revs", type=int, default=dataset.FAULT_REVS,

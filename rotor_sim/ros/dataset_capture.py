@@ -10,6 +10,7 @@ parameter services and rosout off.
 """
 from __future__ import annotations
 
+import json
 import shutil
 import time
 from pathlib import Path
@@ -18,6 +19,7 @@ import rclpy
 
 from .. import bag_io, dataset
 from ..bag_io import BagError
+from ..flight import DEFAULT_ADVANCE_RATIO, DEFAULT_CT_SIGMA
 from .capture import ParameterChange, capture_scenario
 from .runtime import limit_blas_threads, private_domain_id
 
@@ -61,7 +63,11 @@ def generate_dataset(out_dir, names=None, *, healthy_revs: int = dataset.HEALTHY
                      force: bool = False, domain_id: int | None = None, log=print,
                      write_manifest: bool = True) -> dict:
     """Generate the bags of ``names`` (default all scenarios) into ``out_dir``; returns
-    the manifest document. Existing bags are replaced only with ``force``."""
+    the manifest document. Existing bags are replaced only with ``force``.
+
+    With a subset, the manifest of a dataset already in ``out_dir`` keeps the entries of
+    its other bags (those still there, in scenario order), provided it was made with the
+    same settings; otherwise :class:`BagError` says to regenerate it whole."""
     limit_blas_threads(1)                  # deterministic, and faster on a small machine
     out_dir = Path(out_dir)
     all_sc = dataset.scenarios(seed_base=seed_base)
@@ -77,6 +83,14 @@ def generate_dataset(out_dir, names=None, *, healthy_revs: int = dataset.HEALTHY
     if healthy_revs < 1 or fault_revs < 1:
         raise BagError("--healthy-revs and --fault-revs must be >= 1")
     out_dir.mkdir(parents=True, exist_ok=True)
+    old = None
+    if names and write_manifest:
+        compression_used = compression or ("zstd" if storage == "mcap" else "none")
+        old = _old_manifest(out_dir, {
+            "sensors": dataset.sensor_parameters(), "healthy_revolutions": healthy_revs,
+            "fault_revolutions": fault_revs, "seed_base": seed_base,
+            "epoch_ns": dataset.EPOCH_NS, "storage": storage,
+            "compression": compression_used})
     for s in chosen:
         p = out_dir / s.name
         if p.exists():
@@ -101,10 +115,9 @@ def generate_dataset(out_dir, names=None, *, healthy_revs: int = dataset.HEALTHY
             entries.append(dataset.manifest_entry(s, p, info, truth, healthy_revs, fault_revs,
                                                   res.samples_per_rev))
             if settings is None:
-                flight = truth.segments[0]
                 settings = {
-                    "advance_ratio": flight.advance_ratio,
-                    "thrust_coefficient_over_solidity": flight.thrust_coefficient_over_solidity,
+                    "advance_ratio": DEFAULT_ADVANCE_RATIO,
+                    "thrust_coefficient_over_solidity": DEFAULT_CT_SIGMA,
                     "samples_per_rev": res.samples_per_rev,
                     "sample_rate_hz": res.sample_rate_hz,
                     "rotor_speed_rad_s": res.rotor_speed_rad_s,
@@ -120,6 +133,8 @@ def generate_dataset(out_dir, names=None, *, healthy_revs: int = dataset.HEALTHY
                 f"{len(truth.segments)} configuration(s)  ({time.perf_counter() - t0:.1f} s)")
     finally:
         rclpy.try_shutdown(context=ctx)
+    if old is not None:
+        entries = _merged_entries(out_dir, entries, old, all_sc)
     doc = {"settings": settings, "bags": entries}
     if write_manifest:
         jpath, rpath = dataset.write_manifest(out_dir, entries, settings)
@@ -128,3 +143,31 @@ def generate_dataset(out_dir, names=None, *, healthy_revs: int = dataset.HEALTHY
     return doc
 
 
+def _old_manifest(out_dir: Path, known: dict):
+    """The manifest in ``out_dir`` (None: there is none), refused (:class:`BagError`) when
+    it is not one or was made with settings other than ``known``'s."""
+    path = out_dir / "manifest.json"
+    if not path.is_file():
+        return None
+    try:
+        old = json.loads(path.read_text())
+        entries, settings = list(old["bags"]), dict(old["settings"])
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise BagError(f"{path}: not a dataset manifest ({exc!r}); regenerate the whole "
+                       "dataset (no --scenarios) or write to another directory") from None
+    differ = sorted(k for k, v in known.items() if settings.get(k) != v)
+    if old.get("format") != dataset.DATASET_FORMAT or differ:
+        raise BagError(f"{path}: the dataset there was made with other settings "
+                       f"({', '.join(differ) or 'format'}); regenerate it whole (no "
+                       "--scenarios) or write to another directory")
+    return entries
+
+
+def _merged_entries(out_dir: Path, new: list, old: list, all_sc) -> list:
+    """``new`` entries with the ``old`` ones of the other scenarios whose bags are still in
+    ``out_dir``, in scenario order (see :func:`generate_dataset`)."""
+    made = {e["scenario"] for e in new}
+    kept = [e for e in old if e.get("scenario") not in made
+            and (out_dir / str(e.get("bag"))).is_dir()]
+    order = {s.name: i for i, s in enumerate(all_sc)}
+    return sorted(kept + new, key=lambda e: order.get(e.get("scenario"), len(order)))
