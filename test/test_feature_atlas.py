@@ -124,7 +124,7 @@ def test_cases_hold_every_location_of_the_located_kinds():
     cases = map_cases(kinds=("torsion_crack", "track_split"))
     tc = [c for c in cases if c.kind == "torsion_crack"]
     assert sorted({c.location for c in tc}) == list(MAP_LOCATIONS)
-    assert len(tc) == 3 * len(MAP_LOCATIONS)
+    assert len(tc) == len(map_magnitudes("torsion_crack")) * len(MAP_LOCATIONS) == 4 * 15
     assert {c.location for c in cases if c.kind == "track_split"} == {None}
     assert tc[0].label == "torsion_crack@0.20=0.125" and tc[0].entry == "torsion_crack@0.20"
     # imbalance: 2 magnitudes; the dense kinds (friction, freeplay, track split): 6

@@ -75,7 +75,8 @@ def test_map_covers_every_kind_at_its_magnitudes_and_locations(fm):
     for kind, k in FAULT_KINDS.items():
         assert fm.locations(kind) == (() if k.default_location is None else MAP_LOCATIONS)
     assert "torsion_crack@0.80" in fm.entries and "track_split" in fm.entries
-    np.testing.assert_allclose(map_magnitudes("torsion_crack"), [0.125, 0.25, 0.5])
+    np.testing.assert_allclose(map_magnitudes("torsion_crack"), [0.125, 0.25, 0.5, 0.75])
+    np.testing.assert_allclose(map_magnitudes("stiffness_defect"), [0.125, 0.25, 0.5])
     np.testing.assert_allclose(map_magnitudes("chordwise_imbalance"), [0.5, 1.0])  # clipped
     np.testing.assert_allclose(fm.baseline, solution_phasors(hs.baseline()), atol=1e-9)
 

@@ -108,3 +108,17 @@ def test_two_faults_on_one_blade_are_a_poor_match():
     _, v = hs.run_core(sol)
     assert v.state == "poor_match", v.message
     assert v.isolation.poor_match and "poor match" in v.message
+
+
+def test_a_deep_torsion_crack_under_the_noisy_sensors_is_named():
+    """A torsion crack of 0.70 of GJ lost (2.8 x the default, in the detection study's
+    range) under the noisy-sensor profile is named on its blade, never another kind: the
+    map reaches 0.75 lost for it; a path ending at 0.5 named a stiffness defect at 1.00."""
+    from rotor_hums.study.harness import fault_solution, run_case
+    from rotor_hums.synthetic import sensor_profile
+    prof = sensor_profile("noisy_sensors")
+    sol = fault_solution([("torsion_crack", (1,), 0.70, None)])
+    for seed in range(3):
+        _, v = run_case(hs.feature_map(), sol, noise=prof.noise, seed=seed, drop=prof.drop)
+        assert v.state == "fault", v.message
+        _check(v, "torsion_crack", (1,))

@@ -52,13 +52,24 @@ N_HARMONICS = 8
 #: second fault on another blade
 DENSE_KINDS = NONLINEAR_KINDS + ("track_split",)
 DENSE_FACTORS = (0.25, 0.5, 0.75, 1.0, 1.5, 2.0)
+#: the torsion crack, whose detection studies reach deeper than 2 x the default (under the
+#: noisy sensors it is found at about 0.3-0.7 of GJ lost), is mapped at DEEP_FACTOR x too
+#: (0.75 lost): a crack's compliance grows as 1 / (1 - lost), so its signature bends away
+#: from the path's last segment, and with the path ending at 0.5 a torsion crack of 0.70
+#: under noise was named a stiffness defect at probability 1.00. The compound crack is not:
+#: mapped to 0.75 its path reaches the default stiffness defect's signature (one local
+#: compliance), and off the grid nodes the interpolated atlas then named that defect a
+#: compound crack at 1.00
+DEEP_KINDS = ("torsion_crack",)
+DEEP_FACTOR = 3.0
 
 
 def map_magnitudes(kind: str, factors=MAGNITUDE_FACTORS) -> np.ndarray:
     """Magnitudes at which ``kind`` is solved, ``(M,)`` in the kind's unit.
 
     ``factors`` x the default magnitude (and :data:`DENSE_FACTORS` for the kinds of
-    :data:`DENSE_KINDS`); one beyond the kind's range is pulled back to the
+    :data:`DENSE_KINDS`, :data:`DEEP_FACTOR` for those of :data:`DEEP_KINDS`); one beyond
+    the kind's range is pulled back to the
     middle of [default, range end] (a crack losing 99 % of its stiffness is far outside
     the near-linear range of the others); sorted, unique, no zero.
     """
@@ -67,6 +78,8 @@ def map_magnitudes(kind: str, factors=MAGNITUDE_FACTORS) -> np.ndarray:
     d = k.default_magnitude
     if kind in DENSE_KINDS:
         factors = tuple(sorted(set(factors) | set(DENSE_FACTORS)))
+    if kind in DEEP_KINDS:
+        factors = tuple(sorted(set(factors) | {DEEP_FACTOR}))
     raw = [f * d if lo <= f * d <= hi else 0.5 * (d + (hi if f * d > hi else lo))
            for f in factors]
     m = np.unique(np.round(raw, 12))
