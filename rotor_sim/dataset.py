@@ -421,8 +421,11 @@ def readme_text(doc: dict) -> str:
         "(read it with `rotor_sim.bag_io.ground_truth(path)`). The wall-clock measurements "
         "in the sim's solver/stream statuses (solve times, achieved real-time factor) are "
         "recorded as `n/a`, and payloads are stored in canonical CDR (zeroed alignment "
-        "padding, which rclpy leaves uninitialised), so regenerating gives byte-identical "
-        "bags.",
+        "padding, which rclpy leaves uninitialised), so regenerating a bag twice gives "
+        "byte-identical files. Against the committed bags, another machine's BLAS or a "
+        "change of the trim's iteration path moves the values within the trim's "
+        "tolerance (about 1e-7 relative; `test/test_bags.py` bounds it at 1e-6): the "
+        "same messages, stamps and truth, floats differing in their last digits.",
         "* Scoring: `rotor_evaluate` (offline, the messages fed into the HUMS core) and "
         "`rotor_evaluate --live` (replayed into a running `hums_node`) must name every "
         "scenario right, kind and blade(s); CI runs the offline check "
