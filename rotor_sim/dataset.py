@@ -377,8 +377,10 @@ def readme_text(doc: dict) -> str:
                 topics.append(t)
     total = doc["total_size_bytes"]
     extended = [e for e in entries if e["scenario"] in EXTENDED]
-    other_flight = [e["bag"] for e in entries if e["scenario"] in (FLIGHT_RAMP, OFF_GRID,
-                                                                    FAULT_RAMP)]
+    default_flight = (st["advance_ratio"], st["thrust_coefficient_over_solidity"])
+    other_flight = [e["bag"] for e in entries if any(
+        (f["advance_ratio"], f["thrust_coefficient_over_solidity"]) != default_flight
+        for f in e["flight_conditions"])]
     lines = [
         "# bags/ — reference rosbag2 dataset",
         "",

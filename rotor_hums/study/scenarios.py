@@ -107,7 +107,8 @@ def _blades(kind: str, blade: int) -> tuple:
 
 def _judged(fm, schedule, truth, rng, noise) -> tuple:
     """The final verdict's score and state, its group size, and the alternations over the
-    verdicts after the onset (a named answer that changes to another and back)."""
+    verdicts after the onset (a named answer that changes to another and back); the core
+    is asked for a verdict every revolution, as the node is."""
     core = HumsCore(HumsConfig(), feature_map=fm)
     s = schedule_stream(schedule, noise=noise, rng=rng)
     names: list = []

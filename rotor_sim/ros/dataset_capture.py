@@ -83,14 +83,12 @@ def generate_dataset(out_dir, names=None, *, healthy_revs: int = dataset.HEALTHY
     if healthy_revs < 1 or fault_revs < 1:
         raise BagError("--healthy-revs and --fault-revs must be >= 1")
     out_dir.mkdir(parents=True, exist_ok=True)
-    old = None
-    if names and write_manifest:
-        compression_used = compression or ("zstd" if storage == "mcap" else "none")
-        old = _old_manifest(out_dir, {
-            "sensors": dataset.sensor_parameters(), "healthy_revolutions": healthy_revs,
-            "fault_revolutions": fault_revs, "seed_base": seed_base,
-            "epoch_ns": dataset.EPOCH_NS, "storage": storage,
-            "compression": compression_used})
+    # the settings every bag of a dataset shares, known before any is made
+    fixed = {"sensors": dataset.sensor_parameters(), "healthy_revolutions": healthy_revs,
+             "fault_revolutions": fault_revs, "seed_base": seed_base,
+             "epoch_ns": dataset.EPOCH_NS, "storage": storage,
+             "compression": compression or ("zstd" if storage == "mcap" else "none")}
+    old = _old_manifest(out_dir, fixed) if names and write_manifest else None
     for s in chosen:
         p = out_dir / s.name
         if p.exists():
@@ -121,11 +119,7 @@ def generate_dataset(out_dir, names=None, *, healthy_revs: int = dataset.HEALTHY
                     "samples_per_rev": res.samples_per_rev,
                     "sample_rate_hz": res.sample_rate_hz,
                     "rotor_speed_rad_s": res.rotor_speed_rad_s,
-                    "sensors": dataset.sensor_parameters(),
-                    "healthy_revolutions": healthy_revs, "fault_revolutions": fault_revs,
-                    "seed_base": seed_base, "epoch_ns": dataset.EPOCH_NS,
-                    "storage": info.storage,
-                    "compression": compression or ("zstd" if storage == "mcap" else "none"),
+                    **fixed,
                 }
             log(f"{s.name:<24} {info.message_count:>6} messages {info.duration_s:7.3f} s "
                 f"{info.size_bytes / 1e3:7.0f} kB  truth {s.fault_label} "
